@@ -1,0 +1,1 @@
+magcal_add_subdirectories(dds app)

@@ -1,0 +1,1 @@
+magcal_add_subdirectories(bus rm3100)

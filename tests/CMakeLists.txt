@@ -1,0 +1,5 @@
+magcal_add_subdirectories(unit integration bench fuzz)
+add_test(NAME format_check COMMAND ${PROJECT_SOURCE_DIR}/tools/check-format.sh)
+set_tests_properties(format_check PROPERTIES LABELS "lint")
+add_test(NAME purity_check COMMAND ${PROJECT_SOURCE_DIR}/tools/check-purity.sh)
+set_tests_properties(purity_check PROPERTIES LABELS "lint")

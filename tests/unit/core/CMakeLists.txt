@@ -1,0 +1,1 @@
+magcal_add_gtest(NAME core_result_test SOURCES result_test.cpp LIBS magcal_core LABELS unit)

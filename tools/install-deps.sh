@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Installs every Debian 12 package magcal needs to build, test and run. Idempotent; run as root.
+# Prints the packages it installs (and says when there is nothing to do).
+set -euo pipefail
+
+PACKAGES=(
+  # toolchain
+  build-essential cmake ninja-build pkg-config git clang-format
+  # numerics and reference field (lib/)
+  libeigen3-dev libgeographiclib-dev geographiclib-tools liberfa-dev
+  # configuration, command line, JSON, results
+  libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libexpected-dev
+  # DDS, shared memory, security, hardware, systemd (daemon/, drivers/)
+  cyclonedds-dev cyclonedds-tools libiceoryx-posh-dev libiceoryx-binding-c-dev iceoryx
+  libgpiod-dev libsystemd-dev systemd openssl iproute2
+  # tests, benchmarks and plots
+  googletest libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox
+)
+
+if [ "$(id -u)" -ne 0 ]; then
+  SUDO=sudo
+else
+  SUDO=
+fi
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#PACKAGES[@]} packages are already installed"
+  exit 0
+fi
+
+echo "install-deps: installing ${#missing[@]} package(s): ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+echo "install-deps: done"
