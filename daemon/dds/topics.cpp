@@ -1,0 +1,106 @@
+/// @file topics.cpp
+/// @brief Topic table and QoS profiles (see topics.hpp for the table and the reasons).
+
+#include "dds/topics.hpp"
+
+#include <array>
+
+namespace magcal::dds {
+
+namespace {
+
+// Names are part of interfaces.md ("DDS topics"); descriptors come from idlc.
+const std::array<TopicSpec, 10> TOPICS{{
+    {TopicKind::RAW, "magcal/raw", &magcal_MagRaw_desc, true},
+    {TopicKind::CALIBRATED, "magcal/calibrated", &magcal_MagCalibrated_desc, true},
+    {TopicKind::PARAMS, "magcal/params", &magcal_CalibrationParams_desc, false},
+    {TopicKind::STATUS, "magcal/status", &magcal_Status_desc, false},
+    {TopicKind::COMMAND, "magcal/command", &magcal_Command_desc, false},
+    {TopicKind::COMMAND_ACK, "magcal/command_ack", &magcal_CommandAck_desc, false},
+    {TopicKind::ORBIT, "adcs/orbit", &magcal_OrbitState_desc, true},
+    {TopicKind::HOUSEKEEPING, "adcs/housekeeping", &magcal_Housekeeping_desc, true},
+    {TopicKind::SUN_VECTOR, "adcs/sun_vector", &magcal_SunVector_desc, true},
+    {TopicKind::ROS_MAGNETIC_FIELD, "rt/magcal/magnetic_field",
+     &sensor_msgs_msg_dds__MagneticField__desc, true},
+}};
+
+/// Sample-stream liveliness: a finite AUTOMATIC lease keeps SHM (platform-notes §0.1) and lets
+/// subscribers see a hung publisher within half a second.
+constexpr dds_duration_t STREAM_LEASE = DDS_MSECS(500);
+/// Deadline whose only purpose is to make a topic SHM-ineligible (platform-notes §0.2).
+constexpr dds_duration_t SHM_OFF_DEADLINE = DDS_SECS(3600);
+constexpr dds_duration_t RELIABLE_MAX_BLOCKING = DDS_MSECS(100);
+
+Qos makeQos(TopicKind kind, bool reader) {
+    Qos qos;
+    dds_qos_t* q = qos.get();
+    dds_qset_durability(q, DDS_DURABILITY_VOLATILE);
+    switch (kind) {
+        case TopicKind::RAW:
+        case TopicKind::CALIBRATED:
+            dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
+            // Writer keeps the newest only (design.md); readers queue a few so a subscriber
+            // that takes in bursts at 1 kHz loses nothing (iceoryx queue = reader depth).
+            dds_qset_history(q, DDS_HISTORY_KEEP_LAST, reader ? 16 : 1);
+            dds_qset_liveliness(q, DDS_LIVELINESS_AUTOMATIC, STREAM_LEASE);
+            break;
+        case TopicKind::PARAMS:
+        case TopicKind::STATUS:
+            dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, RELIABLE_MAX_BLOCKING);
+            dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
+            dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);
+            dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, 1, DDS_LENGTH_UNLIMITED,
+                                        DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+            dds_qset_deadline(q, SHM_OFF_DEADLINE);
+            break;
+        case TopicKind::COMMAND:
+        case TopicKind::COMMAND_ACK:
+            dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, RELIABLE_MAX_BLOCKING);
+            dds_qset_history(q, DDS_HISTORY_KEEP_ALL, 0);
+            break;
+        case TopicKind::ORBIT:
+            dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, RELIABLE_MAX_BLOCKING);
+            dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 4);
+            break;
+        case TopicKind::HOUSEKEEPING:
+        case TopicKind::SUN_VECTOR:
+            dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
+            dds_qset_history(q, DDS_HISTORY_KEEP_LAST, reader ? 4 : 1);
+            break;
+        case TopicKind::ROS_MAGNETIC_FIELD:
+            // rclcpp::SensorDataQoS(): best effort, volatile, keep last 5.
+            dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
+            dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 5);
+            break;
+    }
+    return qos;
+}
+
+}  // namespace
+
+const TopicSpec& topicSpec(TopicKind kind) noexcept {
+    return TOPICS[static_cast<std::size_t>(kind)];
+}
+
+const TopicSpec* findTopic(std::string_view name) noexcept {
+    for (const auto& t : TOPICS) {
+        if (name == t.name) {
+            return &t;
+        }
+    }
+    return nullptr;
+}
+
+const TopicSpec* allTopics(std::size_t& count) noexcept {
+    count = TOPICS.size();
+    return TOPICS.data();
+}
+
+Qos writerQos(TopicKind kind) {
+    return makeQos(kind, false);
+}
+Qos readerQos(TopicKind kind) {
+    return makeQos(kind, true);
+}
+
+}  // namespace magcal::dds
