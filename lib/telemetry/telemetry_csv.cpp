@@ -1,0 +1,893 @@
+// SPDX-License-Identifier: MIT
+/// @file telemetry_csv.cpp
+/// @brief Chunked CSV parsing with std::from_chars (no per-row allocation) and an atomic writer.
+
+#include "telemetry/telemetry_csv.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <system_error>
+
+namespace magcal::telemetry {
+
+std::string_view toString(PositionFrame frame) noexcept {
+    switch (frame) {
+        case PositionFrame::GCRS:
+            return "GCRS";
+        case PositionFrame::TEME:
+            return "TEME";
+        case PositionFrame::ITRS:
+            return "ITRS";
+        case PositionFrame::GEODETIC:
+            return "GEODETIC";
+    }
+    return "?";
+}
+
+std::string_view toString(MagUnit unit) noexcept {
+    switch (unit) {
+        case MagUnit::NT:
+            return "nT";
+        case MagUnit::UT:
+            return "uT";
+        case MagUnit::MG:
+            return "mG";
+        case MagUnit::G:
+            return "G";
+        case MagUnit::T:
+            return "T";
+    }
+    return "?";
+}
+
+Result<MagUnit> parseMagUnit(std::string_view text) {
+    if (text == "nT") {
+        return MagUnit::NT;
+    }
+    if (text == "uT") {
+        return MagUnit::UT;
+    }
+    if (text == "mG") {
+        return MagUnit::MG;
+    }
+    if (text == "G") {
+        return MagUnit::G;
+    }
+    if (text == "T") {
+        return MagUnit::T;
+    }
+    return fail(ErrorCode::INVALID_ARGUMENT,
+                "unknown magnetic field unit '" + std::string(text) + "' (expected nT|uT|mG|G|T)");
+}
+
+double nanoteslaPer(MagUnit unit) noexcept {
+    switch (unit) {
+        case MagUnit::NT:
+            return 1.0;
+        case MagUnit::UT:
+            return 1.0e3;
+        case MagUnit::MG:
+            return 100.0;
+        case MagUnit::G:
+            return 1.0e5;
+        case MagUnit::T:
+            return 1.0e9;
+    }
+    return 1.0;
+}
+
+namespace {
+
+// Days since 1970-01-01 of a proleptic Gregorian date (H. Hinnant's days_from_civil).
+constexpr long daysFromCivil(long y, unsigned m, unsigned d) noexcept {
+    y -= m <= 2 ? 1 : 0;
+    const long era = (y >= 0 ? y : y - 399) / 400;
+    const auto yoe = static_cast<unsigned>(y - era * 400);
+    const unsigned doy = (153 * (m > 2 ? m - 3 : m + 9) + 2) / 5 + d - 1;
+    const unsigned doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    return era * 146097 + static_cast<long>(doe) - 719468;
+}
+
+constexpr void civilFromDays(long z, long& y, unsigned& m, unsigned& d) noexcept {
+    z += 719468;
+    const long era = (z >= 0 ? z : z - 146096) / 146097;
+    const auto doe = static_cast<unsigned>(z - era * 146097);
+    const unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    y = static_cast<long>(yoe) + era * 400;
+    const unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    const unsigned mp = (5 * doy + 2) / 153;
+    d = doy - (153 * mp + 2) / 5 + 1;
+    m = mp < 10 ? mp + 3 : mp - 9;
+    y += m <= 2 ? 1 : 0;
+}
+
+bool digits(std::string_view s, std::size_t pos, std::size_t n, unsigned& value) noexcept {
+    if (pos + n > s.size()) {
+        return false;
+    }
+    value = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const char c = s[pos + i];
+        if (c < '0' || c > '9') {
+            return false;
+        }
+        value = value * 10 + static_cast<unsigned>(c - '0');
+    }
+    return true;
+}
+
+std::string_view trim(std::string_view s) noexcept {
+    while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) {
+        s.remove_prefix(1);
+    }
+    while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) {
+        s.remove_suffix(1);
+    }
+    return s;
+}
+
+bool parseDouble(std::string_view s, double& v) noexcept {
+    s = trim(s);
+    if (s.empty()) {
+        return false;
+    }
+    const char* b = s.data();
+    const char* e = b + s.size();
+    if (*b == '+') {
+        ++b;
+    }
+    const auto [ptr, ec] = std::from_chars(b, e, v);
+    return ec == std::errc() && ptr == e;
+}
+
+}  // namespace
+
+bool parseIsoUtc(std::string_view text, double& t_unix_s) noexcept {
+    const std::string_view s = trim(text);
+    unsigned y = 0;
+    unsigned mo = 0;
+    unsigned d = 0;
+    unsigned h = 0;
+    unsigned mi = 0;
+    unsigned se = 0;
+    if (!digits(s, 0, 4, y) || s.size() < 19 || s[4] != '-' || !digits(s, 5, 2, mo) ||
+        s[7] != '-' || !digits(s, 8, 2, d) || (s[10] != 'T' && s[10] != ' ') ||
+        !digits(s, 11, 2, h) || s[13] != ':' || !digits(s, 14, 2, mi) || s[16] != ':' ||
+        !digits(s, 17, 2, se)) {
+        return false;
+    }
+    if (mo < 1 || mo > 12 || d < 1 || d > 31 || h > 23 || mi > 59 || se > 60) {
+        return false;
+    }
+    static constexpr unsigned DAYS_IN_MONTH[12] = {31, 29, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31};
+    if (d > DAYS_IN_MONTH[mo - 1]) {
+        return false;
+    }
+    std::size_t pos = 19;
+    double frac = 0.0;
+    if (pos < s.size() && s[pos] == '.') {
+        ++pos;
+        double scale = 0.1;
+        const std::size_t start = pos;
+        while (pos < s.size() && s[pos] >= '0' && s[pos] <= '9') {
+            frac += scale * (s[pos] - '0');
+            scale *= 0.1;
+            ++pos;
+        }
+        if (pos == start) {
+            return false;
+        }
+    }
+    const std::string_view zone = s.substr(pos);
+    if (!(zone.empty() || zone == "Z" || zone == "+00:00")) {
+        return false;
+    }
+    const long days = daysFromCivil(static_cast<long>(y), mo, d);
+    t_unix_s = static_cast<double>(days) * 86400.0 + h * 3600.0 + mi * 60.0 + se + frac;
+    return true;
+}
+
+std::size_t formatIsoUtc(double t_unix_s, char* out, std::size_t size) noexcept {
+    double whole = std::floor(t_unix_s);
+    auto micro = static_cast<long>(std::llround((t_unix_s - whole) * 1.0e6));
+    if (micro >= 1000000) {
+        micro -= 1000000;
+        whole += 1.0;
+    }
+    const auto secs = static_cast<long>(whole);
+    long days = secs / 86400;
+    long rem = secs % 86400;
+    if (rem < 0) {
+        rem += 86400;
+        --days;
+    }
+    long y = 0;
+    unsigned m = 0;
+    unsigned d = 0;
+    civilFromDays(days, y, m, d);
+    const int n = std::snprintf(out, size, "%04ld-%02u-%02uT%02ld:%02ld:%02ld.%06ldZ", y, m, d,
+                                rem / 3600, (rem / 60) % 60, rem % 60, micro);
+    return n < 0 ? 0 : static_cast<std::size_t>(n);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reader
+
+namespace {
+
+enum class Role : std::uint8_t {
+    TIME_UNIX,
+    TIME_ISO,
+    POS0,
+    POS1,
+    POS2,
+    MAG0,
+    MAG1,
+    MAG2,
+    PAYLOAD,
+    ECLIPSE,
+    TEMP,
+    HK,
+    EXTRA,
+};
+
+struct PositionGroup {
+    PositionFrame frame;
+    const char* names[3];
+};
+
+constexpr PositionGroup POSITION_GROUPS[] = {
+    {PositionFrame::GCRS, {"eci_x_m", "eci_y_m", "eci_z_m"}},
+    {PositionFrame::TEME, {"teme_x_m", "teme_y_m", "teme_z_m"}},
+    {PositionFrame::ITRS, {"ecef_x_m", "ecef_y_m", "ecef_z_m"}},
+    {PositionFrame::GEODETIC, {"lat_deg", "lon_deg", "alt_m"}},
+};
+
+}  // namespace
+
+struct CsvReader::Impl {
+    std::string name;
+    std::FILE* file{nullptr};
+    std::string text;  // in-memory source
+    std::size_t textPos{0};
+    std::vector<char> buf;
+    std::size_t begin{0};
+    std::size_t end{0};
+    bool eof{false};
+
+    ReaderOptions opts;
+    Columns cols;
+    std::vector<Role> roles;
+    std::vector<std::uint32_t> slot;  // index into hk or extra for HK/EXTRA roles
+    std::vector<std::string> headerNames;
+    std::vector<double> hkValues;
+    std::vector<std::string_view> extraValues;
+    double magScale{1.0};
+    double lastT{0.0};
+    bool haveLast{false};
+    std::uint64_t line{0};
+    std::uint64_t skipped{0};
+    std::vector<std::string> messages;
+
+    ~Impl() {
+        if (file != nullptr) {
+            std::fclose(file);
+        }
+    }
+
+    std::string where(std::uint64_t l) const { return name + ":" + std::to_string(l) + ": "; }
+
+    std::size_t readSource(char* dst, std::size_t n) {
+        if (file != nullptr) {
+            return std::fread(dst, 1, n, file);
+        }
+        const std::size_t k = std::min(n, text.size() - textPos);
+        std::memcpy(dst, text.data() + textPos, k);
+        textPos += k;
+        return k;
+    }
+
+    /// The next physical line (without '\n'); 0 = end, 1 = line, -1 = error in `err`.
+    int getLine(std::string_view& out, bool& newline, std::string& err) {
+        for (;;) {
+            const char* b = buf.data() + begin;
+            const auto* nl = static_cast<const char*>(std::memchr(b, '\n', end - begin));
+            if (nl != nullptr) {
+                out = std::string_view(b, static_cast<std::size_t>(nl - b));
+                begin += out.size() + 1;
+                newline = true;
+                ++line;
+                return 1;
+            }
+            if (eof) {
+                if (begin < end) {
+                    out = std::string_view(b, end - begin);
+                    begin = end;
+                    newline = false;
+                    ++line;
+                    return 1;
+                }
+                return 0;
+            }
+            if (begin > 0) {
+                std::memmove(buf.data(), buf.data() + begin, end - begin);
+                end -= begin;
+                begin = 0;
+            }
+            if (end == buf.size()) {
+                err = where(line + 1) + "row longer than " + std::to_string(buf.size()) + " bytes";
+                return -1;
+            }
+            const std::size_t got = readSource(buf.data() + end, buf.size() - end);
+            if (got == 0) {
+                if (file != nullptr && std::ferror(file) != 0) {
+                    err = where(line + 1) + "read error";
+                    return -1;
+                }
+                eof = true;
+            }
+            end += got;
+        }
+    }
+
+    Result<void> parseHeader() {
+        std::string_view hdr;
+        bool newline = false;
+        std::string err;
+        int got = 0;
+        do {
+            got = getLine(hdr, newline, err);
+            if (got < 0) {
+                return fail(ErrorCode::IO_ERROR, err);
+            }
+            if (got == 0) {
+                return fail(ErrorCode::CORRUPT, name + ":1: empty file: no header row");
+            }
+        } while (trim(hdr).empty());
+        if (hdr.size() >= 3 && std::memcmp(hdr.data(), "\xEF\xBB\xBF", 3) == 0) {
+            hdr.remove_prefix(3);  // UTF-8 byte order mark
+        }
+        const std::string at = where(line);
+        std::size_t pos = 0;
+        for (;;) {
+            const std::size_t comma = hdr.find(',', pos);
+            headerNames.emplace_back(
+                trim(hdr.substr(pos, comma == std::string_view::npos ? hdr.npos : comma - pos)));
+            if (comma == std::string_view::npos) {
+                break;
+            }
+            pos = comma + 1;
+        }
+        for (std::size_t i = 0; i < headerNames.size(); ++i) {
+            if (headerNames[i].empty()) {
+                return fail(ErrorCode::CORRUPT,
+                            at + "empty column name at position " + std::to_string(i + 1));
+            }
+            for (std::size_t j = 0; j < i; ++j) {
+                if (headerNames[j] == headerNames[i]) {
+                    return fail(ErrorCode::CORRUPT, at + "duplicate column " + headerNames[i]);
+                }
+            }
+        }
+        bool haveTime = false;
+        int groupSeen[4] = {0, 0, 0, 0};
+        bool magSeen[3] = {false, false, false};
+        std::string magSuffix;
+        bool magSuffixSet = false;
+        roles.resize(headerNames.size());
+        slot.assign(headerNames.size(), 0);
+        for (std::size_t i = 0; i < headerNames.size(); ++i) {
+            const std::string& n = headerNames[i];
+            if (n == "t_unix_s" || n == "time_utc") {
+                if (haveTime) {
+                    return fail(ErrorCode::CORRUPT,
+                                at + "two time columns (use one of t_unix_s, time_utc)");
+                }
+                haveTime = true;
+                cols.time = n == "t_unix_s" ? TimeColumn::UNIX_S : TimeColumn::ISO_UTC;
+                roles[i] = n == "t_unix_s" ? Role::TIME_UNIX : Role::TIME_ISO;
+                continue;
+            }
+            bool matched = false;
+            for (std::size_t g = 0; g < 4 && !matched; ++g) {
+                for (std::size_t k = 0; k < 3; ++k) {
+                    if (n == POSITION_GROUPS[g].names[k]) {
+                        groupSeen[g] |= 1 << k;
+                        roles[i] = static_cast<Role>(static_cast<int>(Role::POS0) + k);
+                        matched = true;
+                        break;
+                    }
+                }
+            }
+            if (matched) {
+                continue;
+            }
+            if (n.size() >= 5 && n.compare(0, 4, "mag_") == 0 &&
+                (n[4] == 'x' || n[4] == 'y' || n[4] == 'z') && (n.size() == 5 || n[5] == '_')) {
+                const std::size_t axis = static_cast<std::size_t>(n[4] - 'x');
+                const std::string suffix = n.size() == 5 ? std::string() : n.substr(6);
+                if (magSuffixSet && suffix != magSuffix) {
+                    return fail(ErrorCode::CORRUPT, at + "mag columns disagree on the unit: " + n +
+                                                        " vs mag_*" +
+                                                        (magSuffix.empty() ? "" : "_" + magSuffix));
+                }
+                magSuffix = suffix;
+                magSuffixSet = true;
+                magSeen[axis] = true;
+                roles[i] = static_cast<Role>(static_cast<int>(Role::MAG0) + axis);
+                continue;
+            }
+            if (n == "payload_current_a") {
+                roles[i] = Role::PAYLOAD;
+                cols.hasPayloadCurrent = true;
+            } else if (n == "eclipse") {
+                roles[i] = Role::ECLIPSE;
+                cols.hasEclipse = true;
+            } else if (n == "temp_c") {
+                roles[i] = Role::TEMP;
+                cols.hasTemp = true;
+            } else if (n.compare(0, 3, "hk_") == 0) {
+                roles[i] = Role::HK;
+                slot[i] = static_cast<std::uint32_t>(cols.hk.size());
+                cols.hk.push_back(n);
+            } else {
+                roles[i] = Role::EXTRA;
+                slot[i] = static_cast<std::uint32_t>(cols.extra.size());
+                cols.extra.push_back(n);
+            }
+        }
+        if (!haveTime) {
+            return fail(ErrorCode::CORRUPT, at + "missing time column (t_unix_s or time_utc)");
+        }
+        int groups = 0;
+        std::string seenNames;
+        for (std::size_t g = 0; g < 4; ++g) {
+            if (groupSeen[g] != 0) {
+                ++groups;
+                seenNames += (seenNames.empty() ? "" : " and ") +
+                             std::string(POSITION_GROUPS[g].names[0]).substr(0, 4) + "...";
+                cols.frame = POSITION_GROUPS[g].frame;
+            }
+        }
+        if (groups > 1) {
+            return fail(ErrorCode::CORRUPT, at + "mixed position frames: " + seenNames +
+                                                " (a file has exactly one position group)");
+        }
+        if (groups == 0) {
+            return fail(ErrorCode::CORRUPT,
+                        at + "missing position columns (one group of eci_x_m,eci_y_m,eci_z_m | "
+                             "teme_x_m,... | ecef_x_m,... | lat_deg,lon_deg,alt_m)");
+        }
+        for (std::size_t g = 0; g < 4; ++g) {
+            for (std::size_t k = 0; k < 3 && groupSeen[g] != 0; ++k) {
+                if ((groupSeen[g] & (1 << k)) == 0) {
+                    return fail(ErrorCode::CORRUPT,
+                                at + "missing column " + POSITION_GROUPS[g].names[k]);
+                }
+            }
+        }
+        for (std::size_t k = 0; k < 3; ++k) {
+            if (!magSeen[k]) {
+                return fail(ErrorCode::CORRUPT, at + "missing column mag_" +
+                                                    std::string(1, static_cast<char>('x' + k)) +
+                                                    (magSuffix.empty() ? "" : "_" + magSuffix));
+            }
+        }
+        if (magSuffix.empty()) {
+            cols.magUnit = opts.magUnit;
+        } else {
+            auto unit = parseMagUnit(magSuffix);
+            if (!unit) {
+                return fail(ErrorCode::CORRUPT,
+                            at + unit.error().message + " in column mag_x_" + magSuffix);
+            }
+            cols.magUnit = *unit;
+        }
+        magScale = nanoteslaPer(cols.magUnit);
+        hkValues.assign(cols.hk.size(), NOT_GIVEN);
+        extraValues.assign(cols.extra.size(), std::string_view());
+        return {};
+    }
+
+    /// Parse one line into `out`; on failure set `err` (without the location prefix).
+    bool parseRow(std::string_view row, bool newline, Sample& out, std::string& err) {
+        const std::size_t ncols = roles.size();
+        const char* p = row.data();
+        const char* const e = p + row.size();
+        std::size_t i = 0;
+        bool haveT = false;
+        double t = 0.0;
+        for (;; ++i) {
+            const auto* c =
+                static_cast<const char*>(std::memchr(p, ',', static_cast<std::size_t>(e - p)));
+            const char* fe = c != nullptr ? c : e;
+            if (i >= ncols) {
+                // count the rest for the message
+                std::size_t n = i + 1;
+                for (const char* q = fe; q < e; ++q) {
+                    n += *q == ',' ? 1 : 0;
+                }
+                err = std::to_string(n) + " fields, the header has " + std::to_string(ncols);
+                return false;
+            }
+            const std::string_view f(p, static_cast<std::size_t>(fe - p));
+            const Role role = roles[i];
+            switch (role) {
+                case Role::TIME_UNIX:
+                    if (!parseDouble(f, t) || !std::isfinite(t)) {
+                        err = "bad t_unix_s '" + std::string(trim(f)) + "'";
+                        return false;
+                    }
+                    haveT = true;
+                    break;
+                case Role::TIME_ISO:
+                    if (!parseIsoUtc(f, t)) {
+                        err = "bad time_utc '" + std::string(trim(f)) +
+                              "' (expected YYYY-MM-DDTHH:MM:SS[.f]Z)";
+                        return false;
+                    }
+                    haveT = true;
+                    break;
+                case Role::POS0:
+                case Role::POS1:
+                case Role::POS2: {
+                    const auto k =
+                        static_cast<std::size_t>(role) - static_cast<std::size_t>(Role::POS0);
+                    if (!parseDouble(f, out.pos[k])) {
+                        err = "bad " + headerNames[i] + " '" + std::string(trim(f)) + "'";
+                        return false;
+                    }
+                    break;
+                }
+                case Role::MAG0:
+                case Role::MAG1:
+                case Role::MAG2: {
+                    const auto k =
+                        static_cast<std::size_t>(role) - static_cast<std::size_t>(Role::MAG0);
+                    double v = 0.0;
+                    if (!parseDouble(f, v)) {
+                        err = "bad " + headerNames[i] + " '" + std::string(trim(f)) + "'";
+                        return false;
+                    }
+                    out.mag_nT[k] = v * magScale;
+                    break;
+                }
+                case Role::PAYLOAD:
+                    out.payloadCurrent_A = NOT_GIVEN;
+                    if (!trim(f).empty() && !parseDouble(f, out.payloadCurrent_A)) {
+                        err = "bad payload_current_a '" + std::string(trim(f)) + "'";
+                        return false;
+                    }
+                    break;
+                case Role::ECLIPSE: {
+                    const std::string_view v = trim(f);
+                    if (v.empty()) {
+                        out.eclipse = -1;
+                    } else if (v == "0" || v == "1") {
+                        out.eclipse = v[0] - '0';
+                    } else {
+                        err = "bad eclipse '" + std::string(v) + "' (expected 0 or 1)";
+                        return false;
+                    }
+                    break;
+                }
+                case Role::TEMP:
+                    out.temp_C = NOT_GIVEN;
+                    if (!trim(f).empty() && !parseDouble(f, out.temp_C)) {
+                        err = "bad temp_c '" + std::string(trim(f)) + "'";
+                        return false;
+                    }
+                    break;
+                case Role::HK: {
+                    double& v = hkValues[slot[i]];
+                    v = NOT_GIVEN;
+                    if (!trim(f).empty() && !parseDouble(f, v)) {
+                        err = "bad " + headerNames[i] + " '" + std::string(trim(f)) + "'";
+                        return false;
+                    }
+                    break;
+                }
+                case Role::EXTRA:
+                    extraValues[slot[i]] = trim(f);
+                    break;
+            }
+            if (c == nullptr) {
+                break;
+            }
+            p = c + 1;
+        }
+        if (i + 1 != ncols) {
+            err = std::to_string(i + 1) + " fields, the header has " + std::to_string(ncols);
+            if (!newline) {
+                err = "truncated row at end of file (" + err + ", no final newline)";
+            }
+            return false;
+        }
+        if (!haveT) {
+            err = "no time";
+            return false;
+        }
+        if (haveLast && !(t > lastT)) {
+            char buf1[64];
+            char buf2[64];
+            auto r1 = std::to_chars(buf1, buf1 + sizeof buf1, t);
+            auto r2 = std::to_chars(buf2, buf2 + sizeof buf2, lastT);
+            err = "time not increasing: " + std::string(buf1, r1.ptr) + " s after " +
+                  std::string(buf2, r2.ptr) + " s";
+            return false;
+        }
+        if (!cols.hasPayloadCurrent) {
+            out.payloadCurrent_A = NOT_GIVEN;
+        }
+        if (!cols.hasEclipse) {
+            out.eclipse = -1;
+        }
+        if (!cols.hasTemp) {
+            out.temp_C = NOT_GIVEN;
+        }
+        out.t_unix_s = t;
+        lastT = t;
+        haveLast = true;
+        out.hk = hkValues;
+        out.extra = extraValues;
+        out.line = line;
+        return true;
+    }
+};
+
+CsvReader::CsvReader(std::unique_ptr<Impl> impl) noexcept : m_impl(std::move(impl)) {}
+CsvReader::CsvReader(CsvReader&&) noexcept = default;
+CsvReader& CsvReader::operator=(CsvReader&&) noexcept = default;
+CsvReader::~CsvReader() = default;
+
+Result<CsvReader> CsvReader::open(const std::filesystem::path& path, const ReaderOptions& opts) {
+    auto impl = std::make_unique<Impl>();
+    impl->name = path.string();
+    impl->opts = opts;
+    impl->file = std::fopen(path.c_str(), "rb");
+    if (impl->file == nullptr) {
+        return fail(ErrorCode::NOT_FOUND, path.string() + ": cannot open: " + std::strerror(errno));
+    }
+    impl->buf.resize(std::max<std::size_t>(opts.chunkBytes, 256));
+    if (auto r = impl->parseHeader(); !r) {
+        return tl::unexpected(r.error());
+    }
+    return CsvReader(std::move(impl));
+}
+
+Result<CsvReader> CsvReader::fromString(std::string text, const ReaderOptions& opts,
+                                        std::string name) {
+    auto impl = std::make_unique<Impl>();
+    impl->name = std::move(name);
+    impl->opts = opts;
+    impl->text = std::move(text);
+    impl->buf.resize(std::max<std::size_t>(opts.chunkBytes, 256));
+    if (auto r = impl->parseHeader(); !r) {
+        return tl::unexpected(r.error());
+    }
+    return CsvReader(std::move(impl));
+}
+
+const Columns& CsvReader::columns() const noexcept {
+    return m_impl->cols;
+}
+std::uint64_t CsvReader::skippedRows() const noexcept {
+    return m_impl->skipped;
+}
+const std::vector<std::string>& CsvReader::skippedMessages() const noexcept {
+    return m_impl->messages;
+}
+std::uint64_t CsvReader::linesRead() const noexcept {
+    return m_impl->line;
+}
+
+Result<bool> CsvReader::next(Sample& out) {
+    Impl& im = *m_impl;
+    std::string_view row;
+    bool newline = false;
+    std::string err;
+    for (;;) {
+        const int got = im.getLine(row, newline, err);
+        if (got < 0) {
+            return fail(ErrorCode::IO_ERROR, err);
+        }
+        if (got == 0) {
+            return false;
+        }
+        if (!row.empty() && row.back() == '\r') {
+            row.remove_suffix(1);
+        }
+        if (row.empty()) {
+            continue;  // blank lines (e.g. a trailing one) carry no sample
+        }
+        if (im.parseRow(row, newline, out, err)) {
+            return true;
+        }
+        std::string msg = im.where(im.line) + err;
+        if (im.opts.strict) {
+            return fail(ErrorCode::CORRUPT, std::move(msg));
+        }
+        ++im.skipped;
+        if (im.messages.size() < im.opts.maxKeptMessages) {
+            im.messages.push_back(std::move(msg));
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Writer
+
+struct CsvWriter::Impl {
+    std::filesystem::path path;
+    std::string tmpPath;
+    std::FILE* file{nullptr};
+    Columns cols;
+    double invScale{1.0};
+    std::uint64_t rows{0};
+    std::string line;
+    bool committed{false};
+
+    ~Impl() {
+        if (file != nullptr) {
+            std::fclose(file);
+        }
+        if (!committed && !tmpPath.empty()) {
+            std::remove(tmpPath.c_str());
+        }
+    }
+
+    void num(double v) {
+        char b[40];
+        if (std::isnan(v)) {
+            return;  // empty field
+        }
+        const auto r = std::to_chars(b, b + sizeof b, v);
+        line.append(b, r.ptr);
+    }
+};
+
+CsvWriter::CsvWriter(std::unique_ptr<Impl> impl) noexcept : m_impl(std::move(impl)) {}
+CsvWriter::CsvWriter(CsvWriter&&) noexcept = default;
+CsvWriter& CsvWriter::operator=(CsvWriter&&) noexcept = default;
+CsvWriter::~CsvWriter() = default;
+
+Result<CsvWriter> CsvWriter::create(const std::filesystem::path& path, const Columns& columns) {
+    auto impl = std::make_unique<Impl>();
+    impl->path = path;
+    impl->cols = columns;
+    impl->invScale = 1.0 / nanoteslaPer(columns.magUnit);
+    impl->tmpPath = path.string() + ".tmp";
+    impl->file = std::fopen(impl->tmpPath.c_str(), "wb");
+    if (impl->file == nullptr) {
+        const std::string msg = impl->tmpPath + ": cannot create: " + std::strerror(errno);
+        impl->tmpPath.clear();
+        return fail(ErrorCode::IO_ERROR, msg);
+    }
+    std::string h = columns.time == TimeColumn::UNIX_S ? "t_unix_s" : "time_utc";
+    for (const auto& g : POSITION_GROUPS) {
+        if (g.frame == columns.frame) {
+            for (const char* n : g.names) {
+                h += ',';
+                h += n;
+            }
+        }
+    }
+    const std::string suffix =
+        columns.magUnit == MagUnit::NT ? "" : "_" + std::string(toString(columns.magUnit));
+    h += ",mag_x" + suffix + ",mag_y" + suffix + ",mag_z" + suffix;
+    if (columns.hasPayloadCurrent) {
+        h += ",payload_current_a";
+    }
+    if (columns.hasEclipse) {
+        h += ",eclipse";
+    }
+    if (columns.hasTemp) {
+        h += ",temp_c";
+    }
+    for (const auto& n : columns.hk) {
+        h += "," + n;
+    }
+    for (const auto& n : columns.extra) {
+        h += "," + n;
+    }
+    h += '\n';
+    if (std::fwrite(h.data(), 1, h.size(), impl->file) != h.size()) {
+        return fail(ErrorCode::IO_ERROR, impl->tmpPath + ": write failed");
+    }
+    impl->line.reserve(512);
+    return CsvWriter(std::move(impl));
+}
+
+Result<void> CsvWriter::write(const Sample& s) {
+    Impl& im = *m_impl;
+    if (s.hk.size() != im.cols.hk.size() || s.extra.size() != im.cols.extra.size()) {
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    "telemetry writer: row has " + std::to_string(s.hk.size()) + " hk and " +
+                        std::to_string(s.extra.size()) + " extra values, header has " +
+                        std::to_string(im.cols.hk.size()) + " and " +
+                        std::to_string(im.cols.extra.size()));
+    }
+    im.line.clear();
+    if (im.cols.time == TimeColumn::UNIX_S) {
+        im.num(s.t_unix_s);
+    } else {
+        char b[48];
+        im.line.append(b, formatIsoUtc(s.t_unix_s, b, sizeof b));
+    }
+    for (double v : s.pos) {
+        im.line += ',';
+        im.num(v);
+    }
+    for (double v : s.mag_nT) {
+        im.line += ',';
+        im.num(v * im.invScale);
+    }
+    if (im.cols.hasPayloadCurrent) {
+        im.line += ',';
+        im.num(s.payloadCurrent_A);
+    }
+    if (im.cols.hasEclipse) {
+        im.line += ',';
+        if (s.eclipse >= 0) {
+            im.line += s.eclipse != 0 ? '1' : '0';
+        }
+    }
+    if (im.cols.hasTemp) {
+        im.line += ',';
+        im.num(s.temp_C);
+    }
+    for (double v : s.hk) {
+        im.line += ',';
+        im.num(v);
+    }
+    for (std::string_view v : s.extra) {
+        im.line += ',';
+        im.line += v;
+    }
+    im.line += '\n';
+    if (std::fwrite(im.line.data(), 1, im.line.size(), im.file) != im.line.size()) {
+        return fail(ErrorCode::IO_ERROR, im.tmpPath + ": write failed: " + std::strerror(errno));
+    }
+    ++im.rows;
+    return {};
+}
+
+Result<void> CsvWriter::commit() {
+    Impl& im = *m_impl;
+    if (im.file == nullptr) {
+        return fail(ErrorCode::INVALID_ARGUMENT, im.path.string() + ": already committed");
+    }
+    const bool ok = std::fflush(im.file) == 0 && ::fsync(::fileno(im.file)) == 0;
+    const int closed = std::fclose(im.file);
+    im.file = nullptr;
+    if (!ok || closed != 0) {
+        return fail(ErrorCode::IO_ERROR, im.tmpPath + ": write failed: " + std::strerror(errno));
+    }
+    if (std::rename(im.tmpPath.c_str(), im.path.c_str()) != 0) {
+        return fail(ErrorCode::IO_ERROR, "cannot rename " + im.tmpPath + " to " + im.path.string() +
+                                             ": " + std::strerror(errno));
+    }
+    im.committed = true;
+    // Make the rename durable: fsync the directory (best effort).
+    std::filesystem::path dir = im.path.parent_path();
+    if (dir.empty()) {
+        dir = ".";
+    }
+    const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+    if (fd >= 0) {
+        (void)::fsync(fd);
+        ::close(fd);
+    }
+    return {};
+}
+
+std::uint64_t CsvWriter::rows() const noexcept {
+    return m_impl->rows;
+}
+
+}  // namespace magcal::telemetry

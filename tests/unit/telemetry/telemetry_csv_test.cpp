@@ -1,0 +1,332 @@
+// SPDX-License-Identifier: MIT
+#include "telemetry/telemetry_csv.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+namespace {
+
+using namespace magcal::telemetry;
+namespace fs = std::filesystem;
+
+fs::path tempDir() {
+    fs::path d = fs::path(MAGCAL_BINARY_DIR) / "test-tmp" / "telemetry";
+    fs::create_directories(d);
+    return d;
+}
+
+std::string slurp(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+std::vector<Sample> readAll(CsvReader& r) {
+    std::vector<Sample> rows;
+    Sample s;
+    for (;;) {
+        auto got = r.next(s);
+        EXPECT_TRUE(got.has_value()) << (got ? "" : got.error().message);
+        if (!got || !*got) {
+            break;
+        }
+        rows.push_back(s);
+    }
+    return rows;
+}
+
+/// Expect the header (or first data row in strict mode) to fail with `needle` in the message.
+void expectError(const std::string& text, const std::string& needle, bool strict = true) {
+    ReaderOptions o;
+    o.strict = strict;
+    auto r = CsvReader::fromString(text, o, "t.csv");
+    if (!r) {
+        EXPECT_NE(r.error().message.find(needle), std::string::npos)
+            << "message: " << r.error().message;
+        return;
+    }
+    Sample s;
+    for (;;) {
+        auto got = r->next(s);
+        if (!got) {
+            EXPECT_NE(got.error().message.find(needle), std::string::npos)
+                << "message: " << got.error().message;
+            return;
+        }
+        if (!*got) {
+            break;
+        }
+    }
+    ADD_FAILURE() << "no error for: " << text;
+}
+
+const char* GOOD =
+    "t_unix_s,eci_x_m,eci_y_m,eci_z_m,mag_x,mag_y,mag_z\n"
+    "100,7000000,0,0,1,2,3\n"
+    "101,7000000,1,0,4,5,6\n";
+
+TEST(TelemetryCsv, ReadsPlainRows) {
+    auto r = CsvReader::fromString(GOOD, {});
+    ASSERT_TRUE(r) << r.error().message;
+    EXPECT_EQ(r->columns().frame, PositionFrame::GCRS);
+    EXPECT_EQ(r->columns().time, TimeColumn::UNIX_S);
+    auto rows = readAll(*r);
+    ASSERT_EQ(rows.size(), 2u);
+    EXPECT_DOUBLE_EQ(rows[1].t_unix_s, 101.0);
+    EXPECT_DOUBLE_EQ(rows[1].pos[1], 1.0);
+    EXPECT_DOUBLE_EQ(rows[1].mag_nT[2], 6.0);
+    EXPECT_EQ(rows[1].line, 3u);
+    EXPECT_TRUE(std::isnan(rows[0].payloadCurrent_A));
+    EXPECT_EQ(rows[0].eclipse, -1);
+}
+
+TEST(TelemetryCsv, ConvertsUnitsFromOptionAndColumnName) {
+    ReaderOptions o;
+    o.magUnit = MagUnit::UT;
+    auto r = CsvReader::fromString(GOOD, o);
+    ASSERT_TRUE(r);
+    auto rows = readAll(*r);
+    ASSERT_EQ(rows.size(), 2u);
+    EXPECT_DOUBLE_EQ(rows[0].mag_nT[0], 1000.0);
+
+    auto g = CsvReader::fromString(
+        "time_utc,lat_deg,lon_deg,alt_m,mag_x_G,mag_y_G,mag_z_G\n"
+        "2026-12-14T00:00:00.5Z,10,20,500000,0.3,-0.1,0.25\n",
+        o);
+    ASSERT_TRUE(g) << g.error().message;
+    EXPECT_EQ(g->columns().magUnit, MagUnit::G);
+    EXPECT_EQ(g->columns().frame, PositionFrame::GEODETIC);
+    auto rows2 = readAll(*g);
+    ASSERT_EQ(rows2.size(), 1u);
+    EXPECT_NEAR(rows2[0].mag_nT[0], 30000.0, 1e-9);
+    EXPECT_DOUBLE_EQ(rows2[0].t_unix_s, 1797206400.5);  // interfaces.md example epoch
+    for (auto [u, f] : {std::pair{MagUnit::NT, 1.0}, {MagUnit::MG, 100.0}, {MagUnit::T, 1e9}}) {
+        EXPECT_DOUBLE_EQ(nanoteslaPer(u), f);
+        EXPECT_EQ(*parseMagUnit(toString(u)), u);
+    }
+}
+
+TEST(TelemetryCsv, IsoTimeParsesAndFormats) {
+    double t = 0;
+    ASSERT_TRUE(parseIsoUtc("1970-01-01T00:00:00Z", t));
+    EXPECT_EQ(t, 0.0);
+    ASSERT_TRUE(parseIsoUtc("2000-03-01 12:34:56.25", t));
+    EXPECT_DOUBLE_EQ(t, 951914096.25);
+    EXPECT_FALSE(parseIsoUtc("2000-13-01T00:00:00Z", t));
+    EXPECT_FALSE(parseIsoUtc("2000-01-01T00:00:00+02:00", t));
+    EXPECT_FALSE(parseIsoUtc("2000-01-01", t));
+    char b[48];
+    formatIsoUtc(1797206400.25, b, sizeof b);
+    EXPECT_STREQ(b, "2026-12-14T00:00:00.250000Z");
+    formatIsoUtc(-0.5, b, sizeof b);
+    EXPECT_STREQ(b, "1969-12-31T23:59:59.500000Z");
+}
+
+TEST(TelemetryCsv, RoundTripsEveryColumnThroughTheWriter) {
+    const fs::path p = tempDir() / "roundtrip.csv";
+    Columns c;
+    c.time = TimeColumn::ISO_UTC;
+    c.frame = PositionFrame::ITRS;
+    c.magUnit = MagUnit::UT;
+    c.hasPayloadCurrent = c.hasEclipse = c.hasTemp = true;
+    c.hk = {"hk_array_current_a"};
+    c.extra = {"note"};
+    std::mt19937_64 rng(7);
+    std::normal_distribution<double> n(0.0, 30000.0);
+    std::vector<Sample> in;
+    {
+        auto w = CsvWriter::create(p, c);
+        ASSERT_TRUE(w) << w.error().message;
+        std::vector<double> hk(1);
+        std::vector<std::string_view> extra{"abc"};
+        for (int i = 0; i < 50; ++i) {
+            Sample s;
+            s.t_unix_s = 1.7e9 + i * 0.125;
+            s.pos = {n(rng) * 200, n(rng) * 200, n(rng) * 200};
+            s.mag_nT = {n(rng), n(rng), n(rng)};
+            s.payloadCurrent_A = i % 3 == 0 ? NOT_GIVEN : 0.5 * i;
+            s.eclipse = i % 2;
+            s.temp_C = 20.0 + 0.1 * i;
+            hk[0] = 1.5;
+            s.hk = hk;
+            s.extra = extra;
+            ASSERT_TRUE(w->write(s));
+            in.push_back(s);
+        }
+        ASSERT_TRUE(w->commit());
+    }
+    EXPECT_FALSE(fs::exists(p.string() + ".tmp"));
+    ReaderOptions o;
+    o.strict = true;
+    o.chunkBytes = 300;  // force many chunk boundaries
+    auto r = CsvReader::open(p, o);
+    ASSERT_TRUE(r) << r.error().message;
+    EXPECT_EQ(r->columns().hk, c.hk);
+    EXPECT_EQ(r->columns().extra, c.extra);
+    EXPECT_EQ(r->columns().magUnit, MagUnit::UT);
+    Sample s;
+    for (const Sample& want : in) {
+        auto got = r->next(s);
+        ASSERT_TRUE(got && *got) << (got ? "end" : got.error().message);
+        EXPECT_NEAR(s.t_unix_s, want.t_unix_s, 1e-6);
+        for (int k = 0; k < 3; ++k) {
+            EXPECT_EQ(s.pos[k], want.pos[k]);
+            EXPECT_NEAR(s.mag_nT[k], want.mag_nT[k], 1e-9 * std::abs(want.mag_nT[k]));
+        }
+        EXPECT_EQ(std::isnan(s.payloadCurrent_A), std::isnan(want.payloadCurrent_A));
+        if (!std::isnan(want.payloadCurrent_A)) {
+            EXPECT_EQ(s.payloadCurrent_A, want.payloadCurrent_A);
+        }
+        EXPECT_EQ(s.eclipse, want.eclipse);
+        EXPECT_EQ(s.temp_C, want.temp_C);
+        ASSERT_EQ(s.hk.size(), 1u);
+        EXPECT_EQ(s.hk[0], 1.5);
+        ASSERT_EQ(s.extra.size(), 1u);
+        EXPECT_EQ(s.extra[0], "abc");
+    }
+    auto end = r->next(s);
+    ASSERT_TRUE(end);
+    EXPECT_FALSE(*end);
+}
+
+TEST(TelemetryCsv, UncommittedWriterLeavesNothing) {
+    const fs::path p = tempDir() / "never.csv";
+    fs::remove(p);
+    {
+        auto w = CsvWriter::create(p, Columns{});
+        ASSERT_TRUE(w);
+        Sample s;
+        ASSERT_TRUE(w->write(s));
+        EXPECT_TRUE(fs::exists(p.string() + ".tmp"));
+    }
+    EXPECT_FALSE(fs::exists(p));
+    EXPECT_FALSE(fs::exists(p.string() + ".tmp"));
+    auto bad = CsvWriter::create(tempDir() / "no-such-dir" / "x.csv", Columns{});
+    ASSERT_FALSE(bad);
+    EXPECT_NE(bad.error().message.find("no-such-dir"), std::string::npos);
+}
+
+TEST(TelemetryCsv, CommitReplacesAnExistingFileWhole) {
+    const fs::path p = tempDir() / "replace.csv";
+    { std::ofstream(p) << "old content\n"; }
+    auto w = CsvWriter::create(p, Columns{});
+    ASSERT_TRUE(w);
+    EXPECT_EQ(slurp(p), "old content\n");  // untouched until commit
+    ASSERT_TRUE(w->commit());
+    EXPECT_EQ(slurp(p), "t_unix_s,eci_x_m,eci_y_m,eci_z_m,mag_x,mag_y,mag_z\n");
+}
+
+TEST(TelemetryCsvBadInput, MissingFileNamesThePath) {
+    auto r = CsvReader::open(tempDir() / "absent.csv", {});
+    ASSERT_FALSE(r);
+    EXPECT_NE(r.error().message.find("absent.csv"), std::string::npos);
+}
+
+TEST(TelemetryCsvBadInput, EmptyFile) {
+    expectError("", "t.csv:1: empty file");
+}
+
+TEST(TelemetryCsvBadInput, MissingColumns) {
+    expectError("t_unix_s,eci_x_m,eci_y_m,mag_x,mag_y,mag_z\n", "t.csv:1: missing column eci_z_m");
+    expectError("t_unix_s,eci_x_m,eci_y_m,eci_z_m,mag_x,mag_y\n", "t.csv:1: missing column mag_z");
+    expectError("eci_x_m,eci_y_m,eci_z_m,mag_x,mag_y,mag_z\n", "t.csv:1: missing time column");
+    expectError("t_unix_s,mag_x,mag_y,mag_z\n", "t.csv:1: missing position columns");
+}
+
+TEST(TelemetryCsvBadInput, MixedFrames) {
+    expectError("t_unix_s,eci_x_m,eci_y_m,eci_z_m,ecef_x_m,ecef_y_m,ecef_z_m,mag_x,mag_y,mag_z\n",
+                "t.csv:1: mixed position frames");
+    expectError("t_unix_s,eci_x_m,eci_y_m,eci_z_m,lat_deg,mag_x,mag_y,mag_z\n",
+                "t.csv:1: mixed position frames");
+}
+
+TEST(TelemetryCsvBadInput, UnknownUnit) {
+    expectError("t_unix_s,eci_x_m,eci_y_m,eci_z_m,mag_x_furlong,mag_y_furlong,mag_z_furlong\n",
+                "t.csv:1: unknown magnetic field unit 'furlong'");
+    auto u = parseMagUnit("gauss");
+    ASSERT_FALSE(u);
+    EXPECT_NE(u.error().message.find("'gauss'"), std::string::npos);
+}
+
+TEST(TelemetryCsvBadInput, DuplicateColumn) {
+    expectError("t_unix_s,eci_x_m,eci_y_m,eci_z_m,mag_x,mag_y,mag_z,mag_x\n",
+                "t.csv:1: duplicate column mag_x");
+}
+
+TEST(TelemetryCsvBadInput, TruncatedRowAtEndOfFile) {
+    expectError(std::string(GOOD) + "102,7000000,2,0,7", "t.csv:4: truncated row");
+}
+
+TEST(TelemetryCsvBadInput, WrongFieldCount) {
+    expectError(std::string(GOOD) + "102,7000000,2,0,7,8\n", "t.csv:4: 6 fields, the header has 7");
+    expectError(std::string(GOOD) + "102,7000000,2,0,7,8,9,10\n",
+                "t.csv:4: 8 fields, the header has 7");
+}
+
+TEST(TelemetryCsvBadInput, TimeNotIncreasing) {
+    expectError(std::string(GOOD) + "101,7000000,2,0,7,8,9\n", "t.csv:4: time not increasing");
+}
+
+TEST(TelemetryCsvBadInput, BadNumbers) {
+    expectError(std::string(GOOD) + "102,7000000,2,0,7,x8,9\n", "t.csv:4: bad mag_y 'x8'");
+    expectError(std::string(GOOD) + "102,,2,0,7,8,9\n", "t.csv:4: bad eci_x_m ''");
+    expectError("time_utc,ecef_x_m,ecef_y_m,ecef_z_m,mag_x,mag_y,mag_z\nyesterday,1,2,3,4,5,6\n",
+                "t.csv:2: bad time_utc 'yesterday'");
+}
+
+TEST(TelemetryCsvBadInput, NonStrictSkipsAndCountsWithLineNumbers) {
+    const std::string text = std::string(GOOD) +
+                             "101.5,7000000,2,0,7,8,9\n"  // good
+                             "101.5,7000000,2,0,7,8,9\n"  // line 5: time not increasing
+                             "102,7000000,2,0,7,8\n"      // line 6: short
+                             "\n"                         // blank: ignored
+                             "103,7000000,2,0,7,8,9";     // no final newline, complete: kept
+    auto r = CsvReader::fromString(text, {}, "t.csv");
+    ASSERT_TRUE(r);
+    auto rows = readAll(*r);
+    ASSERT_EQ(rows.size(), 4u);
+    EXPECT_EQ(rows.back().line, 8u);
+    EXPECT_EQ(r->skippedRows(), 2u);
+    ASSERT_EQ(r->skippedMessages().size(), 2u);
+    EXPECT_NE(r->skippedMessages()[0].find("t.csv:5: time not increasing"), std::string::npos);
+    EXPECT_NE(r->skippedMessages()[1].find("t.csv:6: 6 fields"), std::string::npos);
+}
+
+TEST(TelemetryCsvBadInput, RowLongerThanChunkIsFatal) {
+    ReaderOptions o;
+    o.chunkBytes = 256;
+    const std::string text =
+        std::string(GOOD) + "102,7000000,2,0,7,8," + std::string(400, '9') + "\n";
+    auto r = CsvReader::fromString(text, o, "t.csv");
+    ASSERT_TRUE(r);
+    Sample s;
+    ASSERT_TRUE(r->next(s));
+    ASSERT_TRUE(r->next(s));
+    auto got = r->next(s);
+    ASSERT_FALSE(got);
+    EXPECT_NE(got.error().message.find("t.csv:4: row longer than"), std::string::npos);
+}
+
+TEST(TelemetryCsv, CarriesUnknownColumnsAndCrlf) {
+    auto r = CsvReader::fromString(
+        "t_unix_s,teme_x_m,teme_y_m,teme_z_m,mag_x,mag_y,mag_z,eclipse,hk_mtq_x,comment\r\n"
+        "5,1,2,3,4,5,6,1,,hello\r\n",
+        {});
+    ASSERT_TRUE(r) << r.error().message;
+    EXPECT_EQ(r->columns().frame, PositionFrame::TEME);
+    auto rows = readAll(*r);
+    ASSERT_EQ(rows.size(), 1u);
+    EXPECT_EQ(rows[0].eclipse, 1);
+    ASSERT_EQ(rows[0].hk.size(), 1u);
+    EXPECT_TRUE(std::isnan(rows[0].hk[0]));
+    ASSERT_EQ(rows[0].extra.size(), 1u);
+    EXPECT_EQ(rows[0].extra[0], "hello");
+}
+
+}  // namespace
