@@ -1,0 +1,12 @@
+# magcal_daemon_core: the daemon parts that do not depend on the other modules (configuration,
+# state store, health/sd_notify, orbit input buffer, signals, lifecycle). The magcald executable
+# (composition root) links it together with the lib/, drivers/ and dds/ modules.
+add_library(magcal_daemon_core STATIC
+  config.cpp
+  crc32.cpp
+  file_system.cpp
+  state_store.cpp)
+target_include_directories(magcal_daemon_core PUBLIC ${PROJECT_SOURCE_DIR}/daemon)
+target_link_libraries(magcal_daemon_core PUBLIC magcal_core
+                      PRIVATE tomlplusplus::tomlplusplus PkgConfig::Systemd)
+magcal_warnings(magcal_daemon_core)

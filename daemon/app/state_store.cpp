@@ -1,0 +1,530 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "app/state_store.hpp"
+
+#include <algorithm>
+#include <cstring>
+
+#include "app/bytes.hpp"
+#include "app/crc32.hpp"
+
+namespace magcal::daemon {
+namespace {
+
+constexpr std::uint8_t MAGIC[8] = {'M', 'A', 'G', 'C', 'A', 'L', 'S', 'T'};
+constexpr std::size_t HEADER_SIZE = 32;
+constexpr std::size_t TRAILER_SIZE = 4;
+
+std::uint16_t kindOf(RecordId id) noexcept {
+    return static_cast<std::uint16_t>(id) + 1;
+}
+std::size_t idx(RecordId id) noexcept {
+    return static_cast<std::size_t>(id);
+}
+
+void putSet(ByteWriter& w, const StoredParameterSet& s) {
+    w.u64(s.version);
+    w.u32(s.sensorId);
+    w.str(s.model);
+    for (double v : s.matrix) {
+        w.f64(v);
+    }
+    for (double v : s.offset_S_nT) {
+        w.f64(v);
+    }
+    w.u32(static_cast<std::uint32_t>(s.hk.size()));
+    for (const auto& t : s.hk) {
+        w.u32(t.channel);
+        for (double v : t.coeff_S_nT_per_unit) {
+            w.f64(v);
+        }
+    }
+    w.u32(static_cast<std::uint32_t>(s.sigma.size()));
+    for (double v : s.sigma) {
+        w.f64(v);
+    }
+    w.u8(static_cast<std::uint8_t>(s.origin));
+    w.str(s.reason);
+    w.f64(s.activated_unix_s);
+    w.f64(s.validationRms_nT);
+}
+
+StoredParameterSet getSet(ByteReader& r) {
+    StoredParameterSet s;
+    s.version = r.u64();
+    s.sensorId = r.u32();
+    s.model = r.str();
+    for (double& v : s.matrix) {
+        v = r.f64();
+    }
+    for (double& v : s.offset_S_nT) {
+        v = r.f64();
+    }
+    const std::uint32_t nHk = r.count(4 + 24);
+    for (std::uint32_t i = 0; i < nHk && r.ok(); ++i) {
+        HkTerm t;
+        t.channel = r.u32();
+        for (double& v : t.coeff_S_nT_per_unit) {
+            v = r.f64();
+        }
+        s.hk.push_back(t);
+    }
+    const std::uint32_t nSigma = r.count(8);
+    for (std::uint32_t i = 0; i < nSigma && r.ok(); ++i) {
+        s.sigma.push_back(r.f64());
+    }
+    const std::uint8_t origin = r.u8();
+    s.origin = origin <= static_cast<std::uint8_t>(ParamOrigin::RESTORED)
+                   ? static_cast<ParamOrigin>(origin)
+                   : ParamOrigin::UNKNOWN;
+    s.reason = r.str();
+    s.activated_unix_s = r.f64();
+    s.validationRms_nT = r.f64();
+    return s;
+}
+
+}  // namespace
+
+std::string_view toString(FileFault f) noexcept {
+    switch (f) {
+        case FileFault::NONE:
+            return "ok";
+        case FileFault::MISSING:
+            return "missing";
+        case FileFault::READ_ERROR:
+            return "read error";
+        case FileFault::TRUNCATED:
+            return "truncated";
+        case FileFault::BAD_MAGIC:
+            return "not a state file";
+        case FileFault::BAD_CHECKSUM:
+            return "checksum mismatch";
+        case FileFault::WRONG_VERSION:
+            return "unsupported format version";
+        case FileFault::WRONG_KIND:
+            return "wrong record kind";
+        case FileFault::UNDECODABLE:
+            return "malformed payload";
+    }
+    return "?";
+}
+
+std::string_view toString(LoadOutcome o) noexcept {
+    switch (o) {
+        case LoadOutcome::FRESH:
+            return "fresh";
+        case LoadOutcome::PRIMARY:
+            return "loaded";
+        case LoadOutcome::FELL_BACK:
+            return "fell back to .prev";
+        case LoadOutcome::NO_GOOD_COPY:
+            return "no good copy";
+    }
+    return "?";
+}
+
+std::vector<std::uint8_t> encodeStateFile(std::uint16_t formatVersion, std::uint16_t kind,
+                                          std::uint64_t generation,
+                                          std::span<const std::uint8_t> payload) {
+    ByteWriter w;
+    w.raw(MAGIC);
+    w.u16(formatVersion);
+    w.u16(kind);
+    w.u32(0);
+    w.u64(generation);
+    w.u64(payload.size());
+    w.raw(payload);
+    w.u32(crc32(w.data()));
+    return w.take();
+}
+
+FileFault checkStateFile(std::span<const std::uint8_t> file, std::uint16_t expectedKind,
+                         std::span<const std::uint8_t>& payload, std::uint64_t& generation) {
+    if (file.size() < HEADER_SIZE + TRAILER_SIZE) {
+        return file.size() >= sizeof MAGIC && std::memcmp(file.data(), MAGIC, sizeof MAGIC) != 0
+                   ? FileFault::BAD_MAGIC
+                   : FileFault::TRUNCATED;
+    }
+    if (std::memcmp(file.data(), MAGIC, sizeof MAGIC) != 0) {
+        return FileFault::BAD_MAGIC;
+    }
+    ByteReader h(file.subspan(sizeof MAGIC, HEADER_SIZE - sizeof MAGIC));
+    const std::uint16_t version = h.u16();
+    const std::uint16_t kind = h.u16();
+    (void)h.u32();
+    const std::uint64_t gen = h.u64();
+    const std::uint64_t len = h.u64();
+    const std::size_t available = file.size() - HEADER_SIZE - TRAILER_SIZE;
+    if (len > available) {
+        return FileFault::TRUNCATED;
+    }
+    if (len < available) {
+        // Trailing garbage, or a length field hit by a bit flip: the CRC would be misplaced.
+        return FileFault::BAD_CHECKSUM;
+    }
+    const std::size_t body = HEADER_SIZE + static_cast<std::size_t>(len);
+    ByteReader t(file.subspan(body, TRAILER_SIZE));
+    if (crc32(file.first(body)) != t.u32()) {
+        return FileFault::BAD_CHECKSUM;
+    }
+    if (version != StateStore::FORMAT_VERSION) {
+        return FileFault::WRONG_VERSION;
+    }
+    if (kind != expectedKind) {
+        return FileFault::WRONG_KIND;
+    }
+    payload = file.subspan(HEADER_SIZE, static_cast<std::size_t>(len));
+    generation = gen;
+    return FileFault::NONE;
+}
+
+StateStore::StateStore(FileSystem& fs, StoreOptions options)
+    : m_fs(fs), m_options(std::move(options)) {
+    m_options.historyLen = std::max<std::size_t>(m_options.historyLen, 1);
+    m_options.commandHistoryLen = std::max<std::size_t>(m_options.commandHistoryLen, 1);
+}
+
+std::string_view StateStore::fileName(RecordId id) noexcept {
+    switch (id) {
+        case RecordId::PARAMS:
+            return "params.bin";
+        case RecordId::ESTIMATORS:
+            return "estimators.bin";
+        case RecordId::COMMANDS:
+            return "commands.bin";
+    }
+    return "unknown.bin";
+}
+
+std::string StateStore::path(RecordId id, std::string_view suffix) const {
+    return m_options.dir + "/" + std::string(fileName(id)) + std::string(suffix);
+}
+
+bool StateStore::open() {
+    bool clean = true;
+    if (auto made = m_fs.makeDirs(m_options.dir); !made) {
+        clean = false;
+        for (auto& s : m_status) {
+            s.lastError = made.error().message;
+        }
+    }
+    for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
+        const auto id = static_cast<RecordId>(i);
+        load(id);
+        const auto& s = m_status[i];
+        clean = clean && (s.outcome == LoadOutcome::PRIMARY || s.outcome == LoadOutcome::FRESH) &&
+                s.primaryFault != FileFault::READ_ERROR;
+        (void)m_fs.remove(path(id, ".tmp"));  // a stale temp file from an interrupted write
+    }
+    return clean;
+}
+
+void StateStore::load(RecordId id) {
+    auto& st = m_status[idx(id)];
+    clear(id);
+    const auto tryCopy = [&](std::string_view suffix, std::uint64_t& gen) -> FileFault {
+        auto bytes = m_fs.readFile(path(id, suffix));
+        if (!bytes) {
+            if (bytes.error().code == ErrorCode::NOT_FOUND) {
+                return FileFault::MISSING;
+            }
+            st.lastError = bytes.error().message;
+            return FileFault::READ_ERROR;
+        }
+        std::span<const std::uint8_t> payload;
+        const FileFault f = checkStateFile(*bytes, kindOf(id), payload, gen);
+        if (f != FileFault::NONE) {
+            return f;
+        }
+        if (!decode(id, payload)) {
+            clear(id);
+            return FileFault::UNDECODABLE;
+        }
+        return FileFault::NONE;
+    };
+    std::uint64_t gen = 0;
+    st.primaryFault = tryCopy("", gen);
+    m_primaryGood[idx(id)] = st.primaryFault == FileFault::NONE;
+    if (st.primaryFault == FileFault::NONE) {
+        st.outcome = LoadOutcome::PRIMARY;
+        st.prevFault = FileFault::NONE;  // not checked: not needed
+        st.generation = gen;
+        return;
+    }
+    st.prevFault = tryCopy(".prev", gen);
+    if (st.prevFault == FileFault::NONE) {
+        st.outcome = LoadOutcome::FELL_BACK;
+        st.generation = gen;
+    } else if (st.primaryFault == FileFault::MISSING && st.prevFault == FileFault::MISSING) {
+        st.outcome = LoadOutcome::FRESH;
+    } else {
+        st.outcome = LoadOutcome::NO_GOOD_COPY;
+    }
+}
+
+void StateStore::clear(RecordId id) {
+    switch (id) {
+        case RecordId::PARAMS:
+            m_active.reset();
+            m_candidate.reset();
+            m_history.clear();
+            break;
+        case RecordId::ESTIMATORS:
+            m_estimators.clear();
+            break;
+        case RecordId::COMMANDS:
+            m_commands.clear();
+            break;
+    }
+}
+
+std::vector<std::uint8_t> StateStore::encode(RecordId id) const {
+    ByteWriter w;
+    switch (id) {
+        case RecordId::PARAMS:
+            w.boolean(m_active.has_value());
+            if (m_active) {
+                putSet(w, *m_active);
+            }
+            w.boolean(m_candidate.has_value());
+            if (m_candidate) {
+                putSet(w, *m_candidate);
+            }
+            w.u32(static_cast<std::uint32_t>(m_history.size()));
+            for (const auto& s : m_history) {
+                putSet(w, s);
+            }
+            break;
+        case RecordId::ESTIMATORS:
+            w.u32(static_cast<std::uint32_t>(m_estimators.size()));
+            for (const auto& b : m_estimators) {
+                w.str(b.name);
+                w.u32(b.schemaVersion);
+                w.bytes(b.data);
+            }
+            break;
+        case RecordId::COMMANDS:
+            w.u32(static_cast<std::uint32_t>(m_commands.size()));
+            for (const auto& c : m_commands) {
+                w.u64(c.commandId);
+                w.str(c.kind);
+                w.boolean(c.accepted);
+                w.u32(c.reasonCode);
+                w.str(c.message);
+                w.u64(c.paramVersion);
+                w.f64(c.time_unix_s);
+            }
+            break;
+    }
+    return w.take();
+}
+
+bool StateStore::decode(RecordId id, std::span<const std::uint8_t> payload) {
+    ByteReader r(payload);
+    switch (id) {
+        case RecordId::PARAMS: {
+            if (r.boolean()) {
+                m_active = getSet(r);
+            }
+            if (r.boolean()) {
+                m_candidate = getSet(r);
+            }
+            const std::uint32_t n = r.count(64);
+            for (std::uint32_t i = 0; i < n && r.ok(); ++i) {
+                m_history.push_back(getSet(r));
+            }
+            while (m_history.size() > m_options.historyLen) {
+                m_history.pop_back();
+            }
+            break;
+        }
+        case RecordId::ESTIMATORS: {
+            const std::uint32_t n = r.count(12);
+            for (std::uint32_t i = 0; i < n && r.ok(); ++i) {
+                EstimatorBlob b;
+                b.name = r.str();
+                b.schemaVersion = r.u32();
+                b.data = r.bytes();
+                m_estimators.push_back(std::move(b));
+            }
+            break;
+        }
+        case RecordId::COMMANDS: {
+            const std::uint32_t n = r.count(33);
+            for (std::uint32_t i = 0; i < n && r.ok(); ++i) {
+                CommandRecord c;
+                c.commandId = r.u64();
+                c.kind = r.str();
+                c.accepted = r.boolean();
+                c.reasonCode = r.u32();
+                c.message = r.str();
+                c.paramVersion = r.u64();
+                c.time_unix_s = r.f64();
+                m_commands.push_back(std::move(c));
+            }
+            while (m_commands.size() > m_options.commandHistoryLen) {
+                m_commands.pop_front();
+            }
+            break;
+        }
+    }
+    return r.finished();
+}
+
+Result<void> StateStore::persist(RecordId id, double now_s, bool ignoreBackoff) {
+    auto& st = m_status[idx(id)];
+    if (st.dirty && !ignoreBackoff && now_s < st.nextRetry_s) {
+        return fail(ErrorCode::IO_ERROR,
+                    std::string(fileName(id)) + " not written: storage failing (" + st.lastError +
+                        "); next retry in " + std::to_string(st.nextRetry_s - now_s) + " s");
+    }
+    const auto failed = [&](const Error& e) -> Result<void> {
+        st.dirty = true;
+        ++st.failedWrites;
+        double delay = m_options.retryInitial_s;
+        for (std::uint32_t i = 1; i < st.failedWrites && delay < m_options.retryMax_s; ++i) {
+            delay *= 2.0;
+        }
+        st.nextRetry_s = now_s + std::min(delay, m_options.retryMax_s);
+        st.lastError = e.message;
+        return tl::unexpected<Error>(e);
+    };
+    if (auto r = m_fs.makeDirs(m_options.dir); !r) {
+        return failed(r.error());
+    }
+    const auto payload = encode(id);
+    const auto file = encodeStateFile(FORMAT_VERSION, kindOf(id), st.generation + 1, payload);
+    const std::string cur = path(id, "");
+    const std::string tmp = path(id, ".tmp");
+    if (auto r = m_fs.writeFileSynced(tmp, file); !r) {
+        (void)m_fs.remove(tmp);
+        return failed(r.error());
+    }
+    if (m_primaryGood[idx(id)]) {
+        // Keep the last good generation; a known-bad primary is simply overwritten so that it
+        // never replaces a good .prev.
+        if (auto r = m_fs.rename(cur, path(id, ".prev"));
+            !r && r.error().code != ErrorCode::NOT_FOUND) {
+            return failed(r.error());
+        }
+    }
+    if (auto r = m_fs.rename(tmp, cur); !r) {
+        m_primaryGood[idx(id)] = false;
+        return failed(r.error());
+    }
+    m_primaryGood[idx(id)] = true;
+    if (auto r = m_fs.syncDir(m_options.dir); !r) {
+        return failed(r.error());
+    }
+    st.generation += 1;
+    st.dirty = false;
+    st.failedWrites = 0;
+    st.nextRetry_s = 0.0;
+    st.lastError.clear();
+    return {};
+}
+
+Result<void> StateStore::activate(StoredParameterSet set, double now_s) {
+    if (m_active) {
+        m_history.push_front(std::move(*m_active));
+        while (m_history.size() > m_options.historyLen) {
+            m_history.pop_back();
+        }
+    }
+    m_active = std::move(set);
+    return persist(RecordId::PARAMS, now_s, false);
+}
+
+Result<void> StateStore::revertTo(std::size_t index, double now_s) {
+    if (index >= m_history.size()) {
+        return fail(ErrorCode::INVALID_ARGUMENT, "no parameter set " + std::to_string(index) +
+                                                     " in a history of " +
+                                                     std::to_string(m_history.size()));
+    }
+    StoredParameterSet target = m_history[index];
+    m_history.erase(m_history.begin() + static_cast<std::ptrdiff_t>(index));
+    return activate(std::move(target), now_s);
+}
+
+Result<void> StateStore::setCandidate(std::optional<StoredParameterSet> set, double now_s) {
+    m_candidate = std::move(set);
+    return persist(RecordId::PARAMS, now_s, false);
+}
+
+Result<void> StateStore::saveEstimators(std::vector<EstimatorBlob> blobs, double now_s) {
+    m_estimators = std::move(blobs);
+    return persist(RecordId::ESTIMATORS, now_s, false);
+}
+
+const CommandRecord* StateStore::findCommand(std::uint64_t commandId) const noexcept {
+    for (const auto& c : m_commands) {
+        if (c.commandId == commandId) {
+            return &c;
+        }
+    }
+    return nullptr;
+}
+
+Result<void> StateStore::recordCommand(CommandRecord record, double now_s) {
+    m_commands.push_back(std::move(record));
+    while (m_commands.size() > m_options.commandHistoryLen) {
+        m_commands.pop_front();
+    }
+    return persist(RecordId::COMMANDS, now_s, false);
+}
+
+bool StateStore::service(double now_s) {
+    bool clean = true;
+    for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
+        if (m_status[i].dirty && now_s >= m_status[i].nextRetry_s) {
+            (void)persist(static_cast<RecordId>(i), now_s, false);
+        }
+        clean = clean && !m_status[i].dirty;
+    }
+    return clean;
+}
+
+bool StateStore::flush(double now_s) {
+    bool clean = true;
+    for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
+        if (m_status[i].dirty) {
+            (void)persist(static_cast<RecordId>(i), now_s, true);
+        }
+        clean = clean && !m_status[i].dirty;
+    }
+    return clean;
+}
+
+const RecordStatus& StateStore::status(RecordId id) const noexcept {
+    return m_status[idx(id)];
+}
+
+bool StateStore::corruptionDetected() const noexcept {
+    return std::any_of(m_status.begin(), m_status.end(), [](const RecordStatus& s) {
+        return s.outcome == LoadOutcome::FELL_BACK || s.outcome == LoadOutcome::NO_GOOD_COPY;
+    });
+}
+
+bool StateStore::storageFailing() const noexcept {
+    return std::any_of(m_status.begin(), m_status.end(),
+                       [](const RecordStatus& s) { return s.dirty; });
+}
+
+std::string StateStore::summary() const {
+    std::string out;
+    for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
+        const auto& s = m_status[i];
+        const auto name = fileName(static_cast<RecordId>(i));
+        if (s.outcome == LoadOutcome::FELL_BACK || s.outcome == LoadOutcome::NO_GOOD_COPY) {
+            out += (out.empty() ? "" : "; ") + std::string(name) + " " +
+                   std::string(toString(s.outcome)) + " (" + std::string(toString(s.primaryFault)) +
+                   ")";
+        }
+        if (s.dirty) {
+            out +=
+                (out.empty() ? "" : "; ") + std::string(name) + " not saved (" + s.lastError + ")";
+        }
+    }
+    return out.empty() ? "state ok" : "state: " + out;
+}
+
+}  // namespace magcal::daemon

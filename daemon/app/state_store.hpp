@@ -1,0 +1,215 @@
+// SPDX-License-Identifier: Apache-2.0
+#pragma once
+/// @file state_store.hpp
+/// @brief Persistent daemon state: the active parameter set (and a candidate), a history of the
+/// last N sets, the estimators' opaque state and the command history (for idempotency).
+///
+/// Three records, each its own file in the state directory: `params.bin`, `estimators.bin`,
+/// `commands.bin`. Every file is
+///
+///     "MAGCALST" | u16 format version | u16 record kind | u32 0 | u64 generation |
+///     u64 payload length | payload | u32 CRC-32 of everything before it        (little-endian)
+///
+/// Writes are atomic: write `<name>.tmp`, fsync it, rename the current file (if it is known to be
+/// good) to `<name>.prev`, rename the temp file over `<name>`, fsync the directory. A load tries
+/// `<name>`, then `<name>.prev`; a fallback or a file that cannot be used sets a status flag. If
+/// neither copy is good the record is empty and `outcome == NO_GOOD_COPY`: the composition root
+/// then uses the configured (factory) set, never nothing.
+///
+/// Storage failures are values: a failed write keeps the new state in memory, marks the record
+/// dirty and schedules a retry with exponential backoff (`service(now)`); the daemon keeps
+/// running. Not real-time (allocates, does I/O): call it from the control path, not per sample.
+
+#include <array>
+#include <cstdint>
+#include <deque>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "app/file_system.hpp"
+#include "core/result.hpp"
+
+namespace magcal::daemon {
+
+/// Where a parameter set came from (mirrors idl ParamOrigin).
+enum class ParamOrigin : std::uint8_t { UNKNOWN, FACTORY, GROUND, LEARNED, RESTORED };
+
+/// One hard-iron term driven by a housekeeping channel.
+struct HkTerm {
+    std::uint32_t channel{0};                     ///< idl HkChannel value
+    std::array<double, 3> coeff_S_nT_per_unit{};  ///< [nT per channel unit], sensor frame
+    bool operator==(const HkTerm&) const = default;
+};
+
+/// A parameter set as persisted: B_C = M·(B_M − o − Σ c_k·h_k), sensor frame.
+struct StoredParameterSet {
+    std::uint64_t version{0};   ///< monotonically increasing per sensor
+    std::uint32_t sensorId{0};  ///< the params topic key
+    std::string model;          ///< "bias" | "diag" | "sym" (+hk)
+    std::array<double, 9> matrix{1, 0, 0, 0, 1, 0, 0, 0, 1};  ///< M, row-major [-]
+    std::array<double, 3> offset_S_nT{};                      ///< o [nT]
+    std::vector<HkTerm> hk;                                   ///< housekeeping terms
+    std::vector<double> sigma;  ///< 1σ in the same layout; empty if not estimated
+    ParamOrigin origin{ParamOrigin::UNKNOWN};
+    std::string reason;            ///< why it became active (e.g. "validation improved")
+    double activated_unix_s{0.0};  ///< [s] UTC when it became active / was stored
+    double validationRms_nT{0.0};  ///< [nT] held-out RMS residual when stored; NaN if none
+    bool operator==(const StoredParameterSet&) const = default;
+};
+
+/// One estimator's state, opaque to the store. The estimator owns `schemaVersion`: on load a
+/// blob whose version it does not understand must be discarded by the estimator (start fresh).
+struct EstimatorBlob {
+    std::string name;                ///< e.g. "sgd", "rls"
+    std::uint32_t schemaVersion{0};  ///< the estimator's own format version
+    std::vector<std::uint8_t> data;  ///< encoded with ByteWriter (app/bytes.hpp) or anything
+    bool operator==(const EstimatorBlob&) const = default;
+};
+
+/// One executed command, kept so a repeated command id gets the first ack again.
+struct CommandRecord {
+    std::uint64_t commandId{0};
+    std::string kind;  ///< e.g. "activate"
+    bool accepted{false};
+    std::uint32_t reasonCode{0};  ///< idl AckReason value
+    std::string message;          ///< the ack text
+    std::uint64_t paramVersion{0};
+    double time_unix_s{0.0};
+    bool operator==(const CommandRecord&) const = default;
+};
+
+/// The three records.
+enum class RecordId : std::uint8_t { PARAMS = 0, ESTIMATORS = 1, COMMANDS = 2 };
+inline constexpr std::size_t RECORD_COUNT = 3;
+
+/// What is wrong with one file copy.
+enum class FileFault : std::uint8_t {
+    NONE,           ///< good
+    MISSING,        ///< no such file
+    READ_ERROR,     ///< the OS refused to read it
+    TRUNCATED,      ///< shorter than its header says (or than a header)
+    BAD_MAGIC,      ///< not a magcal state file
+    BAD_CHECKSUM,   ///< CRC mismatch (bit flip, torn write)
+    WRONG_VERSION,  ///< a format version this build does not read
+    WRONG_KIND,     ///< a different record's file
+    UNDECODABLE,    ///< checksum fine, payload malformed
+};
+std::string_view toString(FileFault f) noexcept;
+
+/// Which copy a record was loaded from.
+enum class LoadOutcome : std::uint8_t {
+    FRESH,         ///< neither file exists (first start): empty, no flag
+    PRIMARY,       ///< the current file
+    FELL_BACK,     ///< the current file was unusable; the `.prev` copy was used
+    NO_GOOD_COPY,  ///< a file exists but neither copy is usable: empty record
+};
+std::string_view toString(LoadOutcome o) noexcept;
+
+/// Health of one record.
+struct RecordStatus {
+    LoadOutcome outcome{LoadOutcome::FRESH};
+    FileFault primaryFault{FileFault::MISSING};
+    FileFault prevFault{FileFault::MISSING};
+    std::uint64_t generation{0};    ///< of the last good write or load
+    bool dirty{false};              ///< memory is newer than disk (a write failed)
+    std::uint32_t failedWrites{0};  ///< consecutive failures
+    double nextRetry_s{0.0};        ///< [s] monotonic time of the next retry when dirty
+    std::string lastError;          ///< message of the last failure; empty when healthy
+};
+
+/// Limits and retry policy.
+struct StoreOptions {
+    std::string dir;                     ///< state directory (created if missing)
+    std::size_t historyLen{16};          ///< parameter sets kept besides the active one
+    std::size_t commandHistoryLen{256};  ///< commands remembered
+    double retryInitial_s{1.0};          ///< [s] first retry delay after a failed write
+    double retryMax_s{60.0};             ///< [s] cap of the doubling delay
+};
+
+/// The state store. Single-threaded: own it from the control thread.
+class StateStore {
+public:
+    /// No I/O here. `fs` must outlive the store.
+    StateStore(FileSystem& fs, StoreOptions options);
+
+    /// Create the directory and load every record (with fallback). Never fails: what went wrong
+    /// is in `status()`. Returns true when every record was loaded from its primary file or was
+    /// fresh (no corruption, no I/O error).
+    bool open();
+
+    // --- parameter sets
+    const std::optional<StoredParameterSet>& active() const noexcept { return m_active; }
+    const std::optional<StoredParameterSet>& candidate() const noexcept { return m_candidate; }
+    /// Previously active sets, newest first, at most historyLen.
+    const std::deque<StoredParameterSet>& history() const noexcept { return m_history; }
+    /// Make `set` active; the previous active set goes to the front of the history. Persisted
+    /// at once (unless in backoff); the in-memory state changes even if the write fails.
+    /// @param[in] now_s [s] monotonic time, for the retry schedule
+    Result<void> activate(StoredParameterSet set, double now_s);
+    /// Make history()[index] active again (revert); the current one goes to the history.
+    Result<void> revertTo(std::size_t index, double now_s);
+    /// Store (or clear) the candidate set waiting for approval.
+    Result<void> setCandidate(std::optional<StoredParameterSet> set, double now_s);
+
+    // --- estimator state
+    const std::vector<EstimatorBlob>& estimators() const noexcept { return m_estimators; }
+    Result<void> saveEstimators(std::vector<EstimatorBlob> blobs, double now_s);
+
+    // --- command history
+    /// The earlier record of this command id, or nullptr.
+    const CommandRecord* findCommand(std::uint64_t commandId) const noexcept;
+    /// Remember a command (oldest dropped beyond commandHistoryLen) and persist.
+    Result<void> recordCommand(CommandRecord record, double now_s);
+    const std::deque<CommandRecord>& commands() const noexcept { return m_commands; }
+
+    // --- persistence health
+    /// Retry dirty records whose backoff has expired. Returns true when nothing is dirty after.
+    bool service(double now_s);
+    /// Write every dirty record now, ignoring the backoff (at shutdown). True if all clean.
+    bool flush(double now_s);
+    const RecordStatus& status(RecordId id) const noexcept;
+    /// Any record fell back or has no good copy (the status flag for magcal/status).
+    bool corruptionDetected() const noexcept;
+    /// Any record is dirty (storage failing).
+    bool storageFailing() const noexcept;
+    /// One line for STATUS= / logs, e.g. "state ok" or "state: params fell back to .prev (...)".
+    std::string summary() const;
+
+    const StoreOptions& options() const noexcept { return m_options; }
+
+    /// File name of a record ("params.bin", ...).
+    static std::string_view fileName(RecordId id) noexcept;
+    /// The current file format version.
+    static constexpr std::uint16_t FORMAT_VERSION = 1;
+
+private:
+    std::vector<std::uint8_t> encode(RecordId id) const;
+    bool decode(RecordId id, std::span<const std::uint8_t> payload);
+    void clear(RecordId id);
+    Result<void> persist(RecordId id, double now_s, bool ignoreBackoff);
+    std::string path(RecordId id, std::string_view suffix) const;
+    void load(RecordId id);
+
+    FileSystem& m_fs;
+    StoreOptions m_options;
+    std::optional<StoredParameterSet> m_active;
+    std::optional<StoredParameterSet> m_candidate;
+    std::deque<StoredParameterSet> m_history;
+    std::vector<EstimatorBlob> m_estimators;
+    std::deque<CommandRecord> m_commands;
+    std::array<RecordStatus, RECORD_COUNT> m_status{};
+    std::array<bool, RECORD_COUNT> m_primaryGood{};  ///< the on-disk primary is a good copy
+};
+
+/// Encode a whole state file (header + payload + CRC). Exposed for tests and tools.
+std::vector<std::uint8_t> encodeStateFile(std::uint16_t formatVersion, std::uint16_t kind,
+                                          std::uint64_t generation,
+                                          std::span<const std::uint8_t> payload);
+
+/// Check a state file; on success `payload` and `generation` are set.
+FileFault checkStateFile(std::span<const std::uint8_t> file, std::uint16_t expectedKind,
+                         std::span<const std::uint8_t>& payload, std::uint64_t& generation);
+
+}  // namespace magcal::daemon

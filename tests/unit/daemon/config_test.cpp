@@ -1,0 +1,285 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "app/config.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+namespace magcal::daemon {
+namespace {
+
+std::string parseError(std::string_view text) {
+    auto r = parseConfig(text, "test.toml");
+    EXPECT_FALSE(r.has_value()) << "expected an error for:\n" << text;
+    return r ? std::string{} : r.error().message;
+}
+
+TEST(ConfigSchema, EveryKeyHasTypeUnitRangeDefaultAndDescription) {
+    std::set<std::string> keys;
+    ASSERT_FALSE(configSchema().empty());
+    for (const auto& spec : configSchema()) {
+        SCOPED_TRACE(spec.key());
+        EXPECT_TRUE(keys.insert(spec.key()).second) << "duplicate key";
+        EXPECT_FALSE(spec.unit.empty());
+        EXPECT_GT(spec.description.size(), 10U);
+        EXPECT_EQ(spec.description.find('\n'), std::string_view::npos) << "one line";
+        if (spec.type == ValueType::INT || spec.type == ValueType::FLOAT) {
+            EXPECT_LT(spec.min, spec.max);
+        }
+        // The default type matches the key's type.
+        switch (spec.type) {
+            case ValueType::BOOL:
+                EXPECT_TRUE(std::holds_alternative<bool>(spec.defaultValue));
+                break;
+            case ValueType::INT:
+                EXPECT_TRUE(std::holds_alternative<std::int64_t>(spec.defaultValue));
+                break;
+            case ValueType::FLOAT:
+                EXPECT_TRUE(std::holds_alternative<double>(spec.defaultValue));
+                break;
+            case ValueType::STRING:
+                EXPECT_TRUE(std::holds_alternative<std::string_view>(spec.defaultValue));
+                break;
+            case ValueType::STRING_LIST:
+                EXPECT_TRUE(
+                    std::holds_alternative<std::span<const std::string_view>>(spec.defaultValue));
+                break;
+        }
+    }
+    for (const char* required : {"sensor.driver",
+                                 "sensor.spi_device",
+                                 "sensor.spi_mode",
+                                 "sensor.speed_hz",
+                                 "sensor.drdy_chip",
+                                 "sensor.drdy_line",
+                                 "sensor.cycle_count",
+                                 "sensor.tmrc",
+                                 "sim.scenario",
+                                 "sim.speed",
+                                 "sim.seed",
+                                 "field.model",
+                                 "field.model_dir",
+                                 "frames.dut1_s",
+                                 "frames.xp_arcsec",
+                                 "frames.yp_arcsec",
+                                 "frames.pn_refresh_s",
+                                 "orbit.staleness_limit_s",
+                                 "calibration.model",
+                                 "calibration.estimators",
+                                 "calibration.holdout_every",
+                                 "policy.mode",
+                                 "policy.gain_min",
+                                 "policy.gain_max",
+                                 "policy.off_diagonal_max",
+                                 "policy.offset_max_nT",
+                                 "policy.rollback_margin",
+                                 "state.dir",
+                                 "state.history_len",
+                                 "dds.domain",
+                                 "dds.config_file",
+                                 "dds.sensor_id",
+                                 "realtime.sched_fifo",
+                                 "realtime.priority",
+                                 "realtime.mlockall",
+                                 "log.level"}) {
+        EXPECT_NE(findParam(required), nullptr) << required;
+    }
+}
+
+TEST(ConfigSchema, DefaultsAreValidAndMatchTheIssue) {
+    const Config cfg = defaultConfig();
+    ASSERT_TRUE(validateConfig(cfg).has_value()) << validateConfig(cfg).error().message;
+    EXPECT_EQ(cfg.sensor.driver, "emulator");
+    EXPECT_EQ(cfg.sensor.cycleCount, 200);
+    EXPECT_EQ(cfg.sensor.tmrc, 0x95);
+    EXPECT_DOUBLE_EQ(cfg.policy.gainMin, 0.5);
+    EXPECT_DOUBLE_EQ(cfg.policy.gainMax, 2.0);
+    EXPECT_DOUBLE_EQ(cfg.policy.offDiagMax, 0.2);
+    EXPECT_DOUBLE_EQ(cfg.policy.offsetMax_nT, 200'000.0);
+    EXPECT_EQ(cfg.calibration.estimators, (std::vector<std::string>{"sgd", "rls"}));
+    EXPECT_DOUBLE_EQ(cfg.calibration.sgdRateGain, 1e-11);
+    EXPECT_DOUBLE_EQ(cfg.calibration.sgdRateBias, 1e-2);
+    EXPECT_EQ(cfg.log.level, "info");
+}
+
+TEST(ConfigParse, EmptyFileGivesDefaults) {
+    auto r = parseConfig("", "empty.toml");
+    ASSERT_TRUE(r.has_value()) << r.error().message;
+    EXPECT_TRUE(diffConfig(*r, defaultConfig()).changed.empty());
+}
+
+TEST(ConfigParse, ReadsEveryTypeAndKeepsOtherDefaults) {
+    auto r = parseConfig(R"(
+[sensor]
+driver = "rm3100"
+spi_device = "/dev/spidev1.0"
+spi_mode = 3
+speed_hz = 2000000
+drdy_timeout_s = 1        # an integer is accepted for a float key
+[calibration]
+estimators = ["sgd-pre", "ekf"]
+[dds]
+publish_raw = false
+[policy]
+gain_max = 1.5
+)",
+                         "t.toml");
+    ASSERT_TRUE(r.has_value()) << r.error().message;
+    EXPECT_EQ(r->sensor.driver, "rm3100");
+    EXPECT_EQ(r->sensor.spiDevice, "/dev/spidev1.0");
+    EXPECT_EQ(r->sensor.spiMode, 3);
+    EXPECT_EQ(r->sensor.speed_hz, 2'000'000);
+    EXPECT_DOUBLE_EQ(r->sensor.drdyTimeout_s, 1.0);
+    EXPECT_EQ(r->calibration.estimators, (std::vector<std::string>{"sgd-pre", "ekf"}));
+    EXPECT_FALSE(r->dds.publishRaw);
+    EXPECT_DOUBLE_EQ(r->policy.gainMax, 1.5);
+    EXPECT_EQ(r->sensor.cycleCount, 200);  // untouched default
+    const auto diff = diffConfig(defaultConfig(), *r);
+    EXPECT_EQ(diff.changed.size(), 8U);
+}
+
+TEST(ConfigParse, OutOfRangeNamesKeyValueRangeFileAndLine) {
+    const auto msg = parseError("[sensor]\n\nspeed_hz = 50000000\n");
+    EXPECT_NE(msg.find("test.toml:3"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("sensor.speed_hz"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("50000000"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("[10000, 8000000] Hz"), std::string::npos) << msg;
+}
+
+TEST(ConfigParse, FloatOutOfRangeAndNonFiniteAreRejected) {
+    auto msg = parseError("[policy]\ngain_min = -1.0\n");
+    EXPECT_NE(msg.find("policy.gain_min = -1.0"), std::string::npos) << msg;
+    msg = parseError("[sim]\nspeed = nan\n");
+    EXPECT_NE(msg.find("sim.speed"), std::string::npos) << msg;
+    msg = parseError("[frames]\ndut1_s = inf\n");
+    EXPECT_NE(msg.find("frames.dut1_s"), std::string::npos) << msg;
+}
+
+TEST(ConfigParse, BadChoiceListsTheAllowedValues) {
+    auto msg = parseError("[policy]\nmode = \"yolo\"\n");
+    EXPECT_NE(msg.find("policy.mode = \"yolo\""), std::string::npos) << msg;
+    EXPECT_NE(msg.find("auto, manual, frozen"), std::string::npos) << msg;
+    msg = parseError("[sensor]\nspi_mode = 1\n");
+    EXPECT_NE(msg.find("sensor.spi_mode = 1"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("one of: 0, 3"), std::string::npos) << msg;
+    msg = parseError("[calibration]\nestimators = [\"sgd\", \"magic\"]\n");
+    EXPECT_NE(msg.find("\"magic\""), std::string::npos) << msg;
+    msg = parseError("[calibration]\nestimators = [\"sgd\", \"sgd\"]\n");
+    EXPECT_NE(msg.find("twice"), std::string::npos) << msg;
+}
+
+TEST(ConfigParse, UnknownKeysAndSectionsAreErrors) {
+    auto msg = parseError("[sensor]\nspeed_hzz = 1000000\n");
+    EXPECT_NE(msg.find("unknown key sensor.speed_hzz"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("test.toml:2"), std::string::npos) << msg;
+    msg = parseError("[sensorr]\ndriver = \"emulator\"\n");
+    EXPECT_NE(msg.find("unknown section [sensorr]"), std::string::npos) << msg;
+    msg = parseError("top_level = 1\n");
+    EXPECT_NE(msg.find("top_level"), std::string::npos) << msg;
+}
+
+TEST(ConfigParse, WrongTypeNamesBothTypes) {
+    auto msg = parseError("[sensor]\nspeed_hz = \"fast\"\n");
+    EXPECT_NE(msg.find("sensor.speed_hz must be an integer, not a string"), std::string::npos)
+        << msg;
+    msg = parseError("[sensor]\ncycle_count = 200.5\n");
+    EXPECT_NE(msg.find("must be an integer, not a float"), std::string::npos) << msg;
+    msg = parseError("[dds]\npublish_raw = 1\n");
+    EXPECT_NE(msg.find("dds.publish_raw must be a boolean"), std::string::npos) << msg;
+    msg = parseError("[calibration]\nestimators = \"sgd\"\n");
+    EXPECT_NE(msg.find("an array of strings"), std::string::npos) << msg;
+}
+
+TEST(ConfigParse, SyntaxErrorNamesFileAndLine) {
+    auto r = parseConfig("[sensor]\ndriver = \n", "broken.toml");
+    ASSERT_FALSE(r.has_value());
+    EXPECT_EQ(r.error().code, ErrorCode::CORRUPT);
+    EXPECT_NE(r.error().message.find("broken.toml:2"), std::string::npos) << r.error().message;
+}
+
+TEST(ConfigParse, CrossKeyRulesAreChecked) {
+    auto msg = parseError("[policy]\ngain_min = 1.5\ngain_max = 1.2\n");
+    EXPECT_NE(msg.find("policy.gain_min"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("policy.gain_max"), std::string::npos) << msg;
+    msg = parseError("[sensor]\ndriver = \"rm3100\"\nspi_device = \"\"\n");
+    EXPECT_NE(msg.find("sensor.spi_device"), std::string::npos) << msg;
+}
+
+TEST(ConfigDump, IsValidTomlThatParsesBackToTheDefaults) {
+    const std::string dump = dumpConfig(defaultConfig());
+    auto r = parseConfig(dump, "dump.toml");
+    ASSERT_TRUE(r.has_value()) << r.error().message << "\n" << dump;
+    EXPECT_TRUE(diffConfig(*r, defaultConfig()).changed.empty());
+    // Every key appears, with a comment giving the unit and the range.
+    for (const auto& spec : configSchema()) {
+        const std::string line = "\n" + std::string(spec.name) + " = ";
+        EXPECT_NE(dump.find(line), std::string::npos) << spec.key();
+    }
+    EXPECT_NE(dump.find("# unit: Hz; allowed: [10000, 8000000] Hz"), std::string::npos);
+    EXPECT_NE(dump.find("[policy]"), std::string::npos);
+    EXPECT_NE(dump.find("sgd_rate_gain = 1e-11"), std::string::npos) << dump;
+}
+
+TEST(ConfigDump, RoundTripsNonDefaultValues) {
+    Config cfg = defaultConfig();
+    cfg.sim.scenario = "quote\"and\\backslash";
+    cfg.frames.dut1_s = -0.123456789012345;
+    cfg.calibration.estimators = {"ekf"};
+    cfg.realtime.schedFifo = true;
+    auto r = parseConfig(dumpConfig(cfg), "dump.toml");
+    ASSERT_TRUE(r.has_value()) << r.error().message;
+    EXPECT_TRUE(diffConfig(*r, cfg).changed.empty());
+    EXPECT_EQ(r->sim.scenario, cfg.sim.scenario);
+    EXPECT_EQ(r->frames.dut1_s, cfg.frames.dut1_s);  // shortest round-trip formatting
+}
+
+TEST(ConfigDefaultFile, ShippedMagcaldTomlIsValid) {
+    const std::string path = std::string(MAGCAL_SOURCE_DIR) + "/systemd/magcald.toml";
+    auto r = loadConfigFile(path);
+    ASSERT_TRUE(r.has_value()) << r.error().message;
+    EXPECT_EQ(r->sensor.driver, "emulator");
+}
+
+TEST(ConfigFile, MissingFileIsNotFoundWithThePath) {
+    auto r = loadConfigFile("/nonexistent/magcald.toml");
+    ASSERT_FALSE(r.has_value());
+    EXPECT_EQ(r.error().code, ErrorCode::NOT_FOUND);
+    EXPECT_NE(r.error().message.find("/nonexistent/magcald.toml"), std::string::npos);
+}
+
+TEST(ConfigSet, OverridesAreValidatedLikeTheFile) {
+    Config cfg = defaultConfig();
+    ASSERT_TRUE(setConfigValue(cfg, "log.level", "debug").has_value());
+    EXPECT_EQ(cfg.log.level, "debug");
+    ASSERT_TRUE(setConfigValue(cfg, "sim.speed", "100").has_value());
+    EXPECT_DOUBLE_EQ(cfg.sim.speed, 100.0);
+    ASSERT_TRUE(setConfigValue(cfg, "calibration.estimators", "sgd,ekf").has_value());
+    EXPECT_EQ(cfg.calibration.estimators, (std::vector<std::string>{"sgd", "ekf"}));
+    ASSERT_TRUE(setConfigValue(cfg, "realtime.mlockall", "true").has_value());
+    EXPECT_TRUE(cfg.realtime.mlockall);
+
+    auto bad = setConfigValue(cfg, "log.level", "loud");
+    ASSERT_FALSE(bad.has_value());
+    EXPECT_NE(bad.error().message.find("log.level"), std::string::npos);
+    EXPECT_EQ(cfg.log.level, "debug");  // unchanged on error
+    EXPECT_FALSE(setConfigValue(cfg, "sim.speed", "fast").has_value());
+    EXPECT_FALSE(setConfigValue(cfg, "sim.speed", "1e9").has_value());
+    EXPECT_FALSE(setConfigValue(cfg, "no.such", "1").has_value());
+    EXPECT_FALSE(setConfigValue(cfg, "realtime.mlockall", "yes").has_value());
+}
+
+TEST(ConfigDiff, SeparatesReloadableKeysFromRestartKeys) {
+    Config a = defaultConfig();
+    Config b = a;
+    b.log.level = "debug";          // reloadable
+    b.sensor.speed_hz = 2'000'000;  // needs a restart
+    const auto diff = diffConfig(a, b);
+    EXPECT_EQ(diff.changed, (std::vector<std::string>{"sensor.speed_hz", "log.level"}));
+    EXPECT_EQ(diff.needRestart, (std::vector<std::string>{"sensor.speed_hz"}));
+}
+
+}  // namespace
+}  // namespace magcal::daemon
