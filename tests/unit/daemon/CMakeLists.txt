@@ -9,3 +9,5 @@ magcal_warnings(magcal_test_counting_allocator)
 
 magcal_add_gtest(NAME daemon_config_test SOURCES config_test.cpp
                  LIBS magcal_daemon_core LABELS unit)
+magcal_add_gtest(NAME daemon_state_store_test SOURCES state_store_test.cpp
+                 LIBS magcal_daemon_core LABELS unit)
