@@ -58,8 +58,9 @@ public:
         if (m_pid == 0) {
             ::alarm(20);  // a hung child cannot outlive the test by much
             const int code = body();
-            std::fflush(nullptr);
-            ::_exit(code);
+            // exit(), not _exit(): static destructors deregister the iceoryx runtime from
+            // RouDi, which otherwise aborts at shutdown trying to kill vanished clients.
+            std::exit(code);
         }
     }
     ~Child() {
