@@ -118,9 +118,6 @@ public:
 private:
     explicit FrameTransformer(const FrameConfig& cfg) noexcept;
     tl::expected<void, FrameFault> ensureFresh(double t_unix_s) noexcept;
-    /// r_TIRS-side rotation for a celestial frame: ERA applied to C·r (C includes bias for EME).
-    tl::expected<Eigen::Matrix3d, FrameFault> celestialToTirs(PositionFrame frame,
-                                                              double t_unix_s) noexcept;
 
     FrameConfig m_cfg{};
     Eigen::Matrix3d m_c2i{Eigen::Matrix3d::Identity()};      ///< GCRS → CIRS at the cache epoch
@@ -130,6 +127,7 @@ private:
     Eigen::Matrix3d m_biasT{Eigen::Matrix3d::Identity()};    ///< EME2000 → GCRS (frame biasᵀ)
     double m_cacheEpoch_unix_s{std::numeric_limits<double>::quiet_NaN()};
     std::uint64_t m_refreshCount{0};
+    double m_leapEnd_unix_s;  ///< time::leapTableEnd_unix_s(), looked up once
 };
 
 }  // namespace magcal::geo

@@ -1,0 +1,3 @@
+magcal_add_gtest(NAME geo_test
+                 SOURCES vallado_test.cpp cached_test.cpp geodetic_test.cpp frames_test.cpp
+                 LIBS magcal_geo LABELS unit)
