@@ -5,7 +5,11 @@ add_library(magcal_daemon_core STATIC
   config.cpp
   crc32.cpp
   file_system.cpp
-  state_store.cpp)
+  state_store.cpp
+  health.cpp
+  orbit_buffer.cpp
+  signals.cpp
+  lifecycle.cpp)
 target_include_directories(magcal_daemon_core PUBLIC ${PROJECT_SOURCE_DIR}/daemon)
 target_link_libraries(magcal_daemon_core PUBLIC magcal_core
                       PRIVATE tomlplusplus::tomlplusplus PkgConfig::Systemd)

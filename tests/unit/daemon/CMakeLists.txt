@@ -11,3 +11,9 @@ magcal_add_gtest(NAME daemon_config_test SOURCES config_test.cpp
                  LIBS magcal_daemon_core LABELS unit)
 magcal_add_gtest(NAME daemon_state_store_test SOURCES state_store_test.cpp
                  LIBS magcal_daemon_core LABELS unit)
+magcal_add_gtest(NAME daemon_health_test SOURCES health_test.cpp
+                 LIBS magcal_daemon_core LABELS unit)
+magcal_add_gtest(NAME daemon_orbit_buffer_test SOURCES orbit_buffer_test.cpp
+                 LIBS magcal_daemon_core magcal_test_counting_allocator LABELS unit)
+magcal_add_gtest(NAME daemon_signals_test SOURCES signals_test.cpp
+                 LIBS magcal_daemon_core LABELS unit)
