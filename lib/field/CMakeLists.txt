@@ -1,0 +1,16 @@
+# magcal_field: the reference field (GeographicLib MagneticModel wrapper, catalogue and choice by
+# date, data search path, reference-error model, NOAA .COF / IAGA .SHC importer). Pure: the only
+# I/O is reading model files.
+add_library(magcal_field STATIC
+  reference_field.cpp
+  reference_error.cpp
+  model_catalogue.cpp
+  coefficient_import.cpp)
+target_include_directories(magcal_field PUBLIC ${PROJECT_SOURCE_DIR}/lib)
+target_link_libraries(magcal_field PUBLIC magcal_core magcal_geo Eigen3::Eigen
+                      PRIVATE PkgConfig::GeographicLib)
+# The compiled-in data directories (model_catalogue.hpp, "Search order").
+target_compile_definitions(magcal_field PRIVATE
+  MAGCAL_FIELD_SOURCE_DATA_DIR="${MAGCAL_SOURCE_DATA_DIR}"
+  MAGCAL_FIELD_INSTALL_DATA_DIR="${MAGCAL_INSTALL_DATA_DIR}")
+magcal_warnings(magcal_field)

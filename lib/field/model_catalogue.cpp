@@ -1,0 +1,201 @@
+/// @file model_catalogue.cpp
+/// @brief Catalogue, choice by date, data search path and ModelSet (model_catalogue.hpp).
+
+#include "field/model_catalogue.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <system_error>
+#include <utility>
+
+#ifndef MAGCAL_FIELD_SOURCE_DATA_DIR
+#error "MAGCAL_FIELD_SOURCE_DATA_DIR must be defined by lib/field/CMakeLists.txt"
+#endif
+#ifndef MAGCAL_FIELD_INSTALL_DATA_DIR
+#error "MAGCAL_FIELD_INSTALL_DATA_DIR must be defined by lib/field/CMakeLists.txt"
+#endif
+
+namespace magcal::field {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr std::array<CatalogueEntry, 7> CATALOGUE{{
+    {"igrf13", 1900.0, 2025.0, false, "IGRF-13, 1900-2025 (by name only)"},
+    {"igrf14", 1900.0, 2030.0, false, "IGRF-14, 1900-2030 (by name only)"},
+    {"wmm2015", 2015.0, 2020.0, false,
+     "WMM2015 original release, superseded by wmm2015v2 (by name only)"},
+    {"wmm2015v2", 2015.0, 2020.0, true, "WMM2015v2, 2015-2020 (auto)"},
+    {"wmm2020", 2020.0, 2025.0, true, "WMM2020, 2020-2025 (auto)"},
+    {"wmm2025", 2025.0, 2030.0, true, "WMM2025, 2025-2030 (auto)"},
+    {"wmmhr2025", 2025.0, 2030.0, false,
+     "WMM High Resolution 2025, degree 133, 2025-2030 (by name only)"},
+}};
+
+std::string fmt(double v) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.10g", v);
+    return buf;
+}
+
+}  // namespace
+
+std::span<const CatalogueEntry> catalogue() noexcept {
+    return CATALOGUE;
+}
+
+const CatalogueEntry* findCatalogueEntry(std::string_view name) noexcept {
+    for (const auto& e : CATALOGUE) {
+        if (e.name == name) {
+            return &e;
+        }
+    }
+    return nullptr;
+}
+
+Result<std::string_view> autoModelName(double t_year) {
+    if (!std::isfinite(t_year)) {
+        return fail(ErrorCode::INVALID_ARGUMENT, "time " + fmt(t_year) + " is not finite");
+    }
+    const CatalogueEntry* best = nullptr;
+    for (const auto& e : CATALOGUE) {
+        if (e.automatic && t_year >= e.validFrom_year && t_year <= e.validTo_year &&
+            (best == nullptr || e.validFrom_year > best->validFrom_year)) {
+            best = &e;
+        }
+    }
+    if (best == nullptr) {
+        return fail(ErrorCode::OUT_OF_RANGE,
+                    "no automatic model covers time " + fmt(t_year) +
+                        " (decimal year); the automatic models cover 2015.0 .. 2030.0, choose "
+                        "one by name (e.g. igrf14 for 1900 .. 2030)");
+    }
+    return best->name;
+}
+
+std::vector<fs::path> builtinDataDirs() {
+    return {fs::path(MAGCAL_FIELD_SOURCE_DATA_DIR) / "wmm",
+            fs::path(MAGCAL_FIELD_INSTALL_DATA_DIR) / "wmm"};
+}
+
+std::vector<fs::path> modelSearchPath(std::span<const fs::path> overrides,
+                                      std::string_view envMagneticPath) {
+    std::vector<fs::path> out;
+    auto add = [&out](const fs::path& p) {
+        if (!p.empty() && std::find(out.begin(), out.end(), p) == out.end()) {
+            out.push_back(p);
+        }
+    };
+    for (const auto& p : overrides) {
+        add(p);
+    }
+    if (!envMagneticPath.empty()) {
+        add(fs::path(envMagneticPath));
+    }
+    for (const auto& p : builtinDataDirs()) {
+        add(p);
+    }
+    return out;
+}
+
+Result<fs::path> findModelDir(std::string_view name, std::span<const fs::path> dirs) {
+    if (!isValidModelName(name)) {
+        return fail(ErrorCode::INVALID_ARGUMENT, "invalid model name '" + std::string(name) + "'");
+    }
+    const std::string file = std::string(name) + ".wmm";
+    std::string searched;
+    for (const auto& d : dirs) {
+        std::error_code ec;
+        if (fs::is_regular_file(d / file, ec)) {
+            return d;
+        }
+        searched += (searched.empty() ? "" : ", ") + d.string();
+    }
+    return fail(ErrorCode::NOT_FOUND,
+                "model '" + std::string(name) + "' not found: no " + file + " in " +
+                    (searched.empty() ? std::string("(no directories)") : searched) +
+                    " (set --model-dir DIR or GEOGRAPHICLIB_MAGNETIC_PATH)");
+}
+
+Result<ReferenceField> loadModel(std::string_view name, std::span<const fs::path> dirs,
+                                 const ReferenceErrorConfig& errors) {
+    auto dir = findModelDir(name, dirs);
+    if (!dir) {
+        return tl::unexpected<Error>(dir.error());
+    }
+    return ReferenceField::load(*dir, name, sigmaF_nT(name, errors));
+}
+
+Result<ModelSet> ModelSet::load(std::string_view selection, std::span<const fs::path> dirs,
+                                const ReferenceErrorConfig& errors) {
+    if (auto v = validate(errors); !v) {
+        return tl::unexpected<Error>(v.error());
+    }
+    ModelSet set;
+    if (selection == "auto") {
+        set.m_automatic = true;
+        for (const auto& e : CATALOGUE) {
+            if (!e.automatic) {
+                continue;
+            }
+            auto m = loadModel(e.name, dirs, errors);
+            if (!m) {
+                return tl::unexpected<Error>(m.error());
+            }
+            set.m_models.push_back(std::move(*m));
+        }
+        std::sort(set.m_models.begin(), set.m_models.end(),
+                  [](const ReferenceField& a, const ReferenceField& b) {
+                      return a.info().minTime_year < b.info().minTime_year;
+                  });
+    } else {
+        auto m = loadModel(selection, dirs, errors);
+        if (!m) {
+            return tl::unexpected<Error>(m.error());
+        }
+        set.m_models.push_back(std::move(*m));
+    }
+    return set;
+}
+
+const ReferenceField* ModelSet::select(double t_year, bool allowTime) const noexcept {
+    if (m_models.empty()) {
+        return nullptr;
+    }
+    if (!m_automatic) {
+        return &m_models.front();
+    }
+    // Newest first, so that a shared boundary (2020.0, 2025.0) belongs to the new model.
+    for (auto it = m_models.rbegin(); it != m_models.rend(); ++it) {
+        const ModelInfo& info = it->info();
+        if (t_year >= info.minTime_year && t_year <= info.maxTime_year) {
+            return &*it;
+        }
+    }
+    if (!allowTime || !std::isfinite(t_year)) {
+        return nullptr;
+    }
+    return t_year < m_models.front().info().minTime_year ? &m_models.front() : &m_models.back();
+}
+
+FieldStatus ModelSet::at(const FieldQuery& q, FieldSample& out,
+                         const ExtrapolationPolicy& policy) const noexcept {
+    if (!std::isfinite(q.t_year)) {
+        return FieldStatus::NON_FINITE_INPUT;
+    }
+    const ReferenceField* model = select(q.t_year, policy.allowTime);
+    if (model == nullptr) {
+        return FieldStatus::NO_MODEL_FOR_TIME;
+    }
+    return model->at(q, out, policy);
+}
+
+Error ModelSet::describe(FieldStatus status, const FieldQuery& q) const {
+    const ReferenceField* model = select(q.t_year, true);
+    return field::describe(status, q, model != nullptr ? &model->info() : nullptr);
+}
+
+}  // namespace magcal::field

@@ -1,0 +1,115 @@
+#pragma once
+/// @file model_catalogue.hpp
+/// @brief Which model to use: the catalogue of shipped models, the choice by date, where the
+/// data files are searched, and `ModelSet`, the loaded models a stream of samples uses.
+///
+/// **Choice by date (`--model auto`).** The automatic candidates are the main-field WMM
+/// releases `wmm2015v2` [2015.0, 2020.0], `wmm2020` [2020.0, 2025.0] and `wmm2025`
+/// [2025.0, 2030.0]. The *newest* release whose closed interval contains the time wins, so a
+/// boundary belongs to the new model: exactly 2020.0 → wmm2020, exactly 2025.0 → wmm2025; and
+/// 2030.0 (the end of the last interval) → wmm2025. 2018 → wmm2015v2 (the better model of the
+/// field; `wmm2015`, the original release, is available by name to reproduce 2018 software),
+/// 2026 → wmm2025. Before 2015.0 or after 2030.0 no automatic model exists: choose one by name
+/// (`igrf14` covers 1900–2030). `wmmhr2025`, `igrf13` and `igrf14` are chosen by name only.
+///
+/// **Search order of the data directory** (first directory holding `NAME.wmm` wins, per model):
+///   1. the explicit overrides, in the caller's order (CLI `--model-dir DIR`, then the daemon's
+///      config key);
+///   2. the `GEOGRAPHICLIB_MAGNETIC_PATH` environment variable (one directory), read by the
+///      caller and passed in;
+///   3. the source tree's `data/wmm` (the build tree works with no install step);
+///   4. the installed data directory (`<prefix>/share/magcal/wmm` after `cmake --install`).
+/// lib/ reads no environment: `modelSearchPath()` takes the variable's value as an argument.
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/result.hpp"
+#include "field/reference_error.hpp"
+#include "field/reference_field.hpp"
+
+namespace magcal::field {
+
+/// One model the project knows by name.
+struct CatalogueEntry {
+    std::string_view name;         ///< file stem, e.g. "wmm2025"
+    double validFrom_year;         ///< [yr] start of validity (informational; files rule)
+    double validTo_year;           ///< [yr] end of validity
+    bool automatic;                ///< candidate for `auto`
+    std::string_view description;  ///< one line for `--help` and docs
+};
+
+/// Every model shipped in data/wmm, oldest first.
+std::span<const CatalogueEntry> catalogue() noexcept;
+
+/// The catalogue entry of `name`, or null.
+const CatalogueEntry* findCatalogueEntry(std::string_view name) noexcept;
+
+/// The automatic model for a decimal year (boundary rule in the file comment).
+/// @return the name, or OUT_OF_RANGE naming the year and the covered span (NaN/inf:
+///         INVALID_ARGUMENT)
+Result<std::string_view> autoModelName(double t_year);
+
+/// The search path of the file comment: `overrides` (in order), then `envMagneticPath` if it is
+/// not empty, then the source-tree and installed data directories compiled into the library.
+/// Duplicates are dropped; nothing is checked for existence here.
+std::vector<std::filesystem::path> modelSearchPath(std::span<const std::filesystem::path> overrides,
+                                                   std::string_view envMagneticPath);
+
+/// The compiled-in data directories: {source tree data/wmm, installed share/magcal/wmm}.
+std::vector<std::filesystem::path> builtinDataDirs();
+
+/// The first directory of `dirs` that holds `name.wmm`.
+/// @return it, or NOT_FOUND listing every directory searched
+Result<std::filesystem::path> findModelDir(std::string_view name,
+                                           std::span<const std::filesystem::path> dirs);
+
+/// Finds and loads one model by name (`findModelDir` + `ReferenceField::load`), with the sigma
+/// of `errors`.
+Result<ReferenceField> loadModel(std::string_view name, std::span<const std::filesystem::path> dirs,
+                                 const ReferenceErrorConfig& errors = {});
+
+/// The models a stream uses: either all automatic models (`auto`), chosen per sample by date,
+/// or one model by name. Move-only; `at()` is const, noexcept and allocation-free.
+class ModelSet {
+public:
+    /// @param[in] selection "auto" or a model name (catalogued or not, e.g. an imported file)
+    /// @param[in] dirs the search path (`modelSearchPath`)
+    /// @param[in] errors the sigma table
+    /// @return the set, or the first load error (which names the file)
+    static Result<ModelSet> load(std::string_view selection,
+                                 std::span<const std::filesystem::path> dirs,
+                                 const ReferenceErrorConfig& errors = {});
+
+    /// The model for a decimal year: with `auto` the newest whose [MinTime, MaxTime] contains
+    /// it; outside all of them, null unless `allowTime` is set, in which case the nearest one
+    /// (earliest before, newest after). A named set always returns its model.
+    [[nodiscard]] const ReferenceField* select(double t_year,
+                                               bool allowTime = false) const noexcept;
+
+    /// Evaluates with the selected model (see `ReferenceField::at`). NO_MODEL_FOR_TIME when
+    /// `auto` has no model for the time.
+    FieldStatus at(const FieldQuery& q, FieldSample& out,
+                   const ExtrapolationPolicy& policy = {}) const noexcept;
+
+    /// The message for a status returned by `at(q, ...)`.
+    [[nodiscard]] Error describe(FieldStatus status, const FieldQuery& q) const;
+
+    /// True for an `auto` set.
+    [[nodiscard]] bool isAutomatic() const noexcept { return m_automatic; }
+
+    /// The loaded models, oldest first.
+    [[nodiscard]] const std::vector<ReferenceField>& models() const noexcept { return m_models; }
+
+private:
+    ModelSet() = default;
+    std::vector<ReferenceField> m_models;
+    bool m_automatic{false};
+};
+
+}  // namespace magcal::field

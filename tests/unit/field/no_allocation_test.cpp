@@ -1,0 +1,87 @@
+/// @file no_allocation_test.cpp
+/// @brief Proves that evaluation allocates nothing: this binary replaces the global operator
+/// new with a counting one and evaluates every kind of model many times.
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+#include <vector>
+
+#include "field/model_catalogue.hpp"
+#include "field_test_support.hpp"
+
+// The replacement pairs malloc with free by design; GCC cannot see that across inlining.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+
+namespace {
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+void* operator new(std::size_t n) {
+    g_allocations.fetch_add(1, std::memory_order_relaxed);
+    if (void* p = std::malloc(n == 0 ? 1 : n)) {
+        return p;
+    }
+    throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) {
+    g_allocations.fetch_add(1, std::memory_order_relaxed);
+    if (void* p = std::malloc(n == 0 ? 1 : n)) {
+        return p;
+    }
+    throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept {
+    std::free(p);
+}
+void operator delete[](void* p) noexcept {
+    std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+    std::free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+    std::free(p);
+}
+
+namespace magcal::field {
+namespace {
+
+TEST(NoAllocation, CountingOperatorNewSeesAllocations) {
+    const long before = g_allocations.load();
+    auto* v = new std::vector<int>(10);
+    delete v;
+    EXPECT_GE(g_allocations.load() - before, 2) << "the counter must work for the proof to hold";
+}
+
+TEST(NoAllocation, EvaluationAllocatesNothing) {
+    const std::vector<std::filesystem::path> dirs{test::dataDir()};
+    auto autoSet = ModelSet::load("auto", dirs);
+    auto hr = ModelSet::load("wmmhr2025", dirs);
+    auto igrf = ModelSet::load("igrf14", dirs);
+    ASSERT_TRUE(autoSet && hr && igrf);
+    FieldSample s;
+    long ok = 0;
+    const long before = g_allocations.load();
+    for (int i = 0; i < 300; ++i) {
+        const double lat = -89.0 + 0.59 * i;
+        const double lon = -180.0 + 1.2 * i;
+        const double alt = (i % 60) * 10000.0;  // 0 .. 590 km, inside every model
+        ok += autoSet->at({2016.0 + 0.045 * i, {lat, lon, alt}}, s) == FieldStatus::OK;
+        ok += igrf->at({1900.0 + 0.4 * i, {lat, lon, alt}}, s) == FieldStatus::OK;
+        if (i % 10 == 0) {
+            ok += hr->at({2026.0, {lat, lon, alt}}, s) == FieldStatus::OK;
+        }
+        // Error paths and extrapolation must not allocate either.
+        (void)autoSet->at({2040.0, {lat, lon, alt}}, s);
+        (void)autoSet->at({2026.0, {lat, lon, 1.0e7}}, s, {true, true});
+    }
+    const long allocations = g_allocations.load() - before;
+    EXPECT_EQ(ok, 630);
+    EXPECT_EQ(allocations, 0);
+}
+
+}  // namespace
+}  // namespace magcal::field
