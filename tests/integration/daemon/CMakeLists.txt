@@ -1,0 +1,36 @@
+# Integration checks of the daemon's systemd units (issue 7 "CI checks the installed unit").
+# The units are the ones configured by systemd/install.cmake, i.e. with the real install paths;
+# ExecStart's binary is swapped for an existing executable (magcald once it is built).
+if(NOT MAGCAL_UNIT_FILE)
+  return()
+endif()
+find_program(MAGCAL_SYSTEMD_ANALYZE systemd-analyze)
+if(TARGET magcald)
+  set(_unit_exe $<TARGET_FILE:magcald>)
+else()
+  set(_unit_exe /bin/true)
+endif()
+set(_check ${CMAKE_CURRENT_SOURCE_DIR}/check_unit.sh)
+
+add_test(NAME daemon_unit_verify
+         COMMAND ${_check} verify ${MAGCAL_UNIT_FILE} ${MAGCAL_ROUDI_UNIT_FILE} -- ${_unit_exe})
+add_test(NAME daemon_unit_security
+         COMMAND ${_check} security ${MAGCAL_UNIT_FILE} 2.5 -- ${_unit_exe})
+
+# The gate itself must fail on a bad unit: a typo that systemd-analyze only warns about
+# (exit 0), and a unit with no hardening (exposure far above 2.5).
+set(_bad ${CMAKE_CURRENT_BINARY_DIR}/bad)
+file(MAKE_DIRECTORY ${_bad})
+file(WRITE ${_bad}/magcald-typo.service
+     "[Unit]\nDescription=typo\n[Service]\nType=notifyy\nExecStart=/bin/true\nWatchdogSec=2 parsecs\n")
+file(WRITE ${_bad}/magcald-open.service
+     "[Unit]\nDescription=no hardening\n[Service]\nType=notify\nExecStart=/bin/true\n")
+add_test(NAME daemon_unit_verify_rejects_typos
+         COMMAND ${_check} verify ${_bad}/magcald-typo.service -- /bin/true)
+add_test(NAME daemon_unit_security_rejects_open_unit
+         COMMAND ${_check} security ${_bad}/magcald-open.service 2.5 -- /bin/true)
+set_tests_properties(daemon_unit_verify_rejects_typos daemon_unit_security_rejects_open_unit
+                     PROPERTIES WILL_FAIL TRUE)
+set_tests_properties(daemon_unit_verify daemon_unit_security daemon_unit_verify_rejects_typos
+                     daemon_unit_security_rejects_open_unit
+                     PROPERTIES LABELS integration TIMEOUT 60)
