@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/LU>
+
 namespace magcal::calib {
 
 const char* toString(ModelKind kind) noexcept {
