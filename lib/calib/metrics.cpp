@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <Eigen/Geometry>
+
 #include "calib/fisher.hpp"
 #include "calib/params.hpp"
 #include "core/units.hpp"
