@@ -311,6 +311,7 @@ DeviceResult<void> Rm3100::configure() noexcept {
     }
     m_nextCheck = 0;
     m_haveLastSample = false;
+    m_statusFallback = false;
     return {};
 }
 
@@ -382,6 +383,105 @@ DeviceResult<void> Rm3100::checkNextRegister(bool& upset) noexcept {
     return configure();
 }
 
+DeviceResult<void> Rm3100::stampFromEdge(Sample& s, std::int64_t edge_ns) noexcept {
+    s.sampleTime_ns = edge_ns;
+    // Queued edges from a stalled reader: keep the newest (bounded by the kernel's 16).
+    for (int i = 0; i < 16; ++i) {
+        auto more = m_drdy.waitEdge(std::chrono::nanoseconds(0));
+        if (!more) {
+            return tl::unexpected(busError(more.error()));
+        }
+        if (!more->has_value()) {
+            break;
+        }
+        s.sampleTime_ns = (*more)->t_ns;
+    }
+    if (m_cfg.mode == Mode::CONTINUOUS) {
+        // DRDY stays high while unread, so later conversions raise no edge: if the edge is
+        // older than a period, the data we read is newer than it.
+        const std::int64_t age = m_drdy.now_ns() - s.sampleTime_ns;
+        if (age >= m_period_ns) {
+            s.sampleTime_ns += (age / m_period_ns) * m_period_ns;
+            s.flags |= sample_flag::TIME_ESTIMATED;
+        }
+    }
+    m_statusFallback = false;
+    return {};
+}
+
+DeviceResult<bool> Rm3100::statusReady() noexcept {
+    std::array<std::uint8_t, 1> status{};
+    if (auto r = readRegisters(Reg::STATUS, status); !r) {
+        return tl::unexpected(r.error());
+    }
+    return (status[0] & STATUS_DRDY) != 0;
+}
+
+DeviceResult<void> Rm3100::waitForData(Sample& s) noexcept {
+    const std::int64_t start = m_drdy.now_ns();
+    const std::int64_t deadline = start + m_timeout_ns;
+    if (!m_statusFallback) {
+        auto edge = m_drdy.waitEdge(std::chrono::nanoseconds(m_timeout_ns));
+        if (!edge) {
+            return tl::unexpected(busError(edge.error()));
+        }
+        if (edge->has_value()) {
+            return stampFromEdge(s, (*edge)->t_ns);
+        }
+        ++m_health.drdyTimeouts;
+        auto ready = statusReady();
+        if (!ready) {
+            return tl::unexpected(ready.error());
+        }
+        if (!*ready) {
+            return tl::unexpected(
+                deviceError(DeviceErrc::DRDY_TIMEOUT, addr(Reg::STATUS), 0, STATUS_DRDY));
+        }
+        // The line is silent but the part converts: poll STATUS from now on, at the sample
+        // rate, and go back to edges as soon as one arrives.
+        m_statusFallback = true;
+    } else {
+        // Fallback: sleep (on the line, so a returning edge wakes us) until the sample is due,
+        // then poll STATUS every period/8 up to the timeout: at most ~14 polls per sample.
+        // Polling from one step before the due time makes the stamp converge to within one
+        // step (period/8) after the conversion, and keeps it there.
+        const std::int64_t step = m_period_ns / 8 > 0 ? m_period_ns / 8 : 1;
+        std::int64_t due = (m_cfg.mode == Mode::CONTINUOUS && m_haveLastSample)
+                               ? m_lastSampleTime_ns + m_period_ns - step
+                               : start + m_period_ns;
+        for (;;) {
+            const std::int64_t now = m_drdy.now_ns();
+            std::int64_t wait = (due < deadline ? due : deadline) - now;
+            wait = wait > 0 ? wait : 0;
+            auto edge = m_drdy.waitEdge(std::chrono::nanoseconds(wait));
+            if (!edge) {
+                return tl::unexpected(busError(edge.error()));
+            }
+            if (edge->has_value()) {
+                return stampFromEdge(s, (*edge)->t_ns);
+            }
+            auto ready = statusReady();
+            if (!ready) {
+                return tl::unexpected(ready.error());
+            }
+            if (*ready) {
+                break;
+            }
+            if (m_drdy.now_ns() >= deadline) {
+                ++m_health.drdyTimeouts;
+                m_statusFallback = false;
+                return tl::unexpected(
+                    deviceError(DeviceErrc::DRDY_TIMEOUT, addr(Reg::STATUS), 0, STATUS_DRDY));
+            }
+            due = m_drdy.now_ns() + step;
+        }
+    }
+    ++m_health.statusPollSamples;
+    s.flags |= sample_flag::FROM_STATUS_POLL;
+    s.sampleTime_ns = m_drdy.now_ns();
+    return {};
+}
+
 DeviceResult<Sample> Rm3100::read() noexcept {
     if (m_state != DeviceState::RUNNING) {
         const bool wasFaulted = m_state == DeviceState::FAULTED;
@@ -406,25 +506,8 @@ DeviceResult<Sample> Rm3100::readOnce() noexcept {
             return failRead(r.error());
         }
     }
-    auto edge = m_drdy.waitEdge(std::chrono::nanoseconds(m_timeout_ns));
-    if (!edge) {
-        return failRead(busError(edge.error()));
-    }
-    if (edge->has_value()) {
-        s.sampleTime_ns = (*edge)->t_ns;
-    } else {
-        ++m_health.drdyTimeouts;
-        std::array<std::uint8_t, 1> status{};
-        if (auto r = readRegisters(Reg::STATUS, status); !r) {
-            return failRead(r.error());
-        }
-        if ((status[0] & STATUS_DRDY) == 0) {
-            return failRead(
-                deviceError(DeviceErrc::DRDY_TIMEOUT, addr(Reg::STATUS), status[0], STATUS_DRDY));
-        }
-        ++m_health.statusPollSamples;
-        s.flags |= sample_flag::FROM_STATUS_POLL;
-        s.sampleTime_ns = m_drdy.now_ns();
+    if (auto w = waitForData(s); !w) {
+        return failRead(w.error());
     }
     std::array<std::uint8_t, 9> raw{};
     if (auto r = readRegisters(Reg::MX, raw); !r) {

@@ -80,6 +80,9 @@ inline constexpr std::uint8_t SATURATED = 0x02;  ///< an axis at the 24-bit limi
 inline constexpr std::uint8_t REGISTER_UPSET =
     0x04;                                  ///< an upset was found this cycle (reconfigured)
 inline constexpr std::uint8_t GAP = 0x08;  ///< samples were missed before this one
+/// The edge was older than one period when read (a stalled reader): the data is from a later
+/// conversion, so sampleTime_ns = edge + k periods (nominal grid; error up to the TMRC jitter).
+inline constexpr std::uint8_t TIME_ESTIMATED = 0x10;
 }  // namespace sample_flag
 
 /// One measurement.
@@ -172,6 +175,9 @@ private:
     static constexpr std::size_t N_CHECKED = 9;
 
     DeviceResult<Sample> readOnce() noexcept;
+    DeviceResult<void> waitForData(Sample& s) noexcept;
+    DeviceResult<void> stampFromEdge(Sample& s, std::int64_t edge_ns) noexcept;
+    DeviceResult<bool> statusReady() noexcept;
     DeviceResult<void> recover() noexcept;
     DeviceResult<void> checkNextRegister(bool& upset) noexcept;
     DeviceError busError(const bus::BusError& e) noexcept;
@@ -193,6 +199,7 @@ private:
     bool m_everRunning{false};
     std::int64_t m_lastSampleTime_ns{0};
     bool m_haveLastSample{false};
+    bool m_statusFallback{false};  ///< the line is silent: poll STATUS at the sample rate
     std::uint64_t m_seq{0};
     Rm3100Health m_health{};
 };
