@@ -268,6 +268,29 @@ std::string rangeText(const ParamSpec& spec) {
     return "any string";
 }
 
+std::string defaultText(const ParamSpec& spec) {
+    return std::visit(
+        [](const auto& d) -> std::string {
+            using D = std::decay_t<decltype(d)>;
+            if constexpr (std::is_same_v<D, bool>) {
+                return d ? "true" : "false";
+            } else if constexpr (std::is_same_v<D, std::int64_t>) {
+                return std::to_string(d);
+            } else if constexpr (std::is_same_v<D, double>) {
+                return formatDouble(d);
+            } else if constexpr (std::is_same_v<D, std::string_view>) {
+                return quoteToml(d);
+            } else {
+                std::string a = "[";
+                for (std::size_t i = 0; i < d.size(); ++i) {
+                    a += (i ? ", " : "") + quoteToml(d[i]);
+                }
+                return a + "]";
+            }
+        },
+        spec.defaultValue);
+}
+
 bool isChoice(const ParamSpec& spec, std::string_view v) {
     return spec.choices.empty() ||
            std::find(spec.choices.begin(), spec.choices.end(), v) != spec.choices.end();
@@ -639,7 +662,8 @@ std::string dumpConfig(const Config& cfgIn) {
             out += "\n[" + std::string(section) + "]\n";
         }
         out += "# " + std::string(spec.description) + "\n";
-        out += "# unit: " + std::string(spec.unit) + "; allowed: " + rangeText(spec);
+        out += "# unit: " + std::string(spec.unit) + "; allowed: " + rangeText(spec) +
+               "; default: " + defaultText(spec);
         out += spec.reloadable ? "; reloadable on SIGHUP\n" : "; needs a restart\n";
         out += std::string(spec.name) + " = ";
         out += std::visit(
@@ -666,6 +690,17 @@ std::string dumpConfig(const Config& cfgIn) {
         out += "\n";
     }
     return out;
+}
+
+std::string resolveStateDir(const Config& cfg, const char* stateDirectoryEnv) {
+    if (!cfg.state.dir.empty()) {
+        return cfg.state.dir;
+    }
+    if (stateDirectoryEnv != nullptr && stateDirectoryEnv[0] != '\0') {
+        const std::string_view env(stateDirectoryEnv);
+        return std::string(env.substr(0, env.find(':')));
+    }
+    return "/var/lib/magcald";
 }
 
 ConfigDiff diffConfig(const Config& beforeIn, const Config& afterIn) {

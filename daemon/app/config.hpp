@@ -202,6 +202,11 @@ Result<void> validateConfig(const Config& cfg);
 /// choices and default, set to its value in `cfg` (the defaults for `--dump-config`).
 std::string dumpConfig(const Config& cfg);
 
+/// The state directory: `state.dir` if set, else the first entry of `$STATE_DIRECTORY` (set by
+/// systemd's StateDirectory=, colon-separated when several), else /var/lib/magcald.
+/// @param[in] stateDirectoryEnv the value of $STATE_DIRECTORY, or nullptr when unset
+std::string resolveStateDir(const Config& cfg, const char* stateDirectoryEnv);
+
 /// Which keys differ between two configs, and whether all of them are reloadable.
 struct ConfigDiff {
     std::vector<std::string> changed;      ///< keys that differ

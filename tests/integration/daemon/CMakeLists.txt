@@ -1,9 +1,7 @@
 # Integration checks of the daemon's systemd units (issue 7 "CI checks the installed unit").
 # The units are the ones configured by systemd/install.cmake, i.e. with the real install paths;
 # ExecStart's binary is swapped for an existing executable (magcald once it is built).
-if(NOT MAGCAL_UNIT_FILE)
-  return()
-endif()
+if(MAGCAL_UNIT_FILE)
 find_program(MAGCAL_SYSTEMD_ANALYZE systemd-analyze)
 if(TARGET magcald)
   set(_unit_exe $<TARGET_FILE:magcald>)
@@ -34,3 +32,13 @@ set_tests_properties(daemon_unit_verify_rejects_typos daemon_unit_security_rejec
 set_tests_properties(daemon_unit_verify daemon_unit_security daemon_unit_verify_rejects_typos
                      daemon_unit_security_rejects_open_unit
                      PROPERTIES LABELS integration TIMEOUT 60)
+endif()
+
+# magcald as a process (flags, exit codes, --dump-config, bad config, fake systemd + signals).
+if(TARGET magcald)
+  magcal_add_gtest(NAME daemon_magcald_process_test SOURCES magcald_process_test.cpp
+                   LIBS magcal_daemon_core LABELS integration TIMEOUT 60)
+  target_compile_definitions(daemon_magcald_process_test PRIVATE
+                             MAGCALD_PATH="$<TARGET_FILE:magcald>")
+  add_dependencies(daemon_magcald_process_test magcald)
+endif()

@@ -218,7 +218,8 @@ TEST(ConfigDump, IsValidTomlThatParsesBackToTheDefaults) {
         const std::string line = "\n" + std::string(spec.name) + " = ";
         EXPECT_NE(dump.find(line), std::string::npos) << spec.key();
     }
-    EXPECT_NE(dump.find("# unit: Hz; allowed: [10000, 8000000] Hz"), std::string::npos);
+    EXPECT_NE(dump.find("# unit: Hz; allowed: [10000, 8000000] Hz; default: 1000000"),
+              std::string::npos);
     EXPECT_NE(dump.find("[policy]"), std::string::npos);
     EXPECT_NE(dump.find("sgd_rate_gain = 1e-11"), std::string::npos) << dump;
 }
@@ -269,6 +270,16 @@ TEST(ConfigSet, OverridesAreValidatedLikeTheFile) {
     EXPECT_FALSE(setConfigValue(cfg, "sim.speed", "1e9").has_value());
     EXPECT_FALSE(setConfigValue(cfg, "no.such", "1").has_value());
     EXPECT_FALSE(setConfigValue(cfg, "realtime.mlockall", "yes").has_value());
+}
+
+TEST(ConfigStateDir, ConfigWinsThenStateDirectoryThenTheBuiltInPath) {
+    Config cfg = defaultConfig();
+    EXPECT_EQ(resolveStateDir(cfg, nullptr), "/var/lib/magcald");
+    EXPECT_EQ(resolveStateDir(cfg, ""), "/var/lib/magcald");
+    EXPECT_EQ(resolveStateDir(cfg, "/var/lib/magcald"), "/var/lib/magcald");
+    EXPECT_EQ(resolveStateDir(cfg, "/var/lib/a:/var/lib/b"), "/var/lib/a");
+    cfg.state.dir = "/srv/state";
+    EXPECT_EQ(resolveStateDir(cfg, "/var/lib/a"), "/srv/state");
 }
 
 TEST(ConfigDiff, SeparatesReloadableKeysFromRestartKeys) {

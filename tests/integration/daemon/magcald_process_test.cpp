@@ -1,0 +1,232 @@
+// SPDX-License-Identifier: Apache-2.0
+// The magcald executable as a process: flags and exit codes (interfaces.md), --dump-config,
+// bad configuration, and the systemd protocol with a fake notify socket, SIGHUP and SIGTERM.
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "app/config.hpp"
+
+extern char** environ;
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace magcal::daemon;
+
+struct Child {
+    pid_t pid{-1};
+    int outFd{-1};
+    int errFd{-1};
+};
+
+/// Start magcald with `args` and extra environment entries ("K=V").
+Child spawn(const std::vector<std::string>& args, const std::vector<std::string>& env = {}) {
+    int out[2];
+    int err[2];
+    EXPECT_EQ(::pipe2(out, O_CLOEXEC), 0);
+    EXPECT_EQ(::pipe2(err, O_CLOEXEC), 0);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_adddup2(&fa, out[1], 1);
+    posix_spawn_file_actions_adddup2(&fa, err[1], 2);
+    std::vector<std::string> all = {MAGCALD_PATH};
+    all.insert(all.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (auto& a : all) {
+        argv.push_back(a.data());
+    }
+    argv.push_back(nullptr);
+    std::vector<std::string> envStore;
+    for (char** e = environ; *e; ++e) {
+        const std::string s(*e);
+        if (s.rfind("NOTIFY_SOCKET=", 0) != 0 && s.rfind("STATE_DIRECTORY=", 0) != 0) {
+            envStore.push_back(s);
+        }
+    }
+    envStore.insert(envStore.end(), env.begin(), env.end());
+    std::vector<char*> envp;
+    for (auto& e : envStore) {
+        envp.push_back(e.data());
+    }
+    envp.push_back(nullptr);
+    Child c;
+    EXPECT_EQ(posix_spawn(&c.pid, argv[0], &fa, nullptr, argv.data(), envp.data()), 0);
+    posix_spawn_file_actions_destroy(&fa);
+    ::close(out[1]);
+    ::close(err[1]);
+    c.outFd = out[0];
+    c.errFd = err[0];
+    return c;
+}
+
+std::string readAll(int fd) {
+    std::string s;
+    char buf[4096];
+    ssize_t n;
+    while ((n = ::read(fd, buf, sizeof buf)) > 0) {
+        s.append(buf, static_cast<std::size_t>(n));
+    }
+    ::close(fd);
+    return s;
+}
+
+struct Finished {
+    int status{-1};
+    std::string out;
+    std::string err;
+};
+
+Finished finish(Child c) {
+    Finished f;
+    f.out = readAll(c.outFd);
+    f.err = readAll(c.errFd);
+    int st = 0;
+    ::waitpid(c.pid, &st, 0);
+    f.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+    return f;
+}
+
+Finished runMagcald(const std::vector<std::string>& args) {
+    return finish(spawn(args));
+}
+
+fs::path tempDir(const std::string& name) {
+    const fs::path p = fs::path(MAGCAL_BINARY_DIR) / "test-tmp" / "magcald" / name;
+    fs::remove_all(p);
+    fs::create_directories(p);
+    return p;
+}
+
+TEST(Magcald, HelpExitsZero) {
+    const auto f = runMagcald({"--help"});
+    EXPECT_EQ(f.status, 0);
+    EXPECT_NE(f.out.find("--dump-config"), std::string::npos);
+    EXPECT_NE(f.out.find("--state-dir"), std::string::npos);
+}
+
+TEST(Magcald, UsageErrorsExitTwo) {
+    EXPECT_EQ(runMagcald({"--no-such-flag"}).status, 2);
+    EXPECT_EQ(runMagcald({"--orbits", "3", "--duration", "10"}).status, 2);
+    EXPECT_EQ(runMagcald({"--speed", "-1"}).status, 2);
+}
+
+TEST(Magcald, DumpConfigIsTheWholeSchemaAsValidToml) {
+    const auto f = runMagcald({"--dump-config"});
+    ASSERT_EQ(f.status, 0) << f.err;
+    auto parsed = parseConfig(f.out, "dump");
+    ASSERT_TRUE(parsed.has_value()) << parsed.error().message;
+    EXPECT_TRUE(diffConfig(*parsed, defaultConfig()).changed.empty());
+    for (const auto& spec : configSchema()) {
+        EXPECT_NE(f.out.find("\n" + std::string(spec.name) + " = "), std::string::npos)
+            << spec.key();
+    }
+    // With --config and overrides it shows the effective values.
+    const auto dir = tempDir("dump");
+    std::ofstream(dir / "c.toml") << "[policy]\nmode = \"manual\"\n";
+    const auto g = runMagcald(
+        {"--config", (dir / "c.toml").string(), "--log-level", "debug", "--dump-config"});
+    ASSERT_EQ(g.status, 0) << g.err;
+    auto eff = parseConfig(g.out, "dump");
+    ASSERT_TRUE(eff.has_value());
+    EXPECT_EQ(eff->policy.mode, "manual");
+    EXPECT_EQ(eff->log.level, "debug");
+}
+
+TEST(Magcald, BadConfigFailsAtStartNamingKeyValueAndRange) {
+    const auto dir = tempDir("bad");
+    std::ofstream(dir / "bad.toml") << "[sensor]\ndriver = \"emulator\"\ncycle_count = 5000\n";
+    const auto f = runMagcald({"--config", (dir / "bad.toml").string(), "--duration", "5"});
+    EXPECT_EQ(f.status, 1);
+    EXPECT_NE(f.err.find("bad.toml:3"), std::string::npos) << f.err;
+    EXPECT_NE(f.err.find("sensor.cycle_count = 5000"), std::string::npos) << f.err;
+    EXPECT_NE(f.err.find("[30, 800]"), std::string::npos) << f.err;
+    EXPECT_EQ(f.err.rfind("<3>", 0), 0U) << "sd-daemon error prefix: " << f.err;
+
+    std::ofstream(dir / "unknown.toml") << "[state]\nhistory = 3\n";
+    const auto g = runMagcald({"--config", (dir / "unknown.toml").string()});
+    EXPECT_EQ(g.status, 1);
+    EXPECT_NE(g.err.find("unknown key state.history"), std::string::npos) << g.err;
+
+    const auto h = runMagcald({"--config", (dir / "missing.toml").string()});
+    EXPECT_EQ(h.status, 1);
+    EXPECT_NE(h.err.find("missing.toml"), std::string::npos) << h.err;
+}
+
+TEST(Magcald, RunsUnderAFakeSystemdAndStopsGracefullyOnSigterm) {
+    const auto dir = tempDir("systemd");
+    const std::string sockPath = "/tmp/magcald-test-" + std::to_string(::getpid()) + ".sock";
+    ::unlink(sockPath.c_str());
+    const int sock = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    ASSERT_GE(sock, 0);
+    sockaddr_un addr{};
+    addr.sun_family = AF_UNIX;
+    std::strncpy(addr.sun_path, sockPath.c_str(), sizeof addr.sun_path - 1);
+    ASSERT_EQ(::bind(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+    const auto receive = [&](int timeoutMs) {
+        pollfd p{sock, POLLIN, 0};
+        if (::poll(&p, 1, timeoutMs) <= 0) {
+            return std::string{};
+        }
+        char buf[4096];
+        const ssize_t n = ::recv(sock, buf, sizeof buf, 0);
+        return n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : std::string{};
+    };
+
+    const fs::path state = dir / "state";
+    Child c = spawn({"--log-level", "debug"},
+                    {"NOTIFY_SOCKET=" + sockPath, "STATE_DIRECTORY=" + state.string()});
+    const std::string first = receive(5000);
+    EXPECT_EQ(first.rfind("STATUS=", 0), 0U) << first;
+    EXPECT_EQ(first.find("READY=1"), std::string::npos) << "nothing probed, so not ready";
+    EXPECT_TRUE(fs::is_directory(state)) << "the state store uses $STATE_DIRECTORY";
+
+    ASSERT_EQ(::kill(c.pid, SIGHUP), 0);
+    const std::string reload = receive(5000);
+    EXPECT_NE(reload.find("STATUS=reloaded"), std::string::npos) << reload;
+    ASSERT_EQ(::kill(c.pid, SIGTERM), 0);
+    const std::string stop = receive(5000);
+    EXPECT_EQ(stop.rfind("STOPPING=1", 0), 0U) << stop;
+    const auto f = finish(c);
+    ::close(sock);
+    ::unlink(sockPath.c_str());
+    EXPECT_EQ(f.status, 0) << f.err;
+    EXPECT_NE(f.err.find("<5>stop requested by signal 15"), std::string::npos) << f.err;
+    EXPECT_NE(f.err.find("<6>SIGHUP: reloading configuration"), std::string::npos) << f.err;
+    EXPECT_NE(f.err.find("<7>tear down: state"), std::string::npos) << f.err;
+    // Every stderr line carries an sd-daemon priority prefix.
+    std::size_t pos = 0;
+    while (pos < f.err.size()) {
+        EXPECT_EQ(f.err[pos], '<') << f.err.substr(pos, 40);
+        pos = f.err.find('\n', pos);
+        pos = pos == std::string::npos ? f.err.size() : pos + 1;
+    }
+}
+
+TEST(Magcald, DurationEndsTheRun) {
+    const auto dir = tempDir("duration");
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto f = runMagcald({"--state-dir", (dir / "s").string(), "--duration", "0.3"});
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_EQ(f.status, 0) << f.err;
+    EXPECT_LT(elapsed, 5.0);  // generous: a sanity bound on termination, not a timing test
+    EXPECT_TRUE(fs::is_directory(dir / "s"));
+}
+
+}  // namespace
