@@ -1,0 +1,1 @@
+magcal_add_benchmark(NAME bench_daemon SOURCES bench_daemon.cpp LIBS magcal_daemon_core)
