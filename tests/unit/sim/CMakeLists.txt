@@ -1,1 +1,5 @@
 magcal_add_gtest(NAME sim_test SOURCES sim_test.cpp LIBS magcal_sim magcal_geo LABELS unit)
+if(TARGET magcal_field AND TARGET magcal_telemetry)
+  magcal_add_gtest(NAME sim_field_test SOURCES sim_field_test.cpp
+                   LIBS magcal_sim magcal_field magcal_telemetry magcal_geo LABELS unit)
+endif()
