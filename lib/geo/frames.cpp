@@ -177,6 +177,13 @@ Result<void> validate(const FrameConfig& cfg) {
             ErrorCode::INVALID_ARGUMENT,
             "refreshInterval_s = " + number(cfg.refreshInterval_s) + " s is not in [0, 86400]");
     }
+    if (!std::isfinite(cfg.anchorInterval_s) ||
+        (cfg.anchorInterval_s != 0.0 &&
+         (cfg.anchorInterval_s < 1.0 || cfg.anchorInterval_s > MAX_ANCHOR_INTERVAL_S))) {
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    "anchorInterval_s = " + number(cfg.anchorInterval_s) +
+                        " s is neither 0 nor in [1, 21600]");
+    }
     return {};
 }
 

@@ -7,8 +7,9 @@
 /// - `GCRS`: Geocentric Celestial Reference System, the frame of IAU 2006/2000A. Telemetry
 ///   `eci_*` columns and "J2000" inputs are taken to be GCRS, *without* a frame-bias correction:
 ///   that is how modern products (SPICE "J2000", GMAT/STK "EarthMJ2000Eq", CCSDS OEM "EME2000"
-///   written by ICRF-based tools) treat J2000 in practice. The frame bias (≈ 23 mas in right
-///   ascension, ≈ 17/7 mas at the pole) would move a LEO position by at most ≈ 1 m.
+///   written by ICRF-based tools) treat J2000 in practice. The frame bias (pole offsets
+///   ξ₀ = −16.6 mas, η₀ = −6.8 mas, equinox offset dα₀ = −14.6 mas: ≈ 23 mas in all) moves a
+///   LEO position by ≈ 0.8 m.
 /// - `EME2000`: the dynamical mean equator and equinox of J2000.0 in the strict IAU sense. The
 ///   frame bias (ERFA `eraBp06`) is applied to get GCRS. Use it only for data known to be in the
 ///   pre-ICRS FK5/J2000 dynamical frame.
@@ -39,6 +40,8 @@ inline constexpr double RAD_PER_ARCSEC = 3.14159265358979323846 / (180.0 * 3600.
 inline constexpr double MAX_ABS_POLAR_MOTION_RAD = 2.0 * RAD_PER_ARCSEC;
 /// Largest cache refresh interval accepted by `validate(FrameConfig)` [s] (one day).
 inline constexpr double MAX_REFRESH_INTERVAL_S = 86400.0;
+/// Largest nutation anchor spacing accepted by `validate(FrameConfig)` [s] (six hours).
+inline constexpr double MAX_ANCHOR_INTERVAL_S = 21600.0;
 
 /// The frames a position can be given in.
 enum class PositionFrame : std::uint8_t {
@@ -97,6 +100,13 @@ struct FrameConfig {
     /// [s] of *sample* time between refreshes of the cached bias-precession-nutation matrix in
     /// `FrameTransformer`; 0 refreshes on every call. Range [0, MAX_REFRESH_INTERVAL_S].
     double refreshInterval_s{60.0};
+    /// [s] spacing of the exact IAU 2006/2000A CIP evaluations (X, Y, s from `eraXys06a`,
+    /// ~30 µs each) on a UTC grid aligned to multiples of this value. Each cache refresh
+    /// interpolates X, Y, s linearly between the two anchors around it and builds the matrix
+    /// with `eraC2ixys` (< 1 µs), so a refresh at 1 Hz sampling costs almost nothing. The
+    /// interpolation error is < 1e-10 rad (< 1 mm at LEO) for 3600 s. 0 disables anchoring:
+    /// every refresh calls `eraC2i06a`. Range 0 or [1, MAX_ANCHOR_INTERVAL_S].
+    double anchorInterval_s{3600.0};
 };
 
 /// Checks every field; the message names the field and value.

@@ -245,13 +245,53 @@ tl::expected<void, FrameFault> FrameTransformer::refresh(double t_unix_s) noexce
         return tl::unexpected(fromTimeFault(tt.error()));
     }
     Mat rc2i;
-    eraC2i06a(tt->jd1, tt->jd2, rc2i);
+    if (m_cfg.anchorInterval_s > 0.0) {
+        // TT - UTC at this sample, in seconds; the anchors use the same offset (a leap second
+        // inside one anchor span shifts an anchor's TT by 1 s: ~1e-12 rad, negligible).
+        auto dat = time::taiMinusUtc_s(t_unix_s, m_cfg.time);  // cannot fail once utcToTt did
+        const double ttMinusUtc_s = dat.value_or(0.0) + time::TT_MINUS_TAI_S;
+        const Cip cip = interpolatedCip(t_unix_s, ttMinusUtc_s);
+        eraC2ixys(cip.x, cip.y, cip.s, rc2i);
+    } else {
+        eraC2i06a(tt->jd1, tt->jd2, rc2i);
+        ++m_seriesEvaluations;
+    }
     m_c2i = fromErfa(rc2i);
     m_eme2i = m_c2i * m_biasT;
     m_pom = polarMotion(m_cfg.xp_rad, m_cfg.yp_rad, eraSp00(tt->jd1, tt->jd2));
     m_cacheEpoch_unix_s = t_unix_s;
     ++m_refreshCount;
     return {};
+}
+
+FrameTransformer::Cip FrameTransformer::cipAt(double t_unix_s, double ttMinusUtc_s) noexcept {
+    const double day = std::floor(t_unix_s / time::SECONDS_PER_DAY);
+    const double jd1 = time::UNIX_EPOCH_JD + day;
+    const double jd2 =
+        (t_unix_s - day * time::SECONDS_PER_DAY + ttMinusUtc_s) / time::SECONDS_PER_DAY;
+    Cip c;
+    eraXys06a(jd1, jd2, &c.x, &c.y, &c.s);
+    ++m_seriesEvaluations;
+    return c;
+}
+
+FrameTransformer::Cip FrameTransformer::interpolatedCip(double t_unix_s,
+                                                        double ttMinusUtc_s) noexcept {
+    const double span = m_cfg.anchorInterval_s;
+    const double a = std::floor(t_unix_s / span) * span;  // anchors on a fixed UTC grid
+    if (a != m_anchorA_unix_s) {
+        if (a == m_anchorA_unix_s + span) {  // moved on by one span: reuse the later anchor
+            m_anchorA = m_anchorB;
+        } else {
+            m_anchorA = cipAt(a, ttMinusUtc_s);
+        }
+        m_anchorB = cipAt(a + span, ttMinusUtc_s);
+        m_anchorA_unix_s = a;
+    }
+    const double f = (t_unix_s - a) / span;
+    return Cip{m_anchorA.x + f * (m_anchorB.x - m_anchorA.x),
+               m_anchorA.y + f * (m_anchorB.y - m_anchorA.y),
+               m_anchorA.s + f * (m_anchorB.s - m_anchorA.s)};
 }
 
 tl::expected<void, FrameFault> FrameTransformer::ensureFresh(double t_unix_s) noexcept {

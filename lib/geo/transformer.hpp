@@ -14,6 +14,9 @@
 /// by more than the interval also refreshes). ERA is evaluated for every sample. C moves by
 /// < 1e-9 rad per minute, so at LEO radius the cached path stays within a few millimetres of the
 /// exact one (tested to < 1 m over a full day, and the measured figure is in README.md).
+/// A refresh does not call the full series each time: the CIP coordinates X, Y, s are evaluated
+/// exactly at anchors `FrameConfig::anchorInterval_s` apart (default 1 h) and interpolated
+/// linearly in between, which keeps the amortised cost low even at 1 Hz sampling.
 ///
 /// **TEME** → ITRS: r_ITRS = W(xp, yp, 0) · R3(GMST82(UT1)) · r_TEME (Vallado et al. 2006,
 /// AIAA 2006-6753, "teme2ecef"), no cache needed.
@@ -115,9 +118,25 @@ public:
     /// Unix time at which the cached matrices were evaluated; NaN before the first refresh.
     [[nodiscard]] double cacheEpoch_unix_s() const noexcept { return m_cacheEpoch_unix_s; }
 
+    /// How many exact IAU 2006/2000A series evaluations (`eraXys06a` anchors, or `eraC2i06a`
+    /// when anchoring is off) were made: for tests and benchmarks.
+    [[nodiscard]] std::uint64_t seriesEvaluationCount() const noexcept {
+        return m_seriesEvaluations;
+    }
+
 private:
     explicit FrameTransformer(const FrameConfig& cfg) noexcept;
     tl::expected<void, FrameFault> ensureFresh(double t_unix_s) noexcept;
+    /// CIP coordinates X, Y and the CIO locator s (radians).
+    struct Cip {
+        double x{0.0};
+        double y{0.0};
+        double s{0.0};
+    };
+    /// Exact X, Y, s (eraXys06a) at a UTC instant, given TT − UTC there.
+    Cip cipAt(double t_unix_s, double ttMinusUtc_s) noexcept;
+    /// Makes the anchors bracket `t_unix_s` and returns the interpolated X, Y, s.
+    Cip interpolatedCip(double t_unix_s, double ttMinusUtc_s) noexcept;
 
     FrameConfig m_cfg{};
     Eigen::Matrix3d m_c2i{Eigen::Matrix3d::Identity()};      ///< GCRS → CIRS at the cache epoch
@@ -128,6 +147,10 @@ private:
     double m_cacheEpoch_unix_s{std::numeric_limits<double>::quiet_NaN()};
     std::uint64_t m_refreshCount{0};
     double m_leapEnd_unix_s;  ///< time::leapTableEnd_unix_s(), looked up once
+    Cip m_anchorA{};          ///< CIP at m_anchorA_unix_s
+    Cip m_anchorB{};          ///< CIP at m_anchorA_unix_s + anchorInterval_s
+    double m_anchorA_unix_s{std::numeric_limits<double>::quiet_NaN()};
+    std::uint64_t m_seriesEvaluations{0};
 };
 
 }  // namespace magcal::geo

@@ -75,13 +75,40 @@ TEST(FrameTransformer, CachedStaysWithinOneMetreOfExactOverADayAtLeo) {
     EXPECT_LT(maxPos, 0.01);  // what the model predicts (< 1e-9 rad drift per minute)
     EXPECT_LT(maxVel, 1e-3);
     EXPECT_LT(maxEme, 0.01);
-    // One refresh per 60 s of sample time (every sixth 10 s sample).
+    // One refresh per 60 s of sample time (every sixth 10 s sample), and one exact series
+    // evaluation per hour anchor (25 anchors bracket the day).
     EXPECT_EQ(sut->refreshCount(), 1441U);
+    EXPECT_EQ(sut->seriesEvaluationCount(), 26U);
+}
+
+TEST(FrameTransformer, AnchorInterpolationCostsUnderAMillimetre) {
+    // The same day with and without anchoring: the difference is the interpolation error alone.
+    FrameConfig anchored = someEop();
+    FrameConfig direct = someEop();
+    direct.anchorInterval_s = 0.0;
+    auto a = FrameTransformer::create(anchored);
+    auto d = FrameTransformer::create(direct);
+    ASSERT_TRUE(a);
+    ASSERT_TRUE(d);
+    double maxDiff = 0.0;
+    for (double dt = 0.0; dt <= 86400.0; dt += 60.0) {
+        const Eigen::Vector3d r = leo(dt).pos_m;
+        auto ra = a->toItrs(PositionFrame::GCRS, T0 + dt, r);
+        auto rd = d->toItrs(PositionFrame::GCRS, T0 + dt, r);
+        ASSERT_TRUE(ra);
+        ASSERT_TRUE(rd);
+        maxDiff = std::max(maxDiff, (*ra - *rd).norm());
+    }
+    RecordProperty("anchor_interpolation_error_m", std::to_string(maxDiff));
+    EXPECT_LT(maxDiff, 1e-3);
+    EXPECT_EQ(d->seriesEvaluationCount(), d->refreshCount());
+    EXPECT_LT(a->seriesEvaluationCount(), 30U);
 }
 
 TEST(FrameTransformer, ZeroRefreshIntervalReproducesTheExactPath) {
     FrameConfig cfg = someEop();
     cfg.refreshInterval_s = 0.0;
+    cfg.anchorInterval_s = 0.0;  // no interpolation either
     auto sut = FrameTransformer::create(cfg);
     ASSERT_TRUE(sut);
     for (double dt = 0.0; dt < 3600.0; dt += 97.0) {

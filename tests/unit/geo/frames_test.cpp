@@ -53,6 +53,7 @@ TEST(FrameConfigCheck, DefaultsAreValidAndBadValuesAreNamed) {
     EXPECT_EQ(FrameConfig{}.refreshInterval_s, 60.0);
     EXPECT_EQ(FrameConfig{}.xp_rad, 0.0);
     EXPECT_EQ(FrameConfig{}.time.dut1_s, 0.0);
+    EXPECT_EQ(FrameConfig{}.anchorInterval_s, 3600.0);
     struct Case {
         FrameConfig cfg;
         const char* name;
@@ -67,8 +68,13 @@ TEST(FrameConfigCheck, DefaultsAreValidAndBadValuesAreNamed) {
     ri2.refreshInterval_s = INF_D;
     FrameConfig dut;
     dut.time.dut1_s = 3.0;
+    FrameConfig an;
+    an.anchorInterval_s = 0.5;
+    FrameConfig an2;
+    an2.anchorInterval_s = 86400.0;
     for (const Case& c : {Case{xp, "xp_rad"}, Case{yp, "yp_rad"}, Case{ri, "refreshInterval_s"},
-                          Case{ri2, "refreshInterval_s"}, Case{dut, "dut1_s"}}) {
+                          Case{ri2, "refreshInterval_s"}, Case{dut, "dut1_s"},
+                          Case{an, "anchorInterval_s"}, Case{an2, "anchorInterval_s"}}) {
         auto r = magcal::geo::validate(c.cfg);
         ASSERT_FALSE(r) << c.name;
         EXPECT_TRUE(contains(r.error().message, c.name)) << r.error().message;
