@@ -43,7 +43,7 @@ Eigen::MatrixXd safeInverse(const Eigen::MatrixXd& fisher, double relTol = 1e-14
 /// scaled by meanField_nT). A direction is weak when its σ exceeds weakSigma_nT or when its
 /// eigenvalue is below λ_max/weakRatio.
 Observability observability(const Eigen::MatrixXd& fisher, ModelSpec spec, double meanField_nT,
-                            double weakSigma_nT = 50.0, double weakRatio = 1e6);
+                            double weakSigma_nT = 50.0, double weakRatio = 1e3);
 
 /// Check a data set for estimation: non-empty, at least paramCount(spec)+1 samples, every value
 /// finite, |B_ref| > 0, sigmas >= 0 and not both zero, hkCount >= spec.hkCount, no duplicate
