@@ -4,3 +4,13 @@ magcal_add_gtest(NAME dds_integration_test
   LIBS magcal_dds
   LABELS integration
   TIMEOUT 60)
+
+# The CLI sub-commands (tools/magcal/cmd_echo|params|command.cpp) against a fake daemon.
+if(TARGET magcal)
+  magcal_add_gtest(NAME dds_cli_test
+    SOURCES dds_cli_test.cpp
+    LIBS magcal_dds
+    LABELS integration
+    TIMEOUT 60)
+  add_dependencies(dds_cli_test magcal)
+endif()

@@ -1,0 +1,347 @@
+/// @file dds_cli.cpp
+#include "dds_cli.hpp"
+
+#include <csignal>
+#include <cstdarg>
+#include <cstdio>
+#include <sstream>
+
+#include "calib/params.hpp"
+#include "dds/names.hpp"
+
+namespace magcal::cli::dds {
+
+using magcal::dds::textOf;
+using magcal::dds::toString;
+using nlohmann::json;
+
+void addCommonOptions(CLI::App& sub, DdsCommonOptions& opts) {
+    sub.add_option("--domain", opts.domain, "DDS domain id (default 0)")->check(CLI::Range(0, 230));
+    sub.add_option("--dds-config", opts.config,
+                   "Cyclone DDS configuration: file URI(s) and/or XML (default $CYCLONEDDS_URI)");
+}
+
+Result<magcal::dds::Participant> makeParticipant(const DdsCommonOptions& opts) {
+    magcal::dds::ParticipantOptions o;
+    o.domainId = opts.domain;
+    o.config = opts.config;
+    o.shm = magcal::dds::ShmMode::OFF;
+    o.onWarning = [](std::string_view w) {
+        std::fprintf(stderr, "magcal: warning: %.*s\n", static_cast<int>(w.size()), w.data());
+    };
+    return magcal::dds::Participant::create(o);
+}
+
+std::atomic<bool>& stopRequested() {
+    static std::atomic<bool> flag{false};
+    return flag;
+}
+
+namespace {
+extern "C" void onStopSignal(int) {
+    stopRequested().store(true);
+}
+
+template <std::size_t N>
+json arr(const double (&a)[N]) {
+    json j = json::array();
+    for (double v : a) {
+        j.push_back(v);
+    }
+    return j;
+}
+template <std::size_t N>
+json arrU(const uint64_t (&a)[N]) {
+    json j = json::array();
+    for (auto v : a) {
+        j.push_back(v);
+    }
+    return j;
+}
+json stats(const magcal_FitStats& s) {
+    return {{"n", s.n},
+            {"mean_abs_nT", s.mean_abs_nT},
+            {"rms_nT", s.rms_nT},
+            {"max_abs_nT", s.max_abs_nT}};
+}
+__attribute__((format(printf, 1, 2))) std::string fmt(const char* f, ...) {
+    char buf[160];
+    va_list args;
+    va_start(args, f);
+    std::vsnprintf(buf, sizeof buf, f, args);
+    va_end(args);
+    return buf;
+}
+}  // namespace
+
+void installStopHandlers() {
+    std::signal(SIGINT, onStopSignal);
+    std::signal(SIGTERM, onStopSignal);
+}
+
+json toJson(const magcal_ParamSet& s) {
+    json hk = json::array();
+    for (unsigned k = 0; k < magcal_HK_MAX_TERMS; ++k) {
+        if (s.hk_channel[k] != magcal_HK_CHANNEL_NONE) {
+            hk.push_back({{"channel", toString(s.hk_channel[k])},
+                          {"coeff_S_nT_per_unit",
+                           {s.hk_coeff_S_nT_per_unit[3 * k], s.hk_coeff_S_nT_per_unit[3 * k + 1],
+                            s.hk_coeff_S_nT_per_unit[3 * k + 2]}}});
+        }
+    }
+    return {{"model", toString(s.model)},
+            {"matrix", arr(s.matrix)},
+            {"offset_S_nT", arr(s.offset_S_nT)},
+            {"hk", hk}};
+}
+
+json toJson(const magcal_MagRaw& s) {
+    return {{"sensor_id", s.sensor_id},
+            {"seq", s.seq},
+            {"sample_time_unix_ns", s.sample_time_unix_ns},
+            {"publish_time_unix_ns", s.publish_time_unix_ns},
+            {"counts_S", {s.counts_S[0], s.counts_S[1], s.counts_S[2]}},
+            {"field_S_nT", arr(s.field_S_nT)},
+            {"gain_lsb_per_uT", s.gain_lsb_per_uT},
+            {"cycle_count", s.cycle_count},
+            {"flags", s.flags}};
+}
+
+json toJson(const magcal_MagCalibrated& s) {
+    return {{"sensor_id", s.sensor_id},
+            {"seq", s.seq},
+            {"sample_time_unix_ns", s.sample_time_unix_ns},
+            {"field_S_nT", arr(s.field_S_nT)},
+            {"covariance_S_nT2", arr(s.covariance_S_nT2)},
+            {"ref_magnitude_nT", s.ref_magnitude_nT},
+            {"ref_sigma_nT", s.ref_sigma_nT},
+            {"residual_nT", s.residual_nT},
+            {"param_version", s.param_version},
+            {"quality_flags", s.quality_flags},
+            {"reject_reason", toString(s.reject_reason)}};
+}
+
+json toJson(const magcal_CalibrationParams& s) {
+    return {{"sensor_id", s.sensor_id},
+            {"version", s.version},
+            {"parent_version", s.parent_version},
+            {"created_time_unix_ns", s.created_time_unix_ns},
+            {"activated_time_unix_ns", s.activated_time_unix_ns},
+            {"origin", toString(s.origin)},
+            {"estimator", toString(s.estimator)},
+            {"set", toJson(s.set)},
+            {"sigma", s.sigma_valid
+                          ? json{{"matrix", arr(s.sigma.matrix)},
+                                 {"offset_S_nT", arr(s.sigma.offset_S_nT)},
+                                 {"hk_coeff_S_nT_per_unit", arr(s.sigma.hk_coeff_S_nT_per_unit)}}
+                          : json(nullptr)},
+            {"condition_number", s.condition_number},
+            {"weakest_direction", arr(s.weakest_direction)},
+            {"train", stats(s.train)},
+            {"validation", stats(s.validation)},
+            {"train_start_unix_ns", s.train_start_unix_ns},
+            {"train_end_unix_ns", s.train_end_unix_ns},
+            {"epochs", s.epochs}};
+}
+
+json toJson(const magcal_Status& s) {
+    json rejects = json::object();
+    for (unsigned i = 1; i < magcal_REJECT_REASON_SLOTS; ++i) {
+        if (s.reject_count[i] != 0) {
+            const auto name = toString(static_cast<magcal_RejectReason>(i));
+            rejects[name == "unknown" ? "slot-" + std::to_string(i) : std::string(name)] =
+                s.reject_count[i];
+        }
+    }
+    return {{"sensor_id", s.sensor_id},
+            {"idl_version", s.idl_version},
+            {"time_unix_ns", s.time_unix_ns},
+            {"uptime_s", s.uptime_s},
+            {"health", toString(s.health)},
+            {"mode", toString(s.mode)},
+            {"sample_rate_Hz", s.sample_rate_Hz},
+            {"accept_rate_Hz", s.accept_rate_Hz},
+            {"publish_rate_Hz", s.publish_rate_Hz},
+            {"samples_total", s.samples_total},
+            {"samples_accepted", s.samples_accepted},
+            {"rejects", rejects},
+            {"reject_count", arrU(s.reject_count)},
+            {"device_faults", s.device_faults},
+            {"bus_errors", s.bus_errors},
+            {"samples_lost", s.samples_lost},
+            {"residual_rms_nT", s.residual_rms_nT},
+            {"validation_rms_nT", s.validation_rms_nT},
+            {"step_norm", s.step_norm},
+            {"condition_number", s.condition_number},
+            {"active_param_version", s.active_param_version},
+            {"candidate_param_version", s.candidate_param_version},
+            {"compare_state", toString(s.compare_state)},
+            {"compare_orbits_done", s.compare_orbits_done},
+            {"compare_orbits_total", s.compare_orbits_total},
+            {"last_command_id", s.last_command_id},
+            {"flags", s.flags},
+            {"summary", std::string(textOf(s.summary))}};
+}
+
+json toJson(const magcal_Command& s) {
+    return {{"command_id", s.command_id},
+            {"sensor_id", s.sensor_id},
+            {"kind", toString(s.kind)},
+            {"issued_time_unix_ns", s.issued_time_unix_ns},
+            {"mode", toString(s.mode)},
+            {"revert_target", toString(s.revert_target)},
+            {"target_version", s.target_version},
+            {"set_a", toJson(s.set_a)},
+            {"set_b", toJson(s.set_b)},
+            {"compare_orbits", s.compare_orbits},
+            {"issuer", std::string(textOf(s.issuer))}};
+}
+
+json toJson(const magcal_CommandAck& s) {
+    return {{"command_id", s.command_id},     {"sensor_id", s.sensor_id},
+            {"kind", toString(s.kind)},       {"accepted", s.accepted},
+            {"reason", toString(s.reason)},   {"param_version", s.param_version},
+            {"time_unix_ns", s.time_unix_ns}, {"message", std::string(textOf(s.message))}};
+}
+
+json toJson(const magcal_OrbitState& s) {
+    return {{"seq", s.seq},
+            {"epoch_unix_ns", s.epoch_unix_ns},
+            {"frame", toString(s.frame)},
+            {"pos_m", arr(s.pos_m)},
+            {"vel_m_s", arr(s.vel_m_s)},
+            {"pos_sigma_m", s.pos_sigma_m},
+            {"source", toString(s.source)},
+            {"valid", s.valid}};
+}
+
+json toJson(const magcal_Housekeeping& s) {
+    return {{"seq", s.seq},
+            {"time_unix_ns", s.time_unix_ns},
+            {"payload_current_A", s.payload_current_A},
+            {"payload_on", s.payload_on},
+            {"array_current_A", s.array_current_A},
+            {"mtq_dipole_B_Am2", arr(s.mtq_dipole_B_Am2)},
+            {"sensor_temperature_C", s.sensor_temperature_C},
+            {"board_temperature_C", s.board_temperature_C},
+            {"eclipse", s.eclipse},
+            {"aux", arr(s.aux)},
+            {"valid_mask", s.valid_mask}};
+}
+
+json toJson(const magcal_SunVector& s) {
+    return {{"seq", s.seq},
+            {"time_unix_ns", s.time_unix_ns},
+            {"sun_B", arr(s.sun_B)},
+            {"sigma_rad", s.sigma_rad},
+            {"valid", s.valid}};
+}
+
+json toJson(const sensor_msgs_msg_dds__MagneticField_& s) {
+    return {{"header",
+             {{"stamp", {{"sec", s.header.stamp.sec}, {"nanosec", s.header.stamp.nanosec}}},
+              {"frame_id", s.header.frame_id != nullptr ? s.header.frame_id : ""}}},
+            {"magnetic_field",
+             {{"x", s.magnetic_field.x}, {"y", s.magnetic_field.y}, {"z", s.magnetic_field.z}}},
+            {"magnetic_field_covariance", arr(s.magnetic_field_covariance)}};
+}
+
+std::string toText(const magcal_MagRaw& s) {
+    return "sensor " + std::to_string(s.sensor_id) + " seq " + std::to_string(s.seq) +
+           fmt(" raw_S_nT [%.1f, %.1f, %.1f]", s.field_S_nT[0], s.field_S_nT[1], s.field_S_nT[2]);
+}
+std::string toText(const magcal_MagCalibrated& s) {
+    return "sensor " + std::to_string(s.sensor_id) + " seq " + std::to_string(s.seq) +
+           fmt(" field_S_nT [%.1f, %.1f, %.1f]", s.field_S_nT[0], s.field_S_nT[1],
+               s.field_S_nT[2]) +
+           fmt(" |ref| %.1f nT residual %.1f nT", s.ref_magnitude_nT, s.residual_nT) + " v" +
+           std::to_string(s.param_version) + " " + std::string(toString(s.reject_reason));
+}
+std::string toText(const magcal_CalibrationParams& s) {
+    std::ostringstream o;
+    o.precision(9);
+    o << "sensor " << s.sensor_id << " version " << s.version << " (" << toString(s.origin) << ", "
+      << toString(s.set.model) << ", " << toString(s.estimator) << ")\n  M = [";
+    for (int i = 0; i < 9; ++i) {
+        o << s.set.matrix[i] << (i == 8 ? "]" : (i % 3 == 2 ? "; " : ", "));
+    }
+    o << "\n  o_S_nT = [" << s.set.offset_S_nT[0] << ", " << s.set.offset_S_nT[1] << ", "
+      << s.set.offset_S_nT[2] << "]";
+    if (s.sigma_valid) {
+        o << "  1σ [" << s.sigma.offset_S_nT[0] << ", " << s.sigma.offset_S_nT[1] << ", "
+          << s.sigma.offset_S_nT[2] << "]";
+    }
+    o << "\n  train rms " << s.train.rms_nT << " nT (n=" << s.train.n << "), validation rms "
+      << s.validation.rms_nT << " nT (n=" << s.validation.n << "), condition "
+      << s.condition_number;
+    return o.str();
+}
+std::string toText(const magcal_Status& s) {
+    return "sensor " + std::to_string(s.sensor_id) + " " + std::string(toString(s.health)) + " " +
+           std::string(toString(s.mode)) +
+           fmt(" %.1f Hz (accepted %.1f Hz) residual rms %.1f nT", s.sample_rate_Hz,
+               s.accept_rate_Hz, s.residual_rms_nT) +
+           " params v" + std::to_string(s.active_param_version) + " \"" +
+           std::string(textOf(s.summary)) + "\"";
+}
+std::string toText(const magcal_Command& s) {
+    return "command " + std::to_string(s.command_id) + " " + std::string(toString(s.kind)) +
+           " sensor " + std::to_string(s.sensor_id) + " from \"" + std::string(textOf(s.issuer)) +
+           "\"";
+}
+std::string toText(const magcal_CommandAck& s) {
+    return "ack " + std::to_string(s.command_id) + " " + std::string(toString(s.kind)) + " " +
+           (s.accepted ? "accepted" : "rejected") + " (" + std::string(toString(s.reason)) +
+           ") params v" + std::to_string(s.param_version) + ": " + std::string(textOf(s.message));
+}
+std::string toText(const magcal_OrbitState& s) {
+    return "orbit seq " + std::to_string(s.seq) + " " + std::string(toString(s.frame)) +
+           fmt(" pos_m [%.1f, %.1f, %.1f]", s.pos_m[0], s.pos_m[1], s.pos_m[2]) +
+           (s.valid ? "" : " INVALID");
+}
+std::string toText(const magcal_Housekeeping& s) {
+    return "hk seq " + std::to_string(s.seq) +
+           fmt(" payload %.3f A array %.3f A temp %.1f C", s.payload_current_A, s.array_current_A,
+               s.sensor_temperature_C) +
+           (s.eclipse ? " eclipse" : "");
+}
+std::string toText(const magcal_SunVector& s) {
+    return "sun seq " + std::to_string(s.seq) +
+           fmt(" sun_B [%.4f, %.4f, %.4f]", s.sun_B[0], s.sun_B[1], s.sun_B[2]) +
+           (s.valid ? "" : " INVALID");
+}
+std::string toText(const sensor_msgs_msg_dds__MagneticField_& s) {
+    return std::to_string(s.header.stamp.sec) + "." + std::to_string(s.header.stamp.nanosec) + " " +
+           (s.header.frame_id != nullptr ? s.header.frame_id : "") +
+           fmt(" B_T [%.9g, %.9g, %.9g]", s.magnetic_field.x, s.magnetic_field.y,
+               s.magnetic_field.z);
+}
+
+Result<magcal_ParamSet> parseParamSet(std::string_view text) {
+    auto parsed = magcal::calib::parseSet(text);
+    if (!parsed) {
+        return tl::unexpected(parsed.error());
+    }
+    magcal_ParamSet out{};
+    bool identity = true;
+    bool diagonal = true;
+    for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) {
+            const double v = parsed->matrix(r, c);
+            out.matrix[3 * r + c] = v;
+            if (r != c && v != 0.0) {
+                diagonal = false;
+                identity = false;
+            }
+            if (r == c && v != 1.0) {
+                identity = false;
+            }
+        }
+        out.offset_S_nT[r] = parsed->offset_nT(r);
+    }
+    out.model = identity ? magcal_MODEL_BIAS : (diagonal ? magcal_MODEL_DIAG : magcal_MODEL_SYM);
+    // SET strings carry no housekeeping terms; all hk channels stay HK_CHANNEL_NONE.
+    return out;
+}
+
+}  // namespace magcal::cli::dds
