@@ -1,4 +1,5 @@
-magcal_add_gtest(NAME rm3100_test SOURCES emulator_test.cpp rm3100_test.cpp LIBS magcal_rm3100
+magcal_add_gtest(NAME rm3100_test SOURCES emulator_test.cpp rm3100_test.cpp no_alloc_test.cpp
+                 alloc_counter.cpp LIBS magcal_rm3100
                  LABELS unit TIMEOUT 120)
 
 # `magcal probe` end to end: the output format against the emulator, and the clear failure
