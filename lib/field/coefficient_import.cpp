@@ -240,10 +240,13 @@ double toNearestDouble(const Decimal& d) {
     const bool negative = d.mantissa < 0;
     std::string digits = std::to_string(negative ? -d.mantissa : d.mantissa);
     if (d.scale > 0) {
-        if (static_cast<int>(digits.size()) <= d.scale) {
-            digits.insert(0, static_cast<std::size_t>(d.scale) - digits.size() + 1, '0');
+        const auto scale = static_cast<std::size_t>(d.scale);
+        if (digits.size() <= scale) {
+            digits = std::string(scale - digits.size() + 1, '0') + digits;
         }
-        digits.insert(digits.size() - static_cast<std::size_t>(d.scale), 1, '.');
+        // Built by concatenation: GCC 12 gives a false -Wrestrict for insert() at -O3.
+        digits =
+            digits.substr(0, digits.size() - scale) + "." + digits.substr(digits.size() - scale);
     }
     double v = 0.0;
     std::from_chars(digits.data(), digits.data() + digits.size(), v);
@@ -348,8 +351,8 @@ Result<ImportedModel> parseWmmCof(std::string_view text, std::string_view fileNa
     if (id.size() > 8) {
         id = id.substr(0, 7) + version;
     }
-    while (id.size() < 8) {
-        id.insert(id.size() - 1, 1, '-');
+    if (id.size() < 8) {
+        id = id.substr(0, id.size() - 1) + std::string(8 - id.size(), '-') + version;
     }
     model.id = id;
     std::string release = rest;  // "2015v2" -> "2015, version 2"
@@ -701,7 +704,8 @@ std::string toWmmMetadata(const ImportedModel& model, std::string_view conversio
     }
     out += "# Degrees of the " + std::to_string(model.sets.size()) + " sets (last is SV):";
     for (const auto& s : model.sets) {
-        out += " " + std::to_string(s.degree);
+        out += ' ';  // not " " + to_string(): GCC 12 -O3 warns falsely (-Wrestrict)
+        out += std::to_string(s.degree);
     }
     out += "\n";
     key("ID", model.id);
