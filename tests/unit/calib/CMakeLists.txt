@@ -2,6 +2,6 @@
 # interfere with the others.
 magcal_add_gtest(NAME calib_test
   SOURCES estimators_test.cpp montecarlo_test.cpp sgd_paper_test.cpp robustness_test.cpp
-          params_test.cpp screening_metrics_test.cpp
+          params_test.cpp screening_metrics_test.cpp extras_test.cpp
   LIBS magcal_calib LABELS unit)
 magcal_add_gtest(NAME calib_no_alloc_test SOURCES no_alloc_test.cpp LIBS magcal_calib LABELS unit)
