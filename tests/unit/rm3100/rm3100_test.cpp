@@ -299,9 +299,14 @@ TEST(Rm3100, DeadBusFaultsThenRecoversWhenTheBusComesBack) {
         EXPECT_EQ(rig.dev.state(), DeviceState::FAULTED);
         EXPECT_GE(rig.dev.health().readFailures, 4u);
         EXPECT_GE(rig.dev.health().reinitFailures, 1u);
+        const std::int64_t t0 = rig.emu->now_ns();
         auto r = rig.read();
         ASSERT_FALSE(r.has_value());
         EXPECT_EQ(r.error().code, DeviceErrc::WRONG_REVID);  // 0x00 or 0xff instead of 0x22
+        // Retries are paced (one timeout of back-off per call), not a spin, and bounded.
+        const std::int64_t dt = rig.emu->now_ns() - t0;
+        EXPECT_GE(dt, rig.dev.drdyTimeout_ns());
+        EXPECT_LE(dt, 2 * rig.dev.drdyTimeout_ns() + 1'000'000);
         rig.emu->setFaults({});
         const int n = rig.readUntilClean(3);
         EXPECT_GT(n, 0);
