@@ -40,8 +40,9 @@ Qos makeQos(TopicKind kind, bool reader) {
         case TopicKind::CALIBRATED:
             dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
             // Writer keeps the newest only (design.md); readers queue a few so a subscriber
-            // that takes in bursts at 1 kHz loses nothing (iceoryx queue = reader depth).
-            dds_qset_history(q, DDS_HISTORY_KEEP_LAST, reader ? 16 : 1);
+            // that is descheduled for up to ~60 ms at 1 kHz loses nothing (iceoryx queue =
+            // reader depth). 16 lost 1 of 2000 on a loaded 2-core machine over UDP.
+            dds_qset_history(q, DDS_HISTORY_KEEP_LAST, reader ? 64 : 1);
             dds_qset_liveliness(q, DDS_LIVELINESS_AUTOMATIC, STREAM_LEASE);
             break;
         case TopicKind::PARAMS:

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # DDS latency / throughput, magcal beside Cyclone's ddsperf, same machine, same run.
 #   tools/dds/bench-dds.sh [SRC_DIR]       (default: the checkout this script is in)
-# 1. builds bench_dds in Release (build/dds-release);
+# 1. builds bench_dds in Release (build/dds-release; tests ON because the top-level
+#    CMakeLists adds tests/ (and so tests/bench/) only with MAGCAL_BUILD_TESTS);
 # 2. starts iox-roudi with systemd/roudi.toml unless one runs (stops only its own at the end);
 # 3. for udp-loopback and shm: ddsperf ping/pong back to back (K256, waitset, 5 s), then
 #    bench_dds BM_PingPong (MagCalibrated ping/pong, 2000 round trips, 3 repetitions);
@@ -13,7 +14,7 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
 src=${1:-$here}
 build=$here/build/dds-release
-cmake -S "$src" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DMAGCAL_BUILD_TESTS=OFF \
+cmake -S "$src" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DMAGCAL_BUILD_TESTS=ON \
       -DMAGCAL_BUILD_BENCHMARKS=ON >/dev/null
 cmake --build "$build" -j2 --target bench_dds >/dev/null
 bench=$build/bench/bench_dds

@@ -15,12 +15,12 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <optional>
-#include <thread>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "dds/reader.hpp"
@@ -227,7 +227,12 @@ void BM_PingPong(benchmark::State& state) {
     state.counters["lost"] = lost;
     state.SetLabel(shm ? "shm" : "udp-loopback");
 }
-BENCHMARK(BM_PingPong)->Arg(0)->Arg(1)->Iterations(2000)->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_PingPong)
+    ->Arg(0)
+    ->Arg(1)
+    ->Iterations(2000)
+    ->UseManualTime()
+    ->Unit(benchmark::kMicrosecond);
 
 void BM_Throughput1kHz(benchmark::State& state) {
     const bool shm = state.range(0) != 0;
@@ -249,9 +254,8 @@ void BM_Throughput1kHz(benchmark::State& state) {
                 ++next.tv_sec;
             }
             clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
-            (void)e.out->publish([&](magcal_MagCalibrated& s) {
-                s.seq = static_cast<unsigned long long>(i);
-            });
+            (void)e.out->publish(
+                [&](magcal_MagCalibrated& s) { s.seq = static_cast<unsigned long long>(i); });
         }
         const double elapsed = static_cast<double>(monoNs() - t0) * 1e-9;
         sendEnd(e);
@@ -269,8 +273,8 @@ void BM_Throughput1kHz(benchmark::State& state) {
         }
         state.counters["rate_Hz"] = SAMPLES / elapsed;
         state.counters["received"] = static_cast<double>(received);
-        state.counters["lost"] = have ? static_cast<double>(SAMPLES - static_cast<long long>(received))
-                                      : -1.0;
+        state.counters["lost"] =
+            have ? static_cast<double>(SAMPLES - static_cast<long long>(received)) : -1.0;
     }
     state.SetLabel(shm ? "shm" : "udp-loopback");
 }
