@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <vector>
 
@@ -13,6 +14,7 @@
 
 #include "core/time.hpp"
 #include "field/model_catalogue.hpp"
+#include "geo/geodetic.hpp"
 #include "geo/transformer.hpp"
 
 namespace {
@@ -86,6 +88,26 @@ void BM_ReferenceField_At(benchmark::State& state) {
     }
 }
 BENCHMARK(BM_ReferenceField_At);
+
+/// Only what the wrapper adds to GeographicLib: the validity checks and the NED → ITRS rotation
+/// of field and SV (a direct figure for the overhead, robust to noise on a loaded machine).
+void BM_WrapperOverheadOnly(benchmark::State& state) {
+    const auto model = load("wmm2025");
+    const auto q = points();
+    std::size_t i = 0;
+    for (auto _ : state) {
+        const auto& p = q[i++ % POINTS];
+        std::uint8_t w = 0;
+        const auto st = model.check(p, {}, w);
+        const Eigen::Matrix3d dcm = magcal::geo::dcmItrsNed(p.point);
+        const Eigen::Vector3d b = dcm * Eigen::Vector3d(p.t_year, p.point.lat_deg, 1.0);
+        const Eigen::Vector3d sv = dcm * Eigen::Vector3d(1.0, p.point.lon_deg, 2.0);
+        benchmark::DoNotOptimize(st);
+        benchmark::DoNotOptimize(b);
+        benchmark::DoNotOptimize(sv);
+    }
+}
+BENCHMARK(BM_WrapperOverheadOnly);
 
 /// ModelSet "auto": adds the choice of the model by date.
 void BM_ModelSetAuto_At(benchmark::State& state) {
