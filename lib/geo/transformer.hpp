@@ -1,7 +1,8 @@
 #pragma once
 /// @file transformer.hpp
 /// @brief Celestial → terrestrial transforms: the exact IAU 2006/2000A path through ERFA
-/// (`eraC2t06a`, ~55 µs) and `FrameTransformer`, the cached per-sample path (tens of ns).
+/// (`eraC2t06a`, 30–55 µs) and `FrameTransformer`, the cached per-sample path (~60–85 ns;
+/// figures in lib/geo/README.md).
 ///
 /// **Model.** r_ITRS = W(xp, yp, s') · R3(ERA(UT1)) · C(X, Y, s)(TT) · r_GCRS, the CIO-based IAU
 /// 2006/2000A transformation (IERS Conventions 2010, ch. 5). C is the bias-precession-nutation
@@ -44,7 +45,7 @@ inline constexpr double EARTH_ROTATION_RATE_RAD_S = 7.292115146706979e-5;
 
 // --- exact (uncached) path -------------------------------------------------------------------
 
-/// The GCRS → ITRS rotation at `t_unix_s`, uncached: ERFA `eraC2t06a` (~55 µs).
+/// The GCRS → ITRS rotation at `t_unix_s`, uncached: ERFA `eraC2t06a` (30–55 µs).
 /// `pos_itrs = m * pos_gcrs`. noexcept, allocation-free.
 /// @return the matrix, or NON_FINITE_TIME / TIME_OUT_OF_RANGE
 tl::expected<Eigen::Matrix3d, FrameFault> gcrsToItrsMatrixExact(
@@ -72,7 +73,7 @@ tl::expected<PosVel, FrameFault> toItrsExact(PositionFrame frame, double t_unix_
 /// The per-sample transformer: the single entry point the telemetry reader, simulator and
 /// daemon call. Holds the cached matrices, so it is cheap to copy but *not* thread-safe: use one
 /// per thread (or per stream). Every member is `noexcept` and allocation-free; a refresh inside
-/// a call costs one `eraC2i06a` (~50 µs) once per refresh interval of sample time.
+/// a call costs < 1 µs (interpolated CIP), plus one `eraXys06a` (~30 µs) per anchor interval.
 class FrameTransformer {
 public:
     /// A transformer with the default configuration (valid by construction).
