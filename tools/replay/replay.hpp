@@ -1,0 +1,136 @@
+#pragma once
+/// @file replay.hpp
+/// @brief `magcal replay`: the paper's ground workflow on a telemetry CSV, end to end.
+///
+/// read → optional uncalibrate → reference (position → ITRS → geodetic → field model chosen by
+/// date → |B_ref|, σ_ref) → screen (a count per reason) → split → fit the requested methods →
+/// compare with the default set (identity), the existing set (the `--uncalibrate` set) and the
+/// `--compare` sets → report (Markdown, JSON) and plots. See tools/replay/README.md.
+///
+/// This library lives in tools/ because it reads and writes files, runs gnuplot and uses
+/// threads (reference evaluation and fitting on up to `threads` cores), none of which lib/ may.
+
+#include <cstdint>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "calib/types.hpp"
+#include "core/result.hpp"
+
+namespace magcal::replay {
+
+/// Everything `magcal replay` takes (interfaces.md, plus documented extensions).
+struct ReplayOptions {
+    std::filesystem::path file;                      ///< telemetry CSV
+    std::string magUnit{"nT"};                       ///< --mag-unit nT|uT|mG|G|T
+    std::optional<std::string> uncalibrate;          ///< --uncalibrate SET (the existing set)
+    std::string split{"random:0.7,0.1,0.2,seed=1"};  ///< --split
+    std::string methods{"sgd-b25s0,sgd-b1sb,nlls"};  ///< --methods LIST
+    std::string model{"diag"};                       ///< --model bias|diag|sym
+    std::vector<std::string> hk;                     ///< --hk COL,... (regressor columns)
+    std::vector<std::string> compare;                ///< --compare NAME=SET (repeatable)
+    bool payloadFilter{true};                        ///< false with --no-payload-filter
+    std::filesystem::path json;                      ///< --json OUT.json (empty: none)
+    std::filesystem::path plots;                     ///< --plots DIR (empty: none)
+    bool strict{false};                              ///< --strict: a bad row is fatal
+    std::string fieldModel{"auto"};                  ///< --field-model auto|NAME
+    std::vector<std::filesystem::path> modelDirs;    ///< --model-dir DIR
+    double sensorSigma_nT{15.0};                     ///< --sensor-sigma (RM3100: 15 nT RMS)
+    double refSigma_nT{-1.0};                        ///< --ref-sigma; < 0: the model's figure
+    double outlierK{5.0};                            ///< --outlier-k (0 = off)
+    unsigned threads{2};                             ///< --threads (reference and fits)
+    std::uint64_t seed{1};                           ///< --seed (SGD shuffling)
+    bool progress{false};                            ///< progress on stderr (TTY only)
+};
+
+/// A reference-evaluated telemetry row (what screening and the plots need).
+struct Row {
+    double t_unix_s{0.0};
+    std::array<double, 3> mag_nT{};  ///< raw (after --uncalibrate) field, sensor frame [nT]
+    double ref_nT{0.0};              ///< |B_ref| [nT]; 0 when the reference failed
+    double refSigma_nT{0.0};         ///< σ of |B_ref| [nT]
+    double payloadCurrent_A{0.0};    ///< 0 when absent
+    int eclipse{-1};
+    std::array<double, calib::MAX_HK> hk{};  ///< --hk regressors, in --hk order
+    std::uint8_t reason{0};                  ///< calib::RejectReason
+    std::uint8_t model{0};                   ///< index into ReplayResult::modelNames
+    std::uint64_t line{0};                   ///< CSV line number
+};
+
+/// One compared parameter set and its figures.
+struct SetResult {
+    std::string name;    ///< "default", "existing", a --compare name, or a method name
+    std::string origin;  ///< "default", "existing", "compare" or "fit"
+    calib::ModelSpec model{};
+    calib::CalibrationParams params{};
+    bool hasSigma{false};
+    std::optional<calib::FitReport> fit;  ///< fitted sets only
+    calib::ResidualStats train{}, val{}, test{};
+    calib::Observability observability{};
+    std::vector<double> lossTrain, lossVal;  ///< SGD loss per epoch (epoch 0 = start); plots only
+    std::string error;                       ///< a fit that failed: why (the set is then absent)
+};
+
+struct AnglePair {
+    std::string a, b;
+    double mean_deg{0.0}, max_deg{0.0}, std_deg{0.0};
+    std::size_t n{0};
+};
+
+/// The whole replay, ready for the reports.
+struct ReplayResult {
+    ReplayOptions options;
+    std::uint64_t rows{0};         ///< good rows read
+    std::uint64_t skippedRows{0};  ///< malformed rows skipped (non-strict)
+    std::vector<std::string> skippedMessages;
+    std::uint64_t accepted{0};
+    std::vector<std::string> modelNames;  ///< reference models used, oldest first
+    std::vector<std::uint64_t> rejects;   ///< count per calib::RejectReason
+    std::string splitKind;
+    std::vector<Row> data;                             ///< every row, in time order
+    std::vector<calib::Observation> train, val, test;  ///< accepted, each in time order
+    std::vector<std::size_t> testRows;                 ///< index into data of each test observation
+    std::vector<std::size_t> trainValRows;             ///< index into data of train then val
+    double floor_nT{0.0};
+    double sensorSigma_nT{0.0};
+    double refSigmaRms_nT{0.0};
+    std::vector<std::string> hkNames;
+    std::vector<SetResult> sets;  ///< default, existing, compares, then fits in --methods order
+    std::string baseline;         ///< the set the improvements and angles are measured against
+    std::vector<AnglePair> angles;
+    std::vector<std::string> warnings;  ///< observability and data warnings
+    double readSeconds{0.0}, referenceSeconds{0.0}, fitSeconds{0.0};
+};
+
+/// Progress callback: stage name, items done, items total (0 = unknown).
+using Progress = std::function<void(const char* stage, std::uint64_t done, std::uint64_t total)>;
+
+/// Checks the option strings (unit, model, methods, split, sets) without reading any file.
+/// A failure is a usage error (exit 2).
+Result<void> checkOptions(const ReplayOptions& opts);
+
+/// Runs the pipeline (no output files). Errors name the bad value, file and line.
+Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& progress = {});
+
+/// The Markdown report (stdout of `magcal replay`).
+std::string markdownReport(const ReplayResult& r);
+
+/// The interfaces.md JSON document, serialised (2-space indent).
+std::string jsonReport(const ReplayResult& r);
+
+/// Writes `text` to `path` through `path.tmp.PID` and a rename, so a failure leaves nothing.
+Result<void> writeFileAtomic(const std::filesystem::path& path, const std::string& text);
+
+/// Writes the PNG plots into `dir` (created if missing) through gnuplot. Returns the files.
+Result<std::vector<std::filesystem::path>> writePlots(const ReplayResult& r,
+                                                      const std::filesystem::path& dir);
+
+/// The whole command: pipeline, Markdown to `out`, JSON, plots, messages to `err`.
+/// @return 0 success, 1 bad input (message on `err`), 2 usage error
+int runReplay(const ReplayOptions& opts, std::FILE* out, std::FILE* err);
+
+}  // namespace magcal::replay
