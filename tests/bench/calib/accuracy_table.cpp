@@ -16,6 +16,7 @@
 #include "calib/calib.hpp"
 
 using namespace magcal::calib;
+using magcal::Result;
 
 namespace {
 using Fit = std::function<Result<FitReport>(const DataSplit&, ModelSpec, std::mt19937_64&)>;
