@@ -1,1 +1,1 @@
-magcal_add_subdirectories(dds app)
+magcal_add_subdirectories(dds policy app)

@@ -1,1 +1,1 @@
-magcal_add_subdirectories(core geo field calib sim telemetry bus rm3100 dds daemon replay tools)
+magcal_add_subdirectories(core geo field calib sim telemetry bus rm3100 dds daemon policy replay tools)
