@@ -203,9 +203,7 @@ bool StateStore::open() {
     bool clean = true;
     if (auto made = m_fs.makeDirs(m_options.dir); !made) {
         clean = false;
-        for (auto& s : m_status) {
-            s.lastError = made.error().message;
-        }
+        m_dirError = made.error().message;
     }
     for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
         const auto id = static_cast<RecordId>(i);
@@ -416,6 +414,7 @@ Result<void> StateStore::persist(RecordId id, double now_s, bool ignoreBackoff) 
         return failed(r.error());
     }
     st.generation += 1;
+    m_dirError.clear();
     st.dirty = false;
     st.failedWrites = 0;
     st.nextRetry_s = 0.0;
@@ -505,12 +504,12 @@ bool StateStore::corruptionDetected() const noexcept {
 }
 
 bool StateStore::storageFailing() const noexcept {
-    return std::any_of(m_status.begin(), m_status.end(),
-                       [](const RecordStatus& s) { return s.dirty; });
+    return !m_dirError.empty() || std::any_of(m_status.begin(), m_status.end(),
+                                              [](const RecordStatus& s) { return s.dirty; });
 }
 
 std::string StateStore::summary() const {
-    std::string out;
+    std::string out = m_dirError.empty() ? "" : "directory unusable (" + m_dirError + ")";
     for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
         const auto& s = m_status[i];
         const auto name = fileName(static_cast<RecordId>(i));

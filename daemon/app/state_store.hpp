@@ -172,7 +172,8 @@ public:
     const RecordStatus& status(RecordId id) const noexcept;
     /// Any record fell back or has no good copy (the status flag for magcal/status).
     bool corruptionDetected() const noexcept;
-    /// Any record is dirty (storage failing).
+    /// Storage failing: a record is dirty, or the directory could not be created at open()
+    /// (cleared by the next successful write).
     bool storageFailing() const noexcept;
     /// One line for STATUS= / logs, e.g. "state ok" or "state: params fell back to .prev (...)".
     std::string summary() const;
@@ -201,6 +202,7 @@ private:
     std::deque<CommandRecord> m_commands;
     std::array<RecordStatus, RECORD_COUNT> m_status{};
     std::array<bool, RECORD_COUNT> m_primaryGood{};  ///< the on-disk primary is a good copy
+    std::string m_dirError;  ///< why the directory could not be created at open(), if so
 };
 
 /// Encode a whole state file (header + payload + CRC). Exposed for tests and tools.

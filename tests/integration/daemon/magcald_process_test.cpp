@@ -218,6 +218,18 @@ TEST(Magcald, RunsUnderAFakeSystemdAndStopsGracefullyOnSigterm) {
     }
 }
 
+TEST(Magcald, UnusableStateDirIsReportedAndTheDaemonKeepsRunning) {
+    // Root ignores permissions: make the state dir's parent a regular file (ENOTDIR).
+    const auto dir = tempDir("unusable");
+    std::ofstream(dir / "blocker") << "x";
+    const auto f =
+        runMagcald({"--state-dir", (dir / "blocker" / "state").string(), "--duration", "0.3"});
+    EXPECT_EQ(f.status, 0) << f.err;
+    EXPECT_NE(f.err.find("<4>state dir"), std::string::npos) << f.err;
+    EXPECT_NE(f.err.find("Not a directory"), std::string::npos) << f.err;
+    EXPECT_NE(f.err.find("<6>magcald stopped"), std::string::npos) << f.err;
+}
+
 TEST(Magcald, DurationEndsTheRun) {
     const auto dir = tempDir("duration");
     const auto t0 = std::chrono::steady_clock::now();

@@ -438,6 +438,8 @@ TEST(StateStore, RealFailureParentIsAFileIsReportedAndTheStoreKeepsWorking) {
     PosixFileSystem posix;
     StateStore store(posix, {.dir = (dir.path() / "blocker" / "state").string()});
     EXPECT_FALSE(store.open());
+    EXPECT_TRUE(store.storageFailing());
+    EXPECT_NE(store.summary().find("directory unusable"), std::string::npos) << store.summary();
     auto r = store.activate(makeSet(1, 1.0, 0.0), 10.0);
     ASSERT_FALSE(r.has_value());
     EXPECT_EQ(r.error().code, ErrorCode::IO_ERROR);
