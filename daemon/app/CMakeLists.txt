@@ -10,7 +10,8 @@ add_library(magcal_daemon_core STATIC
   orbit_buffer.cpp
   signals.cpp
   lifecycle.cpp
-  log.cpp)
+  log.cpp
+  realtime.cpp)
 target_include_directories(magcal_daemon_core PUBLIC ${PROJECT_SOURCE_DIR}/daemon)
 target_link_libraries(magcal_daemon_core PUBLIC magcal_core
                       PRIVATE tomlplusplus::tomlplusplus PkgConfig::Systemd)

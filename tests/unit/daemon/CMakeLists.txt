@@ -17,3 +17,8 @@ magcal_add_gtest(NAME daemon_orbit_buffer_test SOURCES orbit_buffer_test.cpp
                  LIBS magcal_daemon_core magcal_test_counting_allocator LABELS unit)
 magcal_add_gtest(NAME daemon_signals_test SOURCES signals_test.cpp
                  LIBS magcal_daemon_core LABELS unit)
+magcal_add_gtest(NAME daemon_spsc_queue_test SOURCES spsc_queue_test.cpp
+                 LIBS magcal_daemon_core magcal_test_counting_allocator Threads::Threads
+                 LABELS unit)
+magcal_add_gtest(NAME daemon_realtime_test SOURCES realtime_test.cpp
+                 LIBS magcal_daemon_core Threads::Threads LABELS unit)

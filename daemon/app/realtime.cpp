@@ -1,0 +1,88 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "app/realtime.hpp"
+
+#include <cerrno>
+#include <cstring>
+#include <string>
+
+#include <pthread.h>
+#include <sched.h>
+#include <sys/mman.h>
+
+#ifndef MCL_ONFAULT
+#define MCL_ONFAULT 4  // Linux >= 4.4; glibc headers may predate it
+#endif
+
+namespace magcal::daemon {
+namespace {
+tl::unexpected<Error> sysFail(const std::string& call, int err) {
+    return fail(err == EPERM ? ErrorCode::UNSUPPORTED : ErrorCode::IO_ERROR,
+                call + ": " + std::strerror(err));
+}
+}  // namespace
+
+Result<void> lockMemory() {
+    if (::mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) != 0) {
+        return sysFail("mlockall(MCL_CURRENT|MCL_FUTURE|MCL_ONFAULT)", errno);
+    }
+    return {};
+}
+
+Result<void> unlockMemory() {
+    if (::munlockall() != 0) {
+        return sysFail("munlockall", errno);
+    }
+    return {};
+}
+
+Result<void> setFifoPriority(int priority) {
+    const int lo = sched_get_priority_min(SCHED_FIFO);
+    const int hi = sched_get_priority_max(SCHED_FIFO);
+    if (priority < lo || priority > hi) {
+        return fail(ErrorCode::INVALID_ARGUMENT, "SCHED_FIFO priority " + std::to_string(priority) +
+                                                     " outside [" + std::to_string(lo) + ", " +
+                                                     std::to_string(hi) + "]");
+    }
+    sched_param sp{};
+    sp.sched_priority = priority;
+    if (const int err = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp); err != 0) {
+        return sysFail("pthread_setschedparam(SCHED_FIFO, " + std::to_string(priority) + ")", err);
+    }
+    return {};
+}
+
+Result<void> setNormalScheduling() {
+    sched_param sp{};
+    sp.sched_priority = 0;
+    if (const int err = pthread_setschedparam(pthread_self(), SCHED_OTHER, &sp); err != 0) {
+        return sysFail("pthread_setschedparam(SCHED_OTHER)", err);
+    }
+    return {};
+}
+
+Result<void> pinToCpu(int cpu) {
+    if (cpu < 0) {
+        return {};
+    }
+    if (cpu >= CPU_SETSIZE) {
+        return fail(ErrorCode::INVALID_ARGUMENT, "CPU " + std::to_string(cpu) + " out of range");
+    }
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(static_cast<std::size_t>(cpu), &set);
+    if (const int err = pthread_setaffinity_np(pthread_self(), sizeof set, &set); err != 0) {
+        return sysFail("pthread_setaffinity_np(CPU " + std::to_string(cpu) + ")", err);
+    }
+    return {};
+}
+
+SchedulingInfo currentScheduling() noexcept {
+    SchedulingInfo info;
+    sched_param sp{};
+    if (pthread_getschedparam(pthread_self(), &info.policy, &sp) == 0) {
+        info.priority = sp.sched_priority;
+    }
+    return info;
+}
+
+}  // namespace magcal::daemon

@@ -1,0 +1,34 @@
+// SPDX-License-Identifier: Apache-2.0
+#pragma once
+/// @file realtime.hpp
+/// @brief The `[realtime]` settings for the sample thread: mlockall, SCHED_FIFO, CPU pinning.
+/// Each step fails as a value naming the call and errno (EPERM without LimitRTPRIO /
+/// CAP_SYS_NICE, ENOMEM without LimitMEMLOCK); the caller decides whether that is fatal.
+
+#include <cstdint>
+
+#include "core/result.hpp"
+
+namespace magcal::daemon {
+
+/// mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT): no page faults to disk in the loop.
+Result<void> lockMemory();
+/// munlockall() (tests, tear-down).
+Result<void> unlockMemory();
+
+/// SCHED_FIFO at `priority` (1..99) for the calling thread.
+Result<void> setFifoPriority(int priority);
+/// Back to SCHED_OTHER for the calling thread.
+Result<void> setNormalScheduling();
+
+/// Pin the calling thread to one CPU (`cpu` >= 0); -1 does nothing.
+Result<void> pinToCpu(int cpu);
+
+/// The calling thread's policy and priority, e.g. for STATUS= and tests.
+struct SchedulingInfo {
+    int policy{0};    ///< SCHED_OTHER, SCHED_FIFO, ...
+    int priority{0};  ///< sched_priority
+};
+SchedulingInfo currentScheduling() noexcept;
+
+}  // namespace magcal::daemon
