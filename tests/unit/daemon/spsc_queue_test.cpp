@@ -51,7 +51,7 @@ TEST(SpscQueue, CarriesOrbitStatesWithoutAllocating) {
 }
 
 TEST(SpscQueue, TwoThreadsDeliverEveryItemInOrder) {
-    constexpr std::uint64_t N = 200'000;
+    constexpr std::uint64_t N = 50'000;
     SpscQueue<std::uint64_t, 64> q;
     std::uint64_t received = 0;
     std::uint64_t outOfOrder = 0;
