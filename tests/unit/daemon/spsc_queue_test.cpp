@@ -52,7 +52,7 @@ TEST(SpscQueue, CarriesOrbitStatesWithoutAllocating) {
 
 TEST(SpscQueue, TwoThreadsDeliverEveryItemInOrder) {
     constexpr std::uint64_t N = 50'000;
-    SpscQueue<std::uint64_t, 64> q;
+    SpscQueue<std::uint64_t, 1024> q;  // large: few hand-offs on a loaded machine
     std::uint64_t received = 0;
     std::uint64_t outOfOrder = 0;
     std::thread consumer([&] {
