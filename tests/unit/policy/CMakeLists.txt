@@ -1,0 +1,4 @@
+# daemon/policy unit tests: bounds, manual/auto activation, rollback, observability gate,
+# commands and idempotency, the A/B comparison against an offline recomputation.
+magcal_add_gtest(NAME policy_test SOURCES policy_test.cpp LIBS magcal_policy magcal_calib
+                 LABELS unit TIMEOUT 120)
