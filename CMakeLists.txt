@@ -43,5 +43,7 @@ endif()
 
 if(MAGCAL_BUILD_TESTS)
   enable_testing()
+endif()
+if(MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_BENCHMARKS)
   add_subdirectory(tests)
 endif()

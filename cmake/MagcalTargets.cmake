@@ -33,7 +33,7 @@ function(magcal_add_gtest)
   target_compile_definitions(${T_NAME} PRIVATE
     MAGCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}" MAGCAL_BINARY_DIR="${PROJECT_BINARY_DIR}")
   magcal_warnings(${T_NAME})
-  gtest_discover_tests(${T_NAME} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
+  gtest_discover_tests(${T_NAME} TEST_PREFIX "${T_NAME}." DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS "${T_LABELS}" TIMEOUT ${T_TIMEOUT})
 endfunction()
 
