@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Cholesky>
 #include <Eigen/LU>
 
 #include "calib/fisher.hpp"
@@ -41,6 +42,7 @@ void SgdStream::reset(const CalibrationParams& start) noexcept {
     const int n = paramCount(m_spec);
     m_gradSum.setZero(n);
     m_fisherDiag.setZero(n);
+    m_fisher.setZero(n, n);
     m_inBatch = 0;
     m_samples = 0;
     m_steps = 0;
@@ -104,6 +106,10 @@ UpdateCode SgdStream::update(const Observation& obs) noexcept {
         const double alpha =
             std::max(1.0 - m_cfg.fisherDecay, 1.0 / static_cast<double>(m_fisherCount));
         m_fisherDiag = (1.0 - alpha) * m_fisherDiag + alpha * j.cwiseAbs2();
+        if (m_cfg.fullFisher) {
+            m_fisher.triangularView<Eigen::Lower>() *= (1.0 - alpha);
+            m_fisher.selfadjointView<Eigen::Lower>().rankUpdate(j, alpha);
+        }
     }
     ++m_samples;
     if (++m_inBatch >= m_cfg.batchSize) {
@@ -125,10 +131,26 @@ void SgdStream::applyStep() noexcept {
     const int n = paramCount(m_spec);
     const int ng = gainCount(m_spec.kind);
     ParamVec step = m_gradSum / static_cast<double>(m_inBatch);
-    if (m_cfg.preconditioned) {
-        const double fmax = m_fisherDiag.maxCoeff();
+    if (m_cfg.preconditioned && m_cfg.fullFisher) {
+        // Damped natural-gradient step: (F + 1e-3·diag F) Δ = lr·g. Fixed-max types: no heap.
+        ParamMat a = m_fisher.selfadjointView<Eigen::Lower>();
+        const double dmax = a.diagonal().maxCoeff();
         for (int i = 0; i < n; ++i) {
-            step(i) *= m_cfg.biasLearningRate / (m_fisherDiag(i) + 1e-12 * fmax + 1e-300);
+            a(i, i) += 1e-3 * a(i, i) + 1e-12 * dmax + 1e-300;
+        }
+        const Eigen::LDLT<ParamMat> ldlt(a);
+        step = ldlt.solve(step) * m_cfg.biasLearningRate;
+    } else if (m_cfg.preconditioned) {
+        // Levenberg-like floor per parameter group (gains, biases, hk): a direction whose
+        // sensitivity is tiny (degenerate geometry) must not get a huge, noise-driven step.
+        double gmax[3] = {0.0, 0.0, 0.0};
+        auto group = [ng](int i) { return i < ng ? 0 : (i < ng + 3 ? 1 : 2); };
+        for (int i = 0; i < n; ++i) {
+            gmax[group(i)] = std::max(gmax[group(i)], m_fisherDiag(i));
+        }
+        for (int i = 0; i < n; ++i) {
+            const double f = std::max(m_fisherDiag(i), 1e-3 * gmax[group(i)]);
+            step(i) = f > 0.0 ? step(i) * m_cfg.biasLearningRate / f : 0.0;
         }
     } else {
         for (int i = 0; i < n; ++i) {
@@ -212,11 +234,12 @@ SgdConfig sgdPresetB1SB() noexcept {
 SgdConfig sgdPresetPre() noexcept {
     SgdConfig c;
     c.stream.preconditioned = true;
+    c.stream.fullFisher = true;
     c.stream.biasLearningRate = 0.05;
-    c.stream.batchSize = 10;
-    c.epochs = 60;
-    c.lrDecay = 0.1;
-    c.averageEpochs = 30;
+    c.stream.batchSize = 25;
+    c.epochs = 80;
+    c.lrDecay = 0.2;
+    c.averageEpochs = 70;
     c.start = SgdStart::DEFAULT;
     c.name = "sgd-pre";
     return c;

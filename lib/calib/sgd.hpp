@@ -25,7 +25,10 @@ struct SgdStreamConfig {
     /// sgd-pre: divide each step by the running mean of (∂S_C/∂θ_i)²; gainLearningRate is then
     /// ignored and biasLearningRate is the single dimensionless rate.
     bool preconditioned{false};
-    double fisherDecay{0.999};   ///< EMA factor of the Fisher diagonal (sgd-pre)
+    double fisherDecay{0.999};  ///< EMA factor of the Fisher diagonal (sgd-pre)
+    /// sgd-pre: precondition with the full running Fisher matrix (natural gradient, a damped
+    /// Gauss–Newton step) instead of its diagonal; handles correlated gains and offsets.
+    bool fullFisher{false};
     double maxBiasStep_nT{1e4};  ///< per-step clamp on |Δb_NN| components (divergence guard)
     double maxGainStep{0.05};    ///< per-step clamp on |ΔG| entries
 };
@@ -60,6 +63,7 @@ private:
     Eigen::Matrix3d m_baseGain;                              ///< bias model: G held fixed
     ParamVec m_gradSum;
     ParamVec m_fisherDiag;
+    ParamMat m_fisher;
     std::uint32_t m_inBatch{0};
     std::uint64_t m_samples{0};
     std::uint64_t m_steps{0};
