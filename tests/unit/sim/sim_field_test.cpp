@@ -114,6 +114,53 @@ TEST(SimWithModels, UnknownTruthModelNamesIt) {
     EXPECT_NE(fields.error().message.find("nosuchmodel"), std::string::npos);
 }
 
+/// Simulates `sc` with `seed` into `p` (every optional column) and returns the file's bytes.
+std::string simulateToFile(const sim::Scenario& sc, std::uint64_t seed, const fs::path& p) {
+    sim::DipoleField dip(80.8, -72.6, 29733.0);
+    std::mt19937_64 rng(seed);
+    auto sim = sim::Simulator::create(sc, dip, nullptr, rng);
+    EXPECT_TRUE(sim);
+    telemetry::Columns cols;
+    cols.hasPayloadCurrent = cols.hasEclipse = cols.hasTemp = true;
+    cols.hk = {"hk_array_current_a"};
+    auto w = telemetry::CsvWriter::create(p, cols);
+    EXPECT_TRUE(w);
+    std::vector<double> hk(1);
+    sim::SimSample s;
+    while (sim && w && sim->next(s) == sim::SimStatus::OK) {
+        telemetry::Sample row;
+        row.t_unix_s = s.t_unix_s;
+        row.pos = {s.pos_out.x(), s.pos_out.y(), s.pos_out.z()};
+        row.mag_nT = {s.fieldDownlink_S_nT.x(), s.fieldDownlink_S_nT.y(), s.fieldDownlink_S_nT.z()};
+        row.payloadCurrent_A = s.payloadCurrent_A;
+        row.eclipse = s.eclipse ? 1 : 0;
+        row.temp_C = s.temp_C;
+        hk[0] = s.arrayCurrent_A;
+        row.hk = hk;
+        EXPECT_TRUE(w->write(row));
+    }
+    EXPECT_TRUE(w && w->commit());
+    std::ifstream in(p, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+TEST(SimToCsv, SameSeedGivesIdenticalBytes) {
+    sim::Scenario sc = loadScenario("payload-heavy");
+    sc.field.truthModel = "dipole";
+    sc.duration_s = 4000.0;
+    sc.sensor.outlierFraction = 0.01;
+    const fs::path dir = fs::path(MAGCAL_BINARY_DIR) / "test-tmp" / "sim";
+    fs::create_directories(dir);
+    const std::string a = simulateToFile(sc, 99, dir / "a.csv");
+    const std::string b = simulateToFile(sc, 99, dir / "b.csv");
+    const std::string c = simulateToFile(sc, 100, dir / "c.csv");
+    EXPECT_GT(a.size(), 50000u);
+    EXPECT_TRUE(a == b) << "same seed, different bytes";
+    EXPECT_FALSE(a == c) << "another seed, same bytes";
+}
+
 TEST(SimToCsv, WrittenTelemetryReadsBackWithTheSamplesAndPositions) {
     sim::Scenario sc = loadScenario("brmm-like");
     sc.field.truthModel = "dipole";
