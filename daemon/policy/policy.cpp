@@ -249,7 +249,32 @@ double referenceSunMagAngle(const std::array<double, 3>& sun_ref,
 }
 
 // ------------------------------------------------------------------------------------------
+// SetHistory
+
+void SetHistory::pushFront(const VersionedSet& set, std::size_t limit) noexcept {
+    const std::size_t cap = std::clamp<std::size_t>(limit, 1, CAPACITY);
+    m_head = (m_head + CAPACITY - 1) % CAPACITY;
+    m_sets[m_head] = set;
+    m_size = std::min(m_size + 1, cap);
+}
+
+void SetHistory::popFront() noexcept {
+    if (m_size > 0) {
+        m_head = (m_head + 1) % CAPACITY;
+        --m_size;
+    }
+}
+
+// ------------------------------------------------------------------------------------------
 // Policy
+
+std::deque<VersionedSet> Policy::historyCopy() const {
+    std::deque<VersionedSet> out;
+    for (std::size_t i = 0; i < m_history.size(); ++i) {
+        out.push_back(m_history[i]);
+    }
+    return out;
+}
 
 Policy::Policy(const PolicyConfig& config, const calib::CalibrationParams& factory,
                double now_unix_s)
@@ -272,16 +297,16 @@ void Policy::setConfig(const PolicyConfig& config) noexcept {
 
 void Policy::restore(const RestoredState& st) {
     m_active = st.active;
-    m_history = st.history;
-    while (m_history.size() > m_cfg.historyLen) {
-        m_history.pop_back();
+    m_history.clear();
+    for (auto it = st.history.rbegin(); it != st.history.rend(); ++it) {  // oldest first
+        m_history.pushFront(*it, m_cfg.historyLen);
     }
     m_hasCandidate = st.hasCandidate;
     m_candidate = st.candidate;
     m_hasGround = st.hasGround;
     m_ground = st.ground;
     std::uint64_t v = std::max({m_lastVersion, st.maxVersionSeen, m_active.version});
-    for (const VersionedSet& h : m_history) {
+    for (const VersionedSet& h : st.history) {
         v = std::max(v, h.version);
     }
     if (m_hasCandidate) {
@@ -354,10 +379,7 @@ std::uint32_t Policy::rollbackWindow() const noexcept {
 
 void Policy::makeActive(VersionedSet set, double now, EventKind kind, bool watch,
                         const Text& why) noexcept {
-    m_history.push_front(m_active);
-    while (m_history.size() > m_cfg.historyLen) {
-        m_history.pop_back();
-    }
+    m_history.pushFront(m_active, m_cfg.historyLen);
     const calib::CalibrationParams previous = m_active.params;
     set.activated_unix_s = now;
     m_active = set;
@@ -434,7 +456,7 @@ void Policy::onHeldOut(const SampleInput& in) noexcept {
             m_monitor.active = false;
             if (rmsNew > (1.0 + m_cfg.rollbackMargin) * rmsPrev && !m_history.empty()) {
                 VersionedSet back = m_history.front();
-                m_history.pop_front();
+                m_history.popFront();
                 const std::uint64_t bad = m_active.version;
                 back.parentVersion = back.version;
                 back.version = ++m_lastVersion;
@@ -790,7 +812,7 @@ CommandResult Policy::execute(const Command& cmd, double now) {
                         return reject(AckReason::NO_SUCH_SET, "no previous set");
                     }
                     target = m_history.front();
-                    m_history.pop_front();
+                    m_history.popFront();
                     name = "previous";
                     break;
                 case RevertTarget::GROUND:

@@ -277,6 +277,28 @@ struct CompareResult {
     bool aborted{false};  ///< ended by COMPARE_ABORTED, not by the orbit count
 };
 
+/// Previously active sets, newest first, in fixed storage (pushing never allocates). Holds at most
+/// CAPACITY; PolicyConfig::historyLen (clamped to CAPACITY) limits it further.
+class SetHistory {
+public:
+    static constexpr std::size_t CAPACITY = 32;
+    std::size_t size() const noexcept { return m_size; }
+    bool empty() const noexcept { return m_size == 0; }
+    /// i = 0 is the newest.
+    const VersionedSet& operator[](std::size_t i) const noexcept {
+        return m_sets[(m_head + i) % CAPACITY];
+    }
+    const VersionedSet& front() const noexcept { return (*this)[0]; }
+    /// Add as the newest; the oldest beyond `limit` (<= CAPACITY) is dropped.
+    void pushFront(const VersionedSet& set, std::size_t limit) noexcept;
+    void popFront() noexcept;
+    void clear() noexcept { m_size = 0; }
+
+private:
+    std::array<VersionedSet, CAPACITY> m_sets{};
+    std::size_t m_head{0}, m_size{0};
+};
+
 /// Persisted state to restore after a restart (from the state store).
 struct RestoredState {
     VersionedSet active{};
@@ -323,7 +345,9 @@ public:
     }
     const VersionedSet* ground() const noexcept { return m_hasGround ? &m_ground : nullptr; }
     const VersionedSet& factory() const noexcept { return m_factory; }
-    const std::deque<VersionedSet>& history() const noexcept { return m_history; }
+    const SetHistory& history() const noexcept { return m_history; }
+    /// The history as a container, newest first (control path, for persistence).
+    std::deque<VersionedSet> historyCopy() const;
     std::uint64_t lastVersion() const noexcept { return m_lastVersion; }
     /// Held-out RMS of the active set over the last completed window [nT] (NaN before one).
     double validationRms_nT() const noexcept { return m_lastActiveRms_nT; }
@@ -370,7 +394,7 @@ private:
     Mode m_mode;
     VersionedSet m_factory, m_active, m_candidate, m_ground;
     bool m_hasCandidate{false}, m_hasGround{false};
-    std::deque<VersionedSet> m_history;
+    SetHistory m_history;
     std::uint64_t m_lastVersion{0};
     ObservabilitySummary m_obs{};
 
