@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <string>
 #include <vector>
@@ -293,6 +294,8 @@ TEST(PolicyAuto, LearnedSetActivatedAndValidationErrorHalves) {
     const double after = meanAbsResidual(heldAfter, p.active().params);
     EXPECT_LE(after, 0.5 * beforeHeld) << beforeHeld << " -> " << after;
     EXPECT_LE(after, 0.5 * before);
+    std::printf("auto: activated at sample %ld; held-out mean |error| %.1f nT -> %.1f nT\n",
+                activatedAt, beforeHeld, after);
     EXPECT_EQ(p.active().origin, pol::Origin::LEARNED);
     EXPECT_FALSE(p.monitoring()) << "the probation window ended without rollback";
 }
@@ -352,6 +355,8 @@ TEST(PolicyRollback, BadSetWithinBoundsIsRolledBack) {
         }
     }
     ASSERT_GE(rolledAt, 0) << "no rollback";
+    std::printf("rollback: %ld samples after the activation: %s\n", rolledAt + 1,
+                rb.message.data());
     // bounded: rollbackWindow (= W) held-out samples, every k-th accepted sample
     EXPECT_LT(rolledAt, static_cast<long>(cfg.minValidationSamples * cfg.holdoutEvery));
     EXPECT_TRUE(sameSet(p.active().params, truthSet()));
@@ -496,6 +501,8 @@ TEST(PolicyObservability, DegenerateGeometryBlocksActivationAndNamesWeakParamete
         }
     }
     EXPECT_GE(blocked, 1);
+    std::printf("gate: weak [%s], condition %.3g, %d windows blocked\n", sum.weakParameters.data(),
+                sum.conditionNumber, blocked);
     EXPECT_TRUE(sameSet(p.active().params, wrongSet()));
 
     // control: the same learned set with a well-determined report is activated
@@ -637,6 +644,12 @@ TEST(PolicyCompare, OrbitsFromPositionsFiguresMatchOfflineAndBetterSetWins) {
     expectRelNear(c.angularChange.std_deg, ang.std_deg, 1e-9);
 
     EXPECT_EQ(c.winner, 'B');
+    std::printf(
+        "compare: A %.1f nT %.2f deg (n=%zu), B %.1f nT %.2f deg (n=%zu); angle change mean "
+        "%.2f max %.2f std %.2f deg\n",
+        c.a.magnitude.mean_abs_nT, c.a.sunMag.mean_deg, c.a.magnitude.n, c.b.magnitude.mean_abs_nT,
+        c.b.sunMag.mean_deg, c.b.magnitude.n, c.angularChange.mean_deg, c.angularChange.max_deg,
+        c.angularChange.std_deg);
     EXPECT_LT(c.b.magnitude.mean_abs_nT, 0.5 * c.a.magnitude.mean_abs_nT);
     EXPECT_LT(c.b.sunMag.mean_deg, c.a.sunMag.mean_deg);
     EXPECT_GT(c.angularChange.mean_deg, 0.1);
