@@ -347,6 +347,47 @@ void traceSgd(const calib::DataSplit& split, calib::ModelSpec spec, const calib:
     }
 }
 
+/// The integrated autocorrelation time τ = 1 + 2 Σ ρ_k of the training residuals (in time
+/// order), summed until ρ falls below 0.05 (at most 2000 lags). The reference error along an
+/// orbit is correlated (external fields, model error), so N samples carry only N/τ independent
+/// ones (calibration-notes §4.2, N_eff) and the white-noise covariance is inflated by τ.
+double correlationTime(std::span<const calib::Observation> data,
+                       const calib::CalibrationParams& p) {
+    const std::size_t n = data.size();
+    if (n < 20) {
+        return 1.0;
+    }
+    std::vector<double> r(n);
+    double mean = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+        r[i] = calib::apply(p, data[i]).norm() - data[i].refMagnitude_nT;
+        mean += r[i];
+    }
+    mean /= static_cast<double>(n);
+    double var = 0.0;
+    for (double& v : r) {
+        v -= mean;
+        var += v * v;
+    }
+    if (!(var > 0.0)) {
+        return 1.0;
+    }
+    double tau = 1.0;
+    const std::size_t maxLag = std::min<std::size_t>(2000, n / 4);
+    for (std::size_t k = 1; k <= maxLag; ++k) {
+        double c = 0.0;
+        for (std::size_t i = k; i < n; ++i) {
+            c += r[i] * r[i - k];
+        }
+        const double rho = c / var;
+        if (rho < 0.05) {
+            break;
+        }
+        tau += 2.0 * rho;
+    }
+    return tau;
+}
+
 bool isDiagonal(const Eigen::Matrix3d& m) {
     return m(0, 1) == 0.0 && m(0, 2) == 0.0 && m(1, 0) == 0.0 && m(1, 2) == 0.0 && m(2, 0) == 0.0 &&
            m(2, 1) == 0.0;
@@ -817,6 +858,11 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             }
             sr.params = rep->params;
             sr.hasSigma = rep->sigma.size() > 0;
+            if (sr.hasSigma && opts.correlatedSigma) {
+                sr.sigmaInflation = std::sqrt(correlationTime(res.train, rep->params));
+                rep->sigma *= sr.sigmaInflation;
+                rep->covariance *= sr.sigmaInflation * sr.sigmaInflation;
+            }
             sr.fit = std::move(*rep);
             if (traceCfg && !opts.plots.empty()) {
                 traceSgd(dsplit, spec, *traceCfg, seed, traceStart, sr);

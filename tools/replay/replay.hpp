@@ -45,6 +45,9 @@ struct ReplayOptions {
     unsigned threads{2};                             ///< --threads (reference and fits)
     std::uint64_t seed{1};                           ///< --seed (SGD shuffling)
     bool progress{false};                            ///< progress on stderr (TTY only)
+    /// Inflate each fit's 1 sigma by sqrt(tau), tau the autocorrelation time of its training
+    /// residuals (correlated reference error); false (--white-sigma) keeps the library sigma.
+    bool correlatedSigma{true};
 };
 
 /// A reference-evaluated telemetry row (what screening and the plots need).
@@ -68,6 +71,7 @@ struct SetResult {
     calib::ModelSpec model{};
     calib::CalibrationParams params{};
     bool hasSigma{false};
+    double sigmaInflation{1.0};  ///< factor applied to the library's σ (correlated residuals)
     std::optional<calib::FitReport> fit;  ///< fitted sets only
     calib::ResidualStats train{}, val{}, test{};
     calib::Observability observability{};

@@ -162,6 +162,7 @@ std::string jsonReport(const ReplayResult& r) {
                 }
                 sj["hk_nT_per_unit"] = hk;
             }
+            sj["inflation"] = s.sigmaInflation;
             j["sigma"] = sj;
         }
         json weak = json::array();
@@ -343,7 +344,10 @@ std::string markdownReport(const ReplayResult& r) {
     line("");
     line(
         "Paper form B_C = g∘(B_M + b); matrix form B_C = M·(B_M − o); b = −o. 1σ = sqrt of the "
-        "covariance diagonal (inverse Fisher information × reduced χ²), fitted sets only.");
+        "covariance diagonal (inverse Fisher information × reduced χ²), fitted sets only, inflated "
+        "by "
+        "sqrt(τ), τ the autocorrelation time of the training residuals (correlated reference "
+        "error; `--white-sigma` turns it off).");
     line("");
 
     line("## Angular change between sets (paper Fig. 11)");
@@ -379,7 +383,8 @@ std::string markdownReport(const ReplayResult& r) {
             line("| " + s.name + " | | FAILED | " + s.error + " | |");
         } else if (s.fit) {
             line("| " + s.name + " | " + std::to_string(s.fit->iterations) + " | " +
-                 (s.fit->converged ? "yes" : "no") + " | " + s.fit->reason + " | " +
+                 (s.fit->converged ? "yes" : "no") + " | " + s.fit->reason + "; σ × " +
+                 fix(2, s.sigmaInflation) + " | " +
                  [&] {
                      char b[32];
                      std::snprintf(b, sizeof b, "%.3g", s.observability.conditionNumber);

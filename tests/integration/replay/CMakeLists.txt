@@ -1,0 +1,10 @@
+# Replay acceptance tests on small simulated files (lib/sim called directly), and a helper
+# program that writes a simulated CSV for manual runs and the pipeline benchmark.
+add_executable(replay_make_sim_csv make_sim_csv.cpp)
+target_link_libraries(replay_make_sim_csv PRIVATE magcal_sim magcal_telemetry)
+target_compile_definitions(replay_make_sim_csv PRIVATE MAGCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+magcal_warnings(replay_make_sim_csv)
+
+magcal_add_gtest(NAME replay_acceptance_test SOURCES replay_acceptance_test.cpp
+  LIBS magcal_replay magcal_sim magcal_telemetry nlohmann_json::nlohmann_json
+  LABELS integration TIMEOUT 120)
