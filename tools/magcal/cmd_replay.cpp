@@ -1,0 +1,100 @@
+/// @file cmd_replay.cpp
+/// @brief `magcal replay`: the paper's ground workflow on a telemetry CSV (interfaces.md).
+/// The work is in tools/replay (library magcal_replay); this file maps flags to options.
+
+#include <unistd.h>
+#include <cstdio>
+#include <memory>
+
+#include "command_registry.hpp"
+#include "replay/replay.hpp"
+
+namespace magcal::cli {
+
+namespace {
+
+struct ReplayFlags {
+    replay::ReplayOptions opts;
+    std::string file;
+    std::string json;
+    std::string plots;
+    std::string hk;
+    std::vector<std::string> modelDirs;
+    bool noPayloadFilter{false};
+    bool noProgress{false};
+    bool whiteSigma{false};
+};
+
+void setupReplay(CLI::App& sub, ExitCode& exitCode) {
+    auto f = std::make_shared<ReplayFlags>();
+    auto& o = f->opts;
+    sub.add_option("FILE", f->file, "telemetry CSV (design.md format)")->required();
+    sub.add_option("--mag-unit", o.magUnit, "unit of mag_x,mag_y,mag_z: nT|uT|mG|G|T")
+        ->default_val("nT");
+    sub.add_option("--uncalibrate", o.uncalibrate,
+                   "SET the downlink was calibrated onboard with (g=..;b=.. or M=..;o=..): "
+                   "undone first, and compared as set 'existing'");
+    sub.add_option("--split", o.split,
+                   "date:YYYY-MM-DD[,val=F] | random:TRAIN,VAL,TEST[,seed=N] | "
+                   "orbit:TRAIN,VAL,TEST (fractions, or whole-orbit counts)")
+        ->default_val("random:0.7,0.1,0.2,seed=1");
+    sub.add_option("--methods", o.methods,
+                   "default,sgd-b25s0,sgd-b1sb,sgd,sgd-pre,nlls,twostep,rls or all")
+        ->default_val("sgd-b25s0,sgd-b1sb,nlls");
+    sub.add_option("--model", o.model, "bias|diag|sym")->default_val("diag");
+    sub.add_option("--hk", f->hk, "housekeeping regressor columns COL,COL,... (+hk model)");
+    sub.add_option("--compare", o.compare, "NAME=SET to compare (repeatable)");
+    sub.add_flag("--no-payload-filter", f->noPayloadFilter,
+                 "keep samples with payload current on (the paper drops them)");
+    sub.add_option("--json", f->json, "write the JSON report (interfaces.md schema) here");
+    sub.add_option("--plots", f->plots, "write PNG plots (gnuplot) into this directory");
+    sub.add_flag("--strict", o.strict, "a malformed row is fatal (exit 1) instead of skipped");
+    sub.add_option("--field-model", o.fieldModel, "reference model: auto (by date) or a name")
+        ->default_val("auto");
+    sub.add_option("--model-dir", f->modelDirs, "extra directory searched for model files");
+    sub.add_option("--sensor-sigma", o.sensorSigma_nT, "sensor noise 1 sigma per axis [nT]")
+        ->default_val(15.0);
+    sub.add_option("--ref-sigma", o.refSigma_nT,
+                   "reference-field 1 sigma [nT]; default: the model's error figure");
+    sub.add_option("--outlier-k", o.outlierK, "robust outlier threshold in sigmas (0 = off)")
+        ->default_val(5.0);
+    sub.add_option("--threads", o.threads, "threads for the reference and the fits")
+        ->default_val(2);
+    sub.add_option("--seed", o.seed, "seed of the SGD shuffling")->default_val(1);
+    sub.add_flag("--white-sigma", f->whiteSigma,
+                 "report the white-noise 1 sigma (no inflation for correlated residuals)");
+    sub.add_flag("--no-progress", f->noProgress, "no progress on stderr even on a terminal");
+    sub.callback([f, &exitCode] {
+        replay::ReplayOptions opts = f->opts;
+        opts.file = f->file;
+        opts.json = f->json;
+        opts.plots = f->plots;
+        opts.payloadFilter = !f->noPayloadFilter;
+        opts.correlatedSigma = !f->whiteSigma;
+        opts.modelDirs.assign(f->modelDirs.begin(), f->modelDirs.end());
+        opts.hk.clear();
+        std::size_t start = 0;
+        while (!f->hk.empty() && start <= f->hk.size()) {
+            const std::size_t c = f->hk.find(',', start);
+            const std::string part =
+                f->hk.substr(start, c == std::string::npos ? std::string::npos : c - start);
+            if (!part.empty()) {
+                opts.hk.push_back(part);
+            }
+            if (c == std::string::npos) {
+                break;
+            }
+            start = c + 1;
+        }
+        opts.progress = !f->noProgress && ::isatty(STDERR_FILENO) != 0;
+        exitCode = replay::runReplay(opts, stdout, stderr);
+    });
+}
+
+const bool registered = registerCommand(
+    {"replay", "The paper's ground workflow on telemetry: fit, compare, report, plot",
+     &setupReplay});
+
+}  // namespace
+
+}  // namespace magcal::cli
