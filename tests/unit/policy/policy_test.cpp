@@ -13,6 +13,7 @@
 
 #include "calib/calib.hpp"
 #include "policy/policy.hpp"
+#include "policy/store_mapping.hpp"
 #include "synthetic.hpp"
 
 namespace {
@@ -686,6 +687,70 @@ TEST(PolicyCompare, AbortsWithoutOrbitInputAndRejectsBadOrbitCount) {
     EXPECT_TRUE(aborted);
     EXPECT_TRUE(p.compareResult().aborted);
     EXPECT_EQ(p.compareResult().state, pol::CompareState::DONE);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// State-store mapping: a set and a command record round-trip, and a restart through them keeps
+// idempotency and version monotonicity.
+namespace {
+using namespace policy_test;
+
+TEST(PolicyStoreMapping, RoundTripAndRestart) {
+    pol::VersionedSet v;
+    v.version = 7;
+    v.origin = pol::Origin::GROUND;
+    v.params = truthSet();
+    v.params.matrix(0, 1) = 0.01;
+    v.params.hkCount = 1;
+    v.params.hk_nT_per_unit.col(0) = Eigen::Vector3d(1.5, -2.0, 3.0);
+    v.activated_unix_s = 1.8e9;
+    v.validationRms_nT = 12.5;
+    const std::array<std::uint32_t, 1> ch{1};
+    const magcal::daemon::StoredParameterSet s = pol::toStored(v, 3, "sym+hk", "test", ch);
+    EXPECT_EQ(s.version, 7u);
+    EXPECT_EQ(s.origin, magcal::daemon::ParamOrigin::GROUND);
+    EXPECT_DOUBLE_EQ(s.matrix[1], 0.01);
+    ASSERT_EQ(s.hk.size(), 1u);
+    EXPECT_EQ(s.hk[0].channel, 1u);
+    const pol::VersionedSet back = pol::fromStored(s);
+    EXPECT_EQ(back.version, v.version);
+    EXPECT_EQ(back.origin, v.origin);
+    EXPECT_TRUE(back.params.matrix == v.params.matrix);
+    EXPECT_TRUE(back.params.offset_nT == v.params.offset_nT);
+    EXPECT_EQ(back.params.hkCount, 1);
+    EXPECT_TRUE(back.params.hk_nT_per_unit.col(0) == v.params.hk_nT_per_unit.col(0));
+
+    pol::Policy p(pol::PolicyConfig{}, wrongSet());
+    pol::Command load;
+    load.commandId = 91;
+    load.kind = pol::CommandKind::LOAD;
+    load.setA = truthSet();
+    const pol::CommandResult r = p.handle(load, 5.0);
+    ASSERT_TRUE(r.accepted);
+    const magcal::daemon::CommandRecord rec = pol::toRecord(r);
+    EXPECT_EQ(rec.kind, "load");
+    EXPECT_EQ(rec.reasonCode, 0u);
+
+    pol::RestoredState st;
+    st.active = pol::fromStored(pol::toStored(p.active(), 0, "diag", "active"));
+    st.hasCandidate = true;
+    st.candidate = pol::fromStored(pol::toStored(*p.candidate(), 0, "diag", "candidate"));
+    st.commands.push_back(pol::fromRecord(rec));
+    pol::Policy q(pol::PolicyConfig{}, wrongSet());
+    q.restore(st);
+    const pol::CommandResult dup = q.handle(load, 6.0);
+    EXPECT_TRUE(dup.duplicate);
+    EXPECT_EQ(dup.kind, pol::CommandKind::LOAD);
+    EXPECT_EQ(dup.paramVersion, r.paramVersion);
+    pol::Command act;
+    act.commandId = 92;
+    act.kind = pol::CommandKind::ACTIVATE;
+    const pol::CommandResult a = q.handle(act, 7.0);
+    ASSERT_TRUE(a.accepted) << a.message;
+    EXPECT_GT(a.paramVersion, r.paramVersion) << "versions continue above the restored ones";
+    EXPECT_TRUE(sameSet(q.active().params, truthSet()));
 }
 
 }  // namespace
