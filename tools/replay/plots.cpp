@@ -261,22 +261,20 @@ Result<std::vector<fs::path>> writePlots(const ReplayResult& r, const fs::path& 
         }
     }
 
-    // 3. error histograms (Figs. 4-6), one per set, same bins for all.
+    // 3. error histograms (Figs. 4-6), one per set, each over its own 99.5 % range.
     if (!test.empty()) {
-        double lim = 0.0;
         for (const auto* s : errSets) {
-            std::vector<double> e;
-            e.reserve(test.size());
+            std::vector<double> absErr;
+            absErr.reserve(test.size());
             for (const auto& o : test) {
-                e.push_back(std::abs(errorOf(s->params, o)));
+                absErr.push_back(std::abs(errorOf(s->params, o)));
             }
-            std::sort(e.begin(), e.end());
-            lim = std::max(lim,
-                           e[static_cast<std::size_t>(0.995 * static_cast<double>(e.size() - 1))]);
-        }
-        lim = std::max(50.0, std::ceil(lim / 50.0) * 50.0);
-        const double bin = lim / 40.0;
-        for (const auto* s : errSets) {
+            std::sort(absErr.begin(), absErr.end());
+            double lim =
+                absErr[static_cast<std::size_t>(0.995 * static_cast<double>(absErr.size() - 1))];
+            const double step = lim > 2000.0 ? 500.0 : (lim > 200.0 ? 50.0 : 10.0);
+            lim = std::max(50.0, std::ceil(lim / step) * step);
+            const double bin = lim / 40.0;
             std::string body;
             std::size_t outside = 0;
             for (const auto& o : test) {
