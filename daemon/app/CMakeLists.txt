@@ -1,6 +1,5 @@
 # magcal_daemon_core: the daemon parts that do not depend on the other modules (configuration,
-# state store, health/sd_notify, orbit input buffer, signals, lifecycle). The magcald executable
-# (composition root) links it together with the lib/, drivers/ and dds/ modules.
+# state store, health/sd_notify, orbit input buffer, signals, lifecycle).
 add_library(magcal_daemon_core STATIC
   config.cpp
   crc32.cpp
@@ -17,9 +16,17 @@ target_link_libraries(magcal_daemon_core PUBLIC magcal_core
                       PRIVATE tomlplusplus::tomlplusplus PkgConfig::Systemd)
 magcal_warnings(magcal_daemon_core)
 
-# magcald: the composition root. For now a skeleton (flags, config, logging, signals, state
-# store, sd_notify); the sample source, field, estimators and DDS are wired in a later step.
-add_executable(magcald main.cpp)
-target_link_libraries(magcald PRIVATE magcal_daemon_core CLI11::CLI11)
+# magcal_daemon_loop: the sample loop (hot path) and the emulator+simulator sample source.
+add_library(magcal_daemon_loop STATIC sample_loop.cpp sim_source.cpp)
+target_link_libraries(magcal_daemon_loop PUBLIC magcal_daemon_core magcal_calib magcal_field
+                      magcal_geo magcal_sim magcal_rm3100)
+target_compile_definitions(magcal_daemon_loop PRIVATE
+  MAGCAL_SOURCE_DATA_DIR="${MAGCAL_SOURCE_DATA_DIR}"
+  MAGCAL_INSTALL_DATA_DIR="${MAGCAL_INSTALL_DATA_DIR}")
+magcal_warnings(magcal_daemon_loop)
+
+# magcald: the composition root (app.cpp) and its flags (main.cpp).
+add_executable(magcald main.cpp app.cpp)
+target_link_libraries(magcald PRIVATE magcal_daemon_loop magcal_dds CLI11::CLI11)
 magcal_warnings(magcald)
 install(TARGETS magcald RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

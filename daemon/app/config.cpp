@@ -67,6 +67,10 @@ const ParamSpec SCHEMA[] = {
      "time acceleration of the simulation (1 = real time)", MAGCAL_BIND(double, sim.speed), false},
     {"sim", "seed", ValueType::INT, "-", 0, 9'007'199'254'740'991.0, ANY, I{1},
      "seed of the simulator's random generator", MAGCAL_BIND(std::int64_t, sim.seed), false},
+    {"sim", "orbit_dropout_after_s", ValueType::FLOAT, "s", 0.0, 1e9, ANY, 0.0,
+     "fault injection: the simulator side stops publishing adcs/orbit this many simulated "
+     "seconds after the start; 0 = never",
+     MAGCAL_BIND(double, sim.orbitDropoutAfter_s), false},
     // [field]
     {"field", "model", ValueType::STRING, "-", 0, 0, ANY, std::string_view{"auto"},
      "reference model: auto (the model valid at the sample time) or a name, e.g. wmm2025",
@@ -89,6 +93,11 @@ const ParamSpec SCHEMA[] = {
     {"frames", "pn_refresh_s", ValueType::FLOAT, "s", 1.0, 3600.0, ANY, 60.0,
      "refresh interval of the cached precession-nutation matrix",
      MAGCAL_BIND(double, frames.pnRefresh_s), true},
+    {"frames", "allow_leap_table_extrapolation", ValueType::BOOL, "-", 0, 0, ANY, true,
+     "after the leap-second table ends (liberfa: 2027-01-01) hold the last TAI-UTC instead of "
+     "refusing GCRS; an unannounced leap second shifts TT by 1 s, i.e. the precession-nutation "
+     "matrix by ~1e-6 arcsec",
+     MAGCAL_BIND(bool, frames.allowLeapTableExtrapolation), false},
     // [orbit]
     {"orbit", "staleness_limit_s", ValueType::FLOAT, "s", 0.1, 3600.0, ANY, 10.0,
      "a sample later than the newest orbit state by more than this is rejected (position stale)",

@@ -39,9 +39,10 @@ struct SensorConfig {
 
 /// `[sim]`: the simulated data source (emulator driver).
 struct SimConfig {
-    std::string scenario;  ///< scenario name or TOML file path
-    double speed{};        ///< [-] time acceleration factor
-    std::int64_t seed{};   ///< RNG seed
+    std::string scenario;          ///< scenario name or TOML file path
+    double speed{};                ///< [-] time acceleration factor
+    std::int64_t seed{};           ///< RNG seed
+    double orbitDropoutAfter_s{};  ///< [s] fault injection: stop publishing adcs/orbit; 0 = never
 };
 
 /// `[field]`: reference field model.
@@ -54,10 +55,11 @@ struct FieldConfig {
 
 /// `[frames]`: Earth orientation parameters.
 struct FramesConfig {
-    double dut1_s{};       ///< [s] UT1 - UTC
-    double xp_arcsec{};    ///< [arcsec] polar motion x
-    double yp_arcsec{};    ///< [arcsec] polar motion y
-    double pnRefresh_s{};  ///< [s] precession-nutation cache refresh interval
+    double dut1_s{};                     ///< [s] UT1 - UTC
+    double xp_arcsec{};                  ///< [arcsec] polar motion x
+    double yp_arcsec{};                  ///< [arcsec] polar motion y
+    double pnRefresh_s{};                ///< [s] precession-nutation cache refresh interval
+    bool allowLeapTableExtrapolation{};  ///< hold the last TAI-UTC after the leap table ends
 };
 
 /// `[orbit]`: the `adcs/orbit` and `adcs/housekeeping` input buffers.

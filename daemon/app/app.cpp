@@ -1,0 +1,831 @@
+// SPDX-License-Identifier: Apache-2.0
+// magcald's composition root (design.md "Daemon"; set-up order in daemon/app/README.md).
+#include "app/app.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "app/bytes.hpp"
+#include "app/file_system.hpp"
+#include "app/health.hpp"
+#include "app/lifecycle.hpp"
+#include "app/log.hpp"
+#include "app/orbit_buffer.hpp"
+#include "app/realtime.hpp"
+#include "app/sample_loop.hpp"
+#include "app/signals.hpp"
+#include "app/sim_source.hpp"
+#include "app/state_store.hpp"
+#include "dds/names.hpp"
+#include "dds/participant.hpp"
+#include "dds/reader.hpp"
+#include "dds/ros2.hpp"
+#include "dds/topics.hpp"
+#include "dds/writer.hpp"
+#include "field/model_catalogue.hpp"
+#include "geo/transformer.hpp"
+
+namespace magcal::daemon {
+
+namespace {
+
+constexpr int EXIT_OK = 0;
+constexpr int EXIT_BAD_INPUT = 1;
+constexpr int EXIT_FAILURE_RUNTIME = 3;
+constexpr std::uint32_t SGD_BLOB_SCHEMA = 1;
+
+double monotonic_s() {
+    using namespace std::chrono;
+    return duration<double>(steady_clock::now().time_since_epoch()).count();
+}
+
+double wallclock_s() {
+    using namespace std::chrono;
+    return duration<double>(system_clock::now().time_since_epoch()).count();
+}
+
+std::int64_t toNs(double t_s) {
+    return static_cast<std::int64_t>(std::llround(t_s * 1e9));
+}
+
+calib::CalibrationParams fromStored(const StoredParameterSet& s) {
+    calib::CalibrationParams p;
+    for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) {
+            p.matrix(r, c) = s.matrix[static_cast<std::size_t>(3 * r + c)];
+        }
+        p.offset_nT[r] = s.offset_S_nT[static_cast<std::size_t>(r)];
+    }
+    return p;
+}
+
+StoredParameterSet toStored(const calib::CalibrationParams& p, std::uint64_t version,
+                            std::uint32_t sensorId, const std::string& model, ParamOrigin origin,
+                            const std::string& reason, double t_unix_s) {
+    StoredParameterSet s;
+    s.version = version;
+    s.sensorId = sensorId;
+    s.model = model;
+    for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) {
+            s.matrix[static_cast<std::size_t>(3 * r + c)] = p.matrix(r, c);
+        }
+        s.offset_S_nT[static_cast<std::size_t>(r)] = p.offset_nT[r];
+    }
+    s.origin = origin;
+    s.reason = reason;
+    s.activated_unix_s = t_unix_s;
+    s.validationRms_nT = std::nan("");
+    return s;
+}
+
+magcal_ModelKind toIdl(calib::ModelKind k) {
+    switch (k) {
+        case calib::ModelKind::BIAS:
+            return magcal_MODEL_BIAS;
+        case calib::ModelKind::SYM:
+            return magcal_MODEL_SYM;
+        case calib::ModelKind::DIAG:
+        default:
+            return magcal_MODEL_DIAG;
+    }
+}
+
+/// Residual statistics of |B_C| − |B_ref| (Table 2 columns).
+struct Stats {
+    double n{0}, sumAbs{0}, sumSq{0}, maxAbs{0};
+    void add(double r) {
+        n += 1;
+        sumAbs += std::abs(r);
+        sumSq += r * r;
+        maxAbs = std::max(maxAbs, std::abs(r));
+    }
+    double mean() const { return n > 0 ? sumAbs / n : 0.0; }
+    double rms() const { return n > 0 ? std::sqrt(sumSq / n) : 0.0; }
+};
+
+/// What the summary evaluates: the accepted samples of the last orbit. Preallocated.
+struct EvalSample {
+    std::array<double, 3> raw{};
+    double ref{0.0};
+    double trueMag{0.0};  ///< |B_true| in the sensor frame, noise-free [nT]
+};
+
+}  // namespace
+
+Result<Config> buildConfig(const RunOptions& opt) {
+    Config cfg = defaultConfig();
+    if (opt.configFile) {
+        auto loaded = loadConfigFile(*opt.configFile);
+        if (!loaded) {
+            return tl::unexpected<Error>(loaded.error());
+        }
+        cfg = std::move(*loaded);
+    }
+    const auto set = [&](std::string_view key, const std::string& value,
+                         std::string_view flag) -> Result<void> {
+        auto r = setConfigValue(cfg, key, value);
+        if (!r) {
+            return fail(r.error().code, std::string(flag) + ": " + r.error().message);
+        }
+        return {};
+    };
+    Result<void> r;
+    if (opt.sim && r) {
+        r = set("sim.scenario", *opt.sim, "--sim");
+        if (r) {
+            r = set("sensor.driver", "emulator", "--sim");
+        }
+    }
+    if (opt.speed && r) {
+        char buf[32];
+        const auto res = std::to_chars(buf, buf + sizeof buf, *opt.speed);
+        r = set("sim.speed", std::string(buf, res.ptr), "--speed");
+    }
+    if (opt.stateDir && r) {
+        r = set("state.dir", *opt.stateDir, "--state-dir");
+    }
+    if (opt.ddsConfig && r) {
+        r = set("dds.config_file", *opt.ddsConfig, "--dds-config");
+    }
+    if (opt.logLevel && r) {
+        r = set("log.level", *opt.logLevel, "--log-level");
+    }
+    if (!r) {
+        return tl::unexpected<Error>(r.error());
+    }
+    return cfg;
+}
+
+int runMagcald(const RunOptions& opt) {
+    // 0. Signals first: the mask must be blocked before any thread exists (DDS, iceoryx).
+    auto signals = SignalSet::create();
+    if (!signals) {
+        std::fprintf(stderr, "<3>magcald: %s\n", signals.error().message.c_str());
+        return EXIT_BAD_INPUT;
+    }
+    // 1. Configuration: parse and validate, fail fast naming the bad key.
+    auto cfgR = buildConfig(opt);
+    if (!cfgR) {
+        std::fprintf(stderr, "<3>magcald: %s\n", cfgR.error().message.c_str());
+        return EXIT_BAD_INPUT;
+    }
+    Config cfg = std::move(*cfgR);
+    // 2. Log.
+    Logger log(*parseLogLevel(cfg.log.level));
+    if (cfg.sensor.driver != "emulator") {
+        log.error("magcald: sensor.driver = " + cfg.sensor.driver +
+                  ": only the emulator driver is wired into the sample loop so far");
+        return EXIT_BAD_INPUT;
+    }
+    Notifier notifier;
+    PosixFileSystem fileSystem;
+
+    // The parts, in set-up order (their lifetimes end in reverse, via the lifecycle).
+    std::optional<StateStore> store;
+    std::optional<field::ModelSet> models;
+    std::optional<geo::FrameTransformer> frames;
+    std::unique_ptr<SimSource> source;
+    std::optional<dds::Participant> participant;
+    std::optional<dds::Writer<magcal_MagRaw>> rawWriter;
+    std::optional<dds::Writer<magcal_MagCalibrated>> calWriter;
+    std::optional<dds::Writer<magcal_CalibrationParams>> paramsWriter;
+    std::optional<dds::Writer<magcal_Status>> statusWriter;
+    std::optional<dds::Writer<sensor_msgs_msg_dds__MagneticField_>> rosWriter;
+    std::optional<dds::Reader<magcal_OrbitState>> orbitReader;
+    std::optional<dds::Reader<magcal_Housekeeping>> hkReader;
+    std::optional<dds::Writer<magcal_OrbitState>> simOrbitWriter;
+    std::optional<dds::Writer<magcal_Housekeeping>> simHkWriter;
+    std::optional<OrbitBuffer> orbit;
+    std::optional<HousekeepingHolder> hk;
+    std::optional<SampleLoop> loop;
+
+    calib::ModelSpec spec;
+    spec.kind = cfg.calibration.model == "bias"  ? calib::ModelKind::BIAS
+                : cfg.calibration.model == "sym" ? calib::ModelKind::SYM
+                                                 : calib::ModelKind::DIAG;
+    calib::CalibrationParams activeSet;   // factory: identity
+    calib::CalibrationParams learnedSet;  // where learning starts (or resumes)
+    std::uint64_t activeVersion = 1;
+    std::uint64_t nextVersion = 2;
+    bool resumed = false;
+
+    Lifecycle lifecycle;
+    lifecycle.setObserver([&](std::string_view stage, bool up) {
+        log.debug(std::string(up ? "set up: " : "tear down: ") + std::string(stage));
+    });
+    lifecycle.add(
+        "state",
+        [&]() -> Result<void> {
+            StoreOptions so;
+            so.dir = resolveStateDir(cfg, std::getenv("STATE_DIRECTORY"));
+            so.historyLen = static_cast<std::size_t>(cfg.state.historyLen);
+            so.commandHistoryLen = static_cast<std::size_t>(cfg.state.commandHistoryLen);
+            store.emplace(fileSystem, so);
+            const bool clean = store->open();
+            (clean ? log.info("state dir " + so.dir + ": " + store->summary())
+                   : log.warning("state dir " + so.dir + ": " + store->summary()));
+            if (store->active()) {
+                activeSet = fromStored(*store->active());
+                activeVersion = store->active()->version;
+                log.info("active parameter set v" + std::to_string(activeVersion) + " (" +
+                         store->active()->model + ")");
+            } else {
+                log.info("no persisted parameter set: using the configured (factory) set");
+            }
+            learnedSet = activeSet;
+            nextVersion = activeVersion + 1;
+            if (store->candidate()) {
+                learnedSet = fromStored(*store->candidate());
+                nextVersion = std::max(nextVersion, store->candidate()->version + 1);
+                resumed = true;
+                log.notice("resuming learning from persisted set v" +
+                           std::to_string(store->candidate()->version));
+            }
+            for (const auto& b : store->estimators()) {
+                if (b.name == "sgd" && b.schemaVersion != SGD_BLOB_SCHEMA) {
+                    log.warning("estimator state 'sgd' has schema " +
+                                std::to_string(b.schemaVersion) + ": starting it fresh");
+                }
+            }
+            return {};
+        },
+        [&] {
+            if (store && !store->flush(monotonic_s())) {
+                log.error("state not saved at exit: " + store->summary());
+            }
+            store.reset();
+        });
+    lifecycle.add(
+        "field",
+        [&]() -> Result<void> {
+            std::vector<std::filesystem::path> overrides;
+            if (!cfg.field.modelDir.empty()) {
+                overrides.emplace_back(cfg.field.modelDir);
+            }
+            const char* env = std::getenv("GEOGRAPHICLIB_MAGNETIC_PATH");
+            const auto dirs = field::modelSearchPath(overrides, env != nullptr ? env : "");
+            auto m = field::ModelSet::load(cfg.field.model, dirs);
+            if (!m) {
+                return fail(m.error().code, "field.model: " + m.error().message);
+            }
+            models.emplace(std::move(*m));
+            return {};
+        },
+        [&] { models.reset(); });
+    lifecycle.add(
+        "frames",
+        [&]() -> Result<void> {
+            geo::FrameConfig fc;
+            fc.time.dut1_s = cfg.frames.dut1_s;
+            fc.time.allowLeapTableExtrapolation = cfg.frames.allowLeapTableExtrapolation;
+            constexpr double ARCSEC = 3.14159265358979323846 / (180.0 * 3600.0);
+            fc.xp_rad = cfg.frames.xp_arcsec * ARCSEC;
+            fc.yp_rad = cfg.frames.yp_arcsec * ARCSEC;
+            fc.refreshInterval_s = cfg.frames.pnRefresh_s;
+            auto f = geo::FrameTransformer::create(fc);
+            if (!f) {
+                return fail(f.error().code, "frames: " + f.error().message);
+            }
+            frames.emplace(*f);
+            return {};
+        },
+        [&] { frames.reset(); });
+    lifecycle.add(
+        "sensor",
+        [&]() -> Result<void> {
+            SimSourceOptions so;
+            so.scenario = cfg.sim.scenario;
+            so.orbits = opt.orbits;
+            so.seed = static_cast<std::uint64_t>(cfg.sim.seed);
+            const char* env = std::getenv("GEOGRAPHICLIB_MAGNETIC_PATH");
+            std::vector<std::filesystem::path> overrides;
+            if (!cfg.field.modelDir.empty()) {
+                overrides.emplace_back(cfg.field.modelDir);
+            }
+            so.modelDirs = field::modelSearchPath(overrides, env != nullptr ? env : "");
+            auto s = SimSource::create(so);
+            if (!s) {
+                return fail(s.error().code, "sensor (emulator): " + s.error().message);
+            }
+            source = std::move(*s);
+            log.info("sensor: rm3100 emulator, REVID 0x" +
+                     std::to_string(source->device().health().lastRevid) + ", BIST 0x" +
+                     std::to_string(source->device().health().lastBist) + "; scenario " +
+                     source->scenario().name + ", " + std::to_string(source->totalSamples()) +
+                     " samples");
+            return {};
+        },
+        [&] { source.reset(); });
+    lifecycle.add(
+        "dds",
+        [&]() -> Result<void> {
+            dds::ParticipantOptions po;
+            po.domainId = static_cast<std::uint32_t>(cfg.dds.domain);
+            po.config = cfg.dds.configFile;
+            po.onWarning = [&](std::string_view w) { log.warning(std::string(w)); };
+            auto p = dds::Participant::create(po);
+            if (!p) {
+                return tl::unexpected<Error>(p.error());
+            }
+            participant.emplace(std::move(*p));
+#define MAGCAL_MAKE(var, expr)                          \
+    {                                                   \
+        auto made = (expr);                             \
+        if (!made) {                                    \
+            return tl::unexpected<Error>(made.error()); \
+        }                                               \
+        var.emplace(std::move(*made));                  \
+    }
+            MAGCAL_MAKE(rawWriter, dds::Writer<magcal_MagRaw>::create(*participant));
+            MAGCAL_MAKE(calWriter, dds::Writer<magcal_MagCalibrated>::create(*participant));
+            MAGCAL_MAKE(paramsWriter, dds::Writer<magcal_CalibrationParams>::create(*participant));
+            MAGCAL_MAKE(statusWriter, dds::Writer<magcal_Status>::create(*participant));
+            MAGCAL_MAKE(rosWriter,
+                        dds::Writer<sensor_msgs_msg_dds__MagneticField_>::create(*participant));
+            MAGCAL_MAKE(orbitReader, dds::Reader<magcal_OrbitState>::create(*participant));
+            MAGCAL_MAKE(hkReader, dds::Reader<magcal_Housekeeping>::create(*participant));
+            // The simulator side: its own writers of the ADCS inputs, so the daemon consumes
+            // them through the real DDS input path.
+            MAGCAL_MAKE(simOrbitWriter, dds::Writer<magcal_OrbitState>::create(*participant));
+            MAGCAL_MAKE(simHkWriter, dds::Writer<magcal_Housekeeping>::create(*participant));
+#undef MAGCAL_MAKE
+            return {};
+        },
+        [&] {
+            simHkWriter.reset();
+            simOrbitWriter.reset();
+            hkReader.reset();
+            orbitReader.reset();
+            rosWriter.reset();
+            statusWriter.reset();
+            paramsWriter.reset();
+            calWriter.reset();
+            rawWriter.reset();
+            participant.reset();
+        });
+    lifecycle.add(
+        "estimators",
+        [&]() -> Result<void> {
+            orbit.emplace(static_cast<std::size_t>(cfg.orbit.bufferLen), cfg.orbit.stalenessLimit_s,
+                          cfg.orbit.maxGap_s);
+            hk.emplace(cfg.orbit.hkStalenessLimit_s);
+            SampleLoopConfig lc;
+            lc.model = spec;
+            lc.sgd.gainLearningRate = cfg.calibration.sgdRateGain;
+            lc.sgd.biasLearningRate = cfg.calibration.sgdRateBias;
+            lc.sgd.batchSize = static_cast<std::uint32_t>(cfg.calibration.batchSize);
+            const bool pre =
+                std::find(cfg.calibration.estimators.begin(), cfg.calibration.estimators.end(),
+                          "sgd-pre") != cfg.calibration.estimators.end();
+            lc.sgd.preconditioned = pre;
+            lc.screening.maxRelativeMismatch = cfg.calibration.rejectFraction;
+            lc.screening.maxPositionAge_s = cfg.orbit.stalenessLimit_s;
+            lc.sensorSigma_nT = cfg.field.sigmaSensor_nT;
+            lc.sigmaRefOverride_nT = cfg.field.sigmaRef_nT;
+            loop.emplace(*models, *frames, *orbit, lc, activeSet, learnedSet);
+            return {};
+        },
+        [&] { loop.reset(); });
+    lifecycle.add(
+        "realtime",
+        [&]() -> Result<void> {
+            if (cfg.realtime.mlockall) {
+                if (auto r = lockMemory(); !r) {
+                    log.warning("realtime.mlockall: " + r.error().message);
+                }
+            }
+            if (cfg.realtime.schedFifo) {
+                if (auto r = setFifoPriority(static_cast<int>(cfg.realtime.priority)); !r) {
+                    log.warning("realtime.sched_fifo: " + r.error().message);
+                }
+            }
+            return {};
+        },
+        [&] {
+            if (cfg.realtime.mlockall) {
+                (void)unlockMemory();
+            }
+        });
+
+    if (auto up = lifecycle.start(); !up) {
+        log.error("magcald: start-up failed: " + up.error().message);
+        (void)notifier.failure(EIO, up.error().message);
+        return EXIT_BAD_INPUT;
+    }
+
+    const std::uint32_t sensorId = static_cast<std::uint32_t>(cfg.dds.sensorId);
+    const sim::Scenario& sc = source->scenario();
+    const double period_s = source->orbitPeriod_s();
+    const double t0 = sc.epoch_unix_s;
+    const double endSim = opt.duration_s ? t0 + *opt.duration_s * cfg.sim.speed : 1e300;
+
+    auto publishParams = [&](const calib::CalibrationParams& p, std::uint64_t version,
+                             magcal_ParamOrigin origin, magcal_EstimatorKind est, double t_s) {
+        (void)paramsWriter->publish([&](magcal_CalibrationParams& m) {
+            m.sensor_id = sensorId;
+            m.version = version;
+            m.parent_version = version == activeVersion ? 0 : activeVersion;
+            m.created_time_unix_ns = toNs(t_s);
+            m.activated_time_unix_ns = toNs(t_s);
+            m.origin = origin;
+            m.estimator = est;
+            m.set.model = toIdl(spec.kind);
+            for (int r = 0; r < 3; ++r) {
+                for (int c = 0; c < 3; ++c) {
+                    m.set.matrix[3 * r + c] = p.matrix(r, c);
+                }
+                m.set.offset_S_nT[r] = p.offset_nT[r];
+            }
+            for (double& s : m.sigma.matrix) {
+                s = std::nan("");
+            }
+            for (double& s : m.sigma.offset_S_nT) {
+                s = std::nan("");
+            }
+            for (double& s : m.sigma.hk_coeff_S_nT_per_unit) {
+                s = std::nan("");
+            }
+            m.sigma_valid = false;
+            m.condition_number = std::nan("");
+        });
+    };
+    publishParams(activeSet, activeVersion,
+                  resumed || store->active() ? magcal_ORIGIN_RESTORED : magcal_ORIGIN_FACTORY,
+                  magcal_ESTIMATOR_NONE, t0);
+
+    // Evaluation window: the accepted samples of the last orbit (preallocated ring).
+    const std::size_t evalCap =
+        static_cast<std::size_t>(std::ceil(period_s / sc.sampleInterval_s)) + 1;
+    std::vector<EvalSample> eval(evalCap);
+    std::size_t evalHead = 0;
+    std::size_t evalCount = 0;
+    const calib::CalibrationParams initialSet = activeSet;
+
+    WatchdogPolicy watchdog(notifier.watchdogUsec(), 2.0);
+    (void)notifier.ready("running: scenario " + sc.name + ", " + store->summary());
+    log.notice("magcald running: emulator + simulator '" + sc.name + "' at speed " +
+               std::to_string(cfg.sim.speed) + "x, " + std::to_string(source->totalSamples()) +
+               " samples (" +
+               std::to_string(source->totalSamples() * sc.sampleInterval_s / period_s) +
+               " orbits); dds domain " + std::to_string(cfg.dds.domain) +
+               (participant->shmEnabled() ? " (shm)" : " (udp)"));
+
+    const double wallStart = monotonic_s();
+    double nextStatus = wallStart;
+    double nextCheckpoint = wallStart + cfg.state.checkpoint_s;
+    double nextRos = 0.0;
+    double nextProgressOrbit = 1.0;
+    std::uint64_t seq = 0;
+    std::uint64_t sensorFaults = 0;
+    std::uint64_t lastSamples = 0;
+    double lastStatusWall = wallStart;
+    bool learnedDirty = false;
+    std::uint64_t learnedVersion = resumed ? nextVersion - 1 : 0;
+    Stats recent;
+    OrbitStatus lastOrbitStatus = OrbitStatus::MISSING;
+    int exitCode = EXIT_OK;
+    bool ended = false;
+
+    auto checkpoint = [&](double now) {
+        if (!learnedDirty) {
+            return;
+        }
+        learnedVersion = nextVersion++;
+        auto st = toStored(loop->learned(), learnedVersion, sensorId, cfg.calibration.model,
+                           ParamOrigin::LEARNED, "online sgd", wallclock_s());
+        if (auto r = store->setCandidate(st, now); !r) {
+            log.warning("state: learned set v" + std::to_string(learnedVersion) +
+                        " not persisted yet: " + r.error().message);
+        }
+        ByteWriter bw;
+        bw.u64(loop->sgd().samples());
+        bw.u64(loop->sgd().steps());
+        bw.u64(learnedVersion);
+        EstimatorBlob blob{"sgd", SGD_BLOB_SCHEMA, bw.take()};
+        std::vector<EstimatorBlob> blobs;
+        blobs.push_back(std::move(blob));
+        (void)store->saveEstimators(std::move(blobs), now);
+        learnedDirty = false;
+    };
+
+    SampleInput in;
+    sim::SimSample truth;
+    const calib::CalibrationParams truthSet = [&] {
+        calib::CalibrationParams p;
+        p.matrix = source->simulator().truth().matrix;
+        p.offset_nT = source->simulator().truth().offset_nT;
+        return p;
+    }();
+
+    while (!signals->stopRequested() && !ended) {
+        // A slice of samples, then the control work (signals, store, status).
+        const double sliceEnd = monotonic_s() + 0.02;
+        while (monotonic_s() < sliceEnd) {
+            const SimSource::Next nx = source->next(in, truth);
+            if (nx == SimSource::Next::END || in.t_unix_s > endSim) {
+                ended = true;
+                break;
+            }
+            if (nx == SimSource::Next::SENSOR_FAULT) {
+                ++sensorFaults;
+                continue;
+            }
+            if (nx == SimSource::Next::SIM_FAULT) {
+                log.error("simulator fault at sample " + std::to_string(truth.index));
+                exitCode = EXIT_FAILURE_RUNTIME;
+                ended = true;
+                break;
+            }
+            // Pace to the requested acceleration.
+            const double due = wallStart + (in.t_unix_s - t0) / cfg.sim.speed;
+            const double wait = due - monotonic_s();
+            if (wait > 0.0005) {
+                const SignalEvents ev = signals->wait(static_cast<int>(wait * 1000.0));
+                if (ev.stop) {
+                    break;
+                }
+            }
+            // Simulator side: publish the ADCS inputs for this sample time.
+            if (cfg.sim.orbitDropoutAfter_s <= 0 ||
+                truth.t_unix_s - t0 < cfg.sim.orbitDropoutAfter_s) {
+                (void)simOrbitWriter->publish([&](magcal_OrbitState& o) {
+                    o.seq = truth.index;
+                    o.epoch_unix_ns = toNs(truth.t_unix_s);
+                    o.frame = magcal_FRAME_GCRS;
+                    for (int i = 0; i < 3; ++i) {
+                        o.pos_m[i] = truth.orbit.pos_gcrs_m[i];
+                        o.vel_m_s[i] = truth.orbit.vel_gcrs_m_s[i];
+                    }
+                    o.pos_sigma_m = std::nan("");
+                    o.source = magcal_ORBIT_SOURCE_SIMULATOR;
+                    o.valid = true;
+                });
+            }
+            (void)simHkWriter->publish([&](magcal_Housekeeping& h) {
+                h.seq = truth.index;
+                h.time_unix_ns = toNs(truth.t_unix_s);
+                h.payload_current_A = truth.payloadCurrent_A;
+                h.payload_on = truth.payloadCurrent_A != 0.0;
+                h.array_current_A = truth.arrayCurrent_A;
+                h.sensor_temperature_C = truth.temp_C;
+                h.board_temperature_C = truth.temp_C;
+                h.eclipse = truth.eclipse;
+                h.valid_mask = 0x3F;
+            });
+            // Daemon side: consume the inputs.
+            (void)orbitReader->take(
+                [&](const magcal_OrbitState& o, const dds_sample_info_t&) {
+                    if (!o.valid) {
+                        return;
+                    }
+                    OrbitState s;
+                    s.t_unix_s = static_cast<double>(o.epoch_unix_ns) * 1e-9;
+                    s.frame = o.frame == magcal_FRAME_ITRS   ? OrbitFrame::ITRS
+                              : o.frame == magcal_FRAME_TEME ? OrbitFrame::TEME
+                                                             : OrbitFrame::GCRS;
+                    for (int i = 0; i < 3; ++i) {
+                        s.pos_m[static_cast<std::size_t>(i)] = o.pos_m[i];
+                        s.vel_m_s[static_cast<std::size_t>(i)] = o.vel_m_s[i];
+                    }
+                    (void)orbit->push(s);
+                },
+                64);
+            (void)hkReader->take(
+                [&](const magcal_Housekeeping& h, const dds_sample_info_t&) {
+                    HousekeepingSample hs;
+                    hs.t_unix_s = static_cast<double>(h.time_unix_ns) * 1e-9;
+                    hs.payloadCurrent_A = h.payload_current_A;
+                    hs.arrayCurrent_A = h.array_current_A;
+                    hs.sensorTemperature_C = h.sensor_temperature_C;
+                    hs.payloadOn = h.payload_on;
+                    hs.eclipse = h.eclipse;
+                    hs.validMask = h.valid_mask;
+                    (void)hk->update(hs);
+                },
+                64);
+            HousekeepingSample hs;
+            in.payloadCurrent_A =
+                hk->get(in.t_unix_s, hs) == LatestStatus::FRESH ? hs.payloadCurrent_A : 0.0;
+
+            const SampleOutput out = loop->process(in);
+            lastOrbitStatus = out.orbit;
+            ++seq;
+            const double residual = std::sqrt(out.calibrated_S_nT[0] * out.calibrated_S_nT[0] +
+                                              out.calibrated_S_nT[1] * out.calibrated_S_nT[1] +
+                                              out.calibrated_S_nT[2] * out.calibrated_S_nT[2]) -
+                                    out.refMagnitude_nT;
+            const std::int64_t tNs = toNs(in.t_unix_s);
+            if (cfg.dds.publishRaw) {
+                (void)rawWriter->publish([&](magcal_MagRaw& m) {
+                    m.sensor_id = sensorId;
+                    m.seq = seq;
+                    m.sample_time_unix_ns = tNs;
+                    m.publish_time_unix_ns = toNs(wallclock_s());
+                    for (int i = 0; i < 3; ++i) {
+                        m.field_S_nT[i] = in.field_S_nT[static_cast<std::size_t>(i)];
+                    }
+                    m.gain_lsb_per_uT = source->device().gain_lsb_per_uT();
+                    m.cycle_count = source->device().config().cycleCount;
+                    m.flags = in.saturated ? magcal_QUALITY_SATURATED : 0;
+                });
+            }
+            magcal_MagCalibrated cal{};
+            cal.sensor_id = sensorId;
+            cal.seq = seq;
+            cal.sample_time_unix_ns = tNs;
+            for (int i = 0; i < 3; ++i) {
+                cal.field_S_nT[i] = out.calibrated_S_nT[static_cast<std::size_t>(i)];
+            }
+            cal.ref_magnitude_nT = out.refMagnitude_nT;
+            cal.ref_sigma_nT = out.refSigma_nT;
+            cal.residual_nT = out.refMagnitude_nT > 0 ? residual : std::nan("");
+            cal.param_version = activeVersion;
+            cal.quality_flags =
+                (out.flags & out_flag::REJECTED ? magcal_QUALITY_REJECTED : 0) |
+                (out.flags & out_flag::POSITION_INVALID ? magcal_QUALITY_NO_REFERENCE : 0) |
+                (in.saturated ? magcal_QUALITY_SATURATED : 0);
+            cal.reject_reason = static_cast<magcal_RejectReason>(out.reason);
+            (void)calWriter->write(cal);
+            const double nowW = monotonic_s();
+            if (cfg.dds.ros2Rate_hz > 0 && nowW >= nextRos) {
+                nextRos = nowW + 1.0 / cfg.dds.ros2Rate_hz;
+                sensor_msgs_msg_dds__MagneticField_ ros{};
+                dds::toRosMagneticField(cal, "magnetometer", ros);
+                (void)rosWriter->write(ros);
+            }
+            if (watchdog.onSample(nowW)) {
+                (void)notifier.watchdog();
+            }
+            if (out.reason == calib::RejectReason::ACCEPTED) {
+                recent.add(residual);
+                EvalSample& e = eval[evalHead];
+                e.raw = in.field_S_nT;
+                e.ref = out.refMagnitude_nT;
+                e.trueMag = truth.fieldTrue_S_nT.norm();
+                evalHead = (evalHead + 1) % evalCap;
+                evalCount = std::min(evalCount + 1, evalCap);
+            }
+            if (out.learnedChanged) {
+                learnedDirty = true;
+            }
+            const double orbitsDone = (in.t_unix_s - t0) / period_s;
+            if (orbitsDone >= nextProgressOrbit) {
+                nextProgressOrbit += 1.0;
+                const auto& c = loop->counters();
+                std::fprintf(stderr,
+                             "magcald: orbit %.0f: %llu samples, %llu accepted, residual rms "
+                             "%.1f nT (active set), sgd steps %llu\n",
+                             orbitsDone, static_cast<unsigned long long>(c.samples),
+                             static_cast<unsigned long long>(c.accepted), recent.rms(),
+                             static_cast<unsigned long long>(c.sgdSteps));
+                recent = Stats{};
+            }
+        }
+        // Control work.
+        const SignalEvents ev = signals->poll();
+        if (ev.stop) {
+            log.notice("stop requested by signal " + std::to_string(ev.lastSignal));
+        }
+        if (ev.reload && !ev.stop) {
+            (void)notifier.reloading();
+            auto next = buildConfig(opt);
+            if (!next) {
+                log.error("reload refused, keeping the running configuration: " +
+                          next.error().message);
+            } else {
+                const auto diff = diffConfig(cfg, *next);
+                for (const auto& key : diff.needRestart) {
+                    log.warning("reload: " + key + " changed but needs a restart; ignored");
+                }
+                cfg.log.level = next->log.level;
+                cfg.state.checkpoint_s = next->state.checkpoint_s;
+                cfg.dds.ros2Rate_hz = next->dds.ros2Rate_hz;
+                cfg.dds.publishRaw = next->dds.publishRaw;
+                cfg.dds.statusRate_hz = next->dds.statusRate_hz;
+                orbit->setLimits(next->orbit.stalenessLimit_s, next->orbit.maxGap_s);
+                log.setLevel(*parseLogLevel(cfg.log.level));
+                log.info("reloaded: " + std::to_string(diff.changed.size()) + " key(s) changed");
+            }
+            (void)notifier.ready("reloaded");
+        }
+        const double now = monotonic_s();
+        if (now >= nextCheckpoint) {
+            nextCheckpoint = now + cfg.state.checkpoint_s;
+            checkpoint(now);
+            if (learnedVersion != 0) {
+                publishParams(loop->learned(), learnedVersion, magcal_ORIGIN_LEARNED,
+                              magcal_ESTIMATOR_SGD, in.t_unix_s);
+            }
+        }
+        store->service(now);
+        if (now >= nextStatus) {
+            nextStatus = now + 1.0 / cfg.dds.statusRate_hz;
+            const auto& c = loop->counters();
+            const double dt = std::max(1e-9, now - lastStatusWall);
+            const double rate = static_cast<double>(c.samples - lastSamples) / dt;
+            lastSamples = c.samples;
+            lastStatusWall = now;
+            const bool stale = lastOrbitStatus == OrbitStatus::STALE;
+            char summary[96];
+            std::snprintf(summary, sizeof summary,
+                          "%.0f samples/s, %llu/%llu accepted, sgd v%llu, %s", rate,
+                          static_cast<unsigned long long>(c.accepted),
+                          static_cast<unsigned long long>(c.samples),
+                          static_cast<unsigned long long>(learnedVersion),
+                          store->storageFailing() ? "storage failing" : "storage ok");
+            (void)statusWriter->publish([&](magcal_Status& s) {
+                s.sensor_id = sensorId;
+                s.idl_version = magcal_IDL_VERSION;
+                s.time_unix_ns = toNs(wallclock_s());
+                s.uptime_s = now - wallStart;
+                s.health = store->storageFailing() || sensorFaults > 0 ? magcal_HEALTH_DEGRADED
+                                                                       : magcal_HEALTH_OK;
+                s.mode = magcal_MODE_MANUAL;
+                s.sample_rate_Hz = rate;
+                s.publish_rate_Hz = rate;
+                s.samples_total = c.samples;
+                s.samples_accepted = c.accepted;
+                for (std::size_t i = 1; i < calib::REJECT_REASON_COUNT && i < 16; ++i) {
+                    s.reject_count[i] = c.rejects[i];
+                }
+                s.device_faults = sensorFaults;
+                s.bus_errors = source->device().health().busErrors;
+                s.residual_rms_nT = recent.rms();
+                s.validation_rms_nT = std::nan("");
+                s.step_norm = std::nan("");
+                s.condition_number = std::nan("");
+                s.active_param_version = activeVersion;
+                s.candidate_param_version = learnedVersion;
+                s.flags = magcal_STATUS_SIMULATED | (stale ? magcal_STATUS_ORBIT_STALE : 0U) |
+                          (store->storageFailing() ? magcal_STATUS_STATE_STORE_FAULT : 0U) |
+                          (sensorFaults > 0 ? magcal_STATUS_SENSOR_FAULT : 0U) |
+                          (participant->shmEnabled() ? magcal_STATUS_SHM_ACTIVE : 0U);
+                dds::copyText(s.summary, summary);
+            });
+            (void)notifier.status(summary);
+        }
+    }
+    // Final checkpoint of the learned set, then the summary.
+    learnedDirty = learnedDirty || loop->counters().sgdSteps > 0;
+    checkpoint(monotonic_s());
+    if (learnedVersion != 0) {
+        publishParams(loop->learned(), learnedVersion, magcal_ORIGIN_LEARNED, magcal_ESTIMATOR_SGD,
+                      in.t_unix_s);
+    }
+    const double wall = monotonic_s() - wallStart;
+    const auto& c = loop->counters();
+    if (opt.summary) {
+        Stats sInit, sLearned, sTruth, sFloor;
+        for (std::size_t i = 0; i < evalCount; ++i) {
+            const EvalSample& e = eval[i];
+            const Eigen::Vector3d raw(e.raw[0], e.raw[1], e.raw[2]);
+            sInit.add(calib::apply(initialSet, raw).norm() - e.ref);
+            sLearned.add(calib::apply(loop->learned(), raw).norm() - e.ref);
+            sTruth.add(calib::apply(truthSet, raw).norm() - e.ref);
+            sFloor.add(e.trueMag - e.ref);
+        }
+        std::printf(
+            "\nmagcald summary: scenario %s, %.2f orbits, %llu samples (%llu accepted), "
+            "%.1f s wall (%.0fx)\n",
+            sc.name.c_str(), (in.t_unix_s - t0) / period_s,
+            static_cast<unsigned long long>(c.samples), static_cast<unsigned long long>(c.accepted),
+            wall, (in.t_unix_s - t0) / std::max(wall, 1e-9));
+        std::printf("rejects:");
+        for (std::size_t i = 1; i < calib::REJECT_REASON_COUNT; ++i) {
+            if (c.rejects[i] > 0) {
+                std::printf(" %s=%llu", calib::toString(static_cast<calib::RejectReason>(i)),
+                            static_cast<unsigned long long>(c.rejects[i]));
+            }
+        }
+        std::printf("; sensor faults %llu\n", static_cast<unsigned long long>(sensorFaults));
+        std::printf(
+            "| | B_C - |B_ref| over the last orbit (%zu samples) | mean |r| [nT] | rms "
+            "[nT] | max |r| [nT] |\n|---|---|---|---|---|\n",
+            evalCount);
+        const auto row = [](const char* name, const Stats& s) {
+            std::printf("| %-28s | | %8.1f | %8.1f | %8.1f |\n", name, s.mean(), s.rms(), s.maxAbs);
+        };
+        row("initial (active) set", sInit);
+        row("learned set (online sgd)", sLearned);
+        row("truth set", sTruth);
+        row("floor (|B_true| - |B_ref|)", sFloor);
+        std::printf("learned: %s\n", calib::formatSet(loop->learned()).c_str());
+        std::printf("truth:   %s\n", calib::formatSet(truthSet).c_str());
+        std::fflush(stdout);
+    }
+    (void)notifier.stopping("stopping: saving state");
+    lifecycle.stop();
+    log.info("magcald stopped");
+    return exitCode;
+}
+
+}  // namespace magcal::daemon

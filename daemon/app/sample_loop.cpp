@@ -1,0 +1,130 @@
+// SPDX-License-Identifier: Apache-2.0
+#include "app/sample_loop.hpp"
+
+#include <cmath>
+
+#include "core/time.hpp"
+
+namespace magcal::daemon {
+
+namespace {
+
+geo::PositionFrame toPositionFrame(OrbitFrame f) noexcept {
+    switch (f) {
+        case OrbitFrame::ITRS:
+            return geo::PositionFrame::ITRS;
+        case OrbitFrame::TEME:
+            return geo::PositionFrame::TEME;
+        case OrbitFrame::GCRS:
+        default:
+            return geo::PositionFrame::GCRS;
+    }
+}
+
+void store(const Eigen::Vector3d& v, std::array<double, 3>& out) noexcept {
+    out = {v.x(), v.y(), v.z()};
+}
+
+}  // namespace
+
+SampleLoop::SampleLoop(const field::ModelSet& models, geo::FrameTransformer frames,
+                       const OrbitBuffer& orbit, const SampleLoopConfig& cfg,
+                       const calib::CalibrationParams& active,
+                       const calib::CalibrationParams& learnedStart)
+    : m_models(models),
+      m_frames(frames),
+      m_orbit(orbit),
+      m_cfg(cfg),
+      m_screen(cfg.screening),
+      m_sgd(cfg.model, cfg.sgd, learnedStart),
+      m_active(active),
+      m_learned(learnedStart) {}
+
+SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
+    SampleOutput out;
+    ++m_counters.samples;
+    const Eigen::Vector3d raw(in.field_S_nT[0], in.field_S_nT[1], in.field_S_nT[2]);
+    // The active set always calibrates (design.md: output continues, flagged, whatever the
+    // inputs do). A non-finite raw field gives a non-finite output, which the screen rejects.
+    store(calib::apply(m_active, raw), out.calibrated_S_nT);
+    store(calib::apply(m_learned, raw), out.learned_S_nT);
+
+    if (std::isfinite(in.t_unix_s) && in.t_unix_s < m_lastT) {
+        ++m_counters.timeBackwards;
+        out.flags |= out_flag::TIME_BACKWARDS;
+    }
+    if (std::isfinite(in.t_unix_s)) {
+        m_lastT = std::max(m_lastT, in.t_unix_s);
+    }
+
+    calib::ScreenInput si;
+    si.obs.field_S_nT = in.field_S_nT;
+    si.obs.sensorSigma_nT = m_cfg.sensorSigma_nT;
+    si.obs.t_unix_s = in.t_unix_s;
+    si.saturated = in.saturated;
+    si.payloadCurrent_A = in.payloadCurrent_A;
+
+    OrbitState st;
+    out.orbit = m_orbit.at(in.t_unix_s, st);
+    if (!usable(out.orbit)) {
+        // STALE is "position stale"; every other failure is "position missing".
+        si.positionValid = out.orbit == OrbitStatus::STALE;
+        si.positionAge_s = m_cfg.screening.maxPositionAge_s + 1.0;
+        out.flags |= out_flag::POSITION_INVALID;
+        si.obs.refMagnitude_nT = 1.0;  // placeholder: the screen rejects before using it
+    } else {
+        const Eigen::Vector3d pos(st.pos_m[0], st.pos_m[1], st.pos_m[2]);
+        auto geod = m_frames.toGeodetic(toPositionFrame(st.frame), in.t_unix_s, pos);
+        auto year = time::decimalYear(in.t_unix_s);
+        field::FieldSample fs;
+        field::FieldStatus fst = field::FieldStatus::NON_FINITE_INPUT;
+        if (geod && year) {
+            field::FieldQuery q{*year, *geod};
+            field::ExtrapolationPolicy pol;
+            pol.allowTime = m_cfg.allowTimeExtrapolation;
+            fst = m_models.at(q, fs, pol);
+        } else {
+            ++m_counters.frameFailures;
+            out.flags |= out_flag::POSITION_INVALID;
+        }
+        if (fst == field::FieldStatus::OK) {
+            out.refMagnitude_nT = fs.F_nT;
+            out.refSigma_nT =
+                m_cfg.sigmaRefOverride_nT > 0 ? m_cfg.sigmaRefOverride_nT : fs.sigmaF_nT;
+            si.obs.refMagnitude_nT = out.refMagnitude_nT;
+            si.obs.refSigma_nT = out.refSigma_nT;
+        } else {
+            ++m_counters.fieldFailures;
+            si.obs.refMagnitude_nT = 1.0;
+            si.timeInModel = !(fst == field::FieldStatus::TIME_AFTER_MODEL ||
+                               fst == field::FieldStatus::TIME_BEFORE_MODEL ||
+                               fst == field::FieldStatus::NO_MODEL_FOR_TIME);
+            si.altitudeInModel = !(fst == field::FieldStatus::HEIGHT_ABOVE_MODEL ||
+                                   fst == field::FieldStatus::HEIGHT_BELOW_MODEL);
+            if (si.timeInModel && si.altitudeInModel) {
+                si.obs.refMagnitude_nT = std::nan("");  // frames/NaN: NON_FINITE
+            }
+        }
+    }
+    out.reason = m_screen.check(si, m_active);
+    if (out.reason == calib::RejectReason::ACCEPTED && (out.flags & out_flag::TIME_BACKWARDS)) {
+        // Learning assumes ordered samples; an old one is reported but not learned from.
+        out.reason = calib::RejectReason::NON_FINITE;
+    }
+    ++m_counters.rejects[static_cast<std::size_t>(out.reason)];
+    if (out.reason != calib::RejectReason::ACCEPTED) {
+        out.flags |= out_flag::REJECTED;
+        return out;
+    }
+    ++m_counters.accepted;
+    const std::uint64_t before = m_sgd.steps();
+    (void)m_sgd.update(si.obs);
+    if (m_sgd.steps() != before) {
+        m_learned = m_sgd.params();
+        ++m_counters.sgdSteps;
+        out.learnedChanged = true;
+    }
+    return out;
+}
+
+}  // namespace magcal::daemon

@@ -1,0 +1,99 @@
+#pragma once
+/// @file sample_loop.hpp
+/// @brief The per-sample hot path of magcald (design.md "Data flow of one sample"): orbit
+/// buffer at the sample time → ITRS/geodetic → reference |B_ref| + σ_ref → screening (reason
+/// counted) → streaming SGD (the paper's update) → calibrated vectors with the active and the
+/// learned set. Allocation-free after construction (tests/unit/daemon/sample_loop_test.cpp).
+
+#include <array>
+#include <cstdint>
+
+#include "app/orbit_buffer.hpp"
+#include "calib/params.hpp"
+#include "calib/screening.hpp"
+#include "calib/sgd.hpp"
+#include "calib/types.hpp"
+#include "field/model_catalogue.hpp"
+#include "geo/transformer.hpp"
+
+namespace magcal::daemon {
+
+/// One sensor reading handed to the loop.
+struct SampleInput {
+    double t_unix_s{0.0};                ///< [s] UTC sample time (DRDY edge mapped to UTC)
+    std::array<double, 3> field_S_nT{};  ///< [nT] raw, sensor frame
+    bool saturated{false};               ///< the driver's saturation flag
+    double payloadCurrent_A{0.0};        ///< [A] from adcs/housekeeping (0 when unknown)
+};
+
+/// Output flags (mirrors the calibrated topic's flags).
+namespace out_flag {
+inline constexpr std::uint8_t REJECTED = 0x01;          ///< not used for learning (see reason)
+inline constexpr std::uint8_t POSITION_INVALID = 0x02;  ///< no usable orbit: no |B_ref|
+inline constexpr std::uint8_t TIME_BACKWARDS = 0x04;    ///< sample older than the previous one
+}  // namespace out_flag
+
+/// What the loop produced for one sample.
+struct SampleOutput {
+    std::array<double, 3> calibrated_S_nT{};  ///< [nT] with the active set (always produced)
+    std::array<double, 3> learned_S_nT{};     ///< [nT] with the learned (SGD) set
+    double refMagnitude_nT{0.0};              ///< [nT] |B_ref| (0 when no position)
+    double refSigma_nT{0.0};                  ///< [nT] 1σ of |B_ref|
+    calib::RejectReason reason{calib::RejectReason::ACCEPTED};
+    OrbitStatus orbit{OrbitStatus::MISSING};
+    std::uint8_t flags{0};
+    bool learnedChanged{false};  ///< an SGD step was applied on this sample
+};
+
+struct SampleLoopConfig {
+    calib::ModelSpec model{};
+    calib::SgdStreamConfig sgd{};
+    calib::ScreeningConfig screening{};
+    double sensorSigma_nT{15.0};        ///< [nT] 1σ per axis
+    double sigmaRefOverride_nT{0.0};    ///< [nT] 0 = the model's own figure
+    bool allowTimeExtrapolation{true};  ///< evaluate the field model outside its years (flagged)
+};
+
+/// Counters published on magcal/status.
+struct SampleCounters {
+    std::uint64_t samples{0};
+    std::uint64_t accepted{0};
+    std::uint64_t timeBackwards{0};
+    std::uint64_t fieldFailures{0};
+    std::uint64_t frameFailures{0};
+    std::uint64_t sgdSteps{0};
+    std::array<std::uint64_t, calib::REJECT_REASON_COUNT> rejects{};
+};
+
+class SampleLoop {
+public:
+    /// @param[in] models the reference models (must outlive the loop)
+    /// @param[in] orbit the orbit input buffer (must outlive the loop)
+    SampleLoop(const field::ModelSet& models, geo::FrameTransformer frames,
+               const OrbitBuffer& orbit, const SampleLoopConfig& cfg,
+               const calib::CalibrationParams& active,
+               const calib::CalibrationParams& learnedStart);
+
+    /// Process one sample. noexcept, no allocation.
+    SampleOutput process(const SampleInput& in) noexcept;
+
+    const calib::CalibrationParams& active() const noexcept { return m_active; }
+    const calib::CalibrationParams& learned() const noexcept { return m_learned; }
+    void setActive(const calib::CalibrationParams& p) noexcept { m_active = p; }
+    const SampleCounters& counters() const noexcept { return m_counters; }
+    const calib::SgdStream& sgd() const noexcept { return m_sgd; }
+
+private:
+    const field::ModelSet& m_models;
+    geo::FrameTransformer m_frames;
+    const OrbitBuffer& m_orbit;
+    SampleLoopConfig m_cfg;
+    calib::Screening m_screen;
+    calib::SgdStream m_sgd;
+    calib::CalibrationParams m_active;
+    calib::CalibrationParams m_learned;
+    SampleCounters m_counters{};
+    double m_lastT{-1e300};
+};
+
+}  // namespace magcal::daemon

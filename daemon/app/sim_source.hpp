@@ -1,0 +1,72 @@
+#pragma once
+/// @file sim_source.hpp
+/// @brief The `emulator` driver fed by lib/sim: the streaming simulator produces the true raw
+/// field B_M and the orbit; the RM3100 emulator turns B_M into SPI register bytes (noise,
+/// quantisation, faults); the real `Rm3100` driver reads them (probe, BIST, POLL, DRDY).
+/// So the daemon's sensor path is the production one, only the silicon is emulated.
+
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "app/sample_loop.hpp"
+#include "core/result.hpp"
+#include "rm3100/rm3100.hpp"
+#include "rm3100/rm3100_emulator.hpp"
+#include "sim/scenario.hpp"
+#include "sim/simulator.hpp"
+#include "sim/truth_field.hpp"
+
+namespace magcal::daemon {
+
+/// A scenario name resolves to data/scenarios/NAME.toml (source tree, then installed data dir);
+/// anything with a '/' or ending in .toml is a file.
+Result<std::filesystem::path> resolveScenario(const std::string& arg);
+
+struct SimSourceOptions {
+    std::string scenario{"tumbling-leo"};
+    std::optional<double> orbits;  ///< override the scenario's length
+    std::optional<std::uint64_t> seed;
+    std::vector<std::filesystem::path> modelDirs;  ///< field model search path
+};
+
+class SimSource {
+public:
+    enum class Next : std::uint8_t { SAMPLE, END, SENSOR_FAULT, SIM_FAULT };
+
+    /// Load the scenario and truth fields, build the simulator, the emulator and the driver,
+    /// and initialise the driver (probe REVID + BIST + configure).
+    static Result<std::unique_ptr<SimSource>> create(const SimSourceOptions& opt);
+
+    /// One sample: simulator step → emulator conversion → `Rm3100::read()`. The driver's
+    /// counts-to-nT field is returned in `in`; the truth in `truth`. noexcept, no allocation.
+    /// SENSOR_FAULT: the read failed (the driver counts it and re-initialises itself).
+    Next next(SampleInput& in, sim::SimSample& truth) noexcept;
+
+    rm3100::Rm3100Emulator& emulator() noexcept { return *m_emu; }
+    rm3100::Rm3100& device() noexcept { return *m_dev; }
+    const sim::Simulator& simulator() const noexcept { return *m_sim; }
+    const sim::Scenario& scenario() const noexcept { return m_sim->scenario(); }
+    /// Orbital period [s] of the scenario's orbit.
+    double orbitPeriod_s() const noexcept { return m_period_s; }
+    std::uint64_t totalSamples() const noexcept { return m_total; }
+    rm3100::DeviceError lastError() const noexcept { return m_lastError; }
+
+private:
+    SimSource() = default;
+    sim::TruthFields m_fields;
+    std::optional<sim::Simulator> m_sim;
+    std::unique_ptr<rm3100::Rm3100Emulator> m_emu;
+    std::unique_ptr<rm3100::Rm3100> m_dev;
+    std::array<double, 3> m_rawNow{};  ///< the field the emulator converts next [nT]
+    double m_period_s{5400.0};
+    std::uint64_t m_total{0};
+    rm3100::DeviceError m_lastError{};
+    sim::SimSample m_pending{};
+    bool m_havePending{false};
+};
+
+}  // namespace magcal::daemon
