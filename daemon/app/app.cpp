@@ -387,6 +387,7 @@ int runMagcald(const RunOptions& opt) {
                 std::find(cfg.calibration.estimators.begin(), cfg.calibration.estimators.end(),
                           "sgd-pre") != cfg.calibration.estimators.end();
             lc.sgd.preconditioned = pre;
+            lc.sgd.fullFisher = pre;
             lc.screening.maxRelativeMismatch = cfg.calibration.rejectFraction;
             lc.screening.maxPositionAge_s = cfg.orbit.stalenessLimit_s;
             lc.sensorSigma_nT = cfg.field.sigmaSensor_nT;
@@ -426,7 +427,6 @@ int runMagcald(const RunOptions& opt) {
     const sim::Scenario& sc = source->scenario();
     const double period_s = source->orbitPeriod_s();
     const double t0 = sc.epoch_unix_s;
-    const double endSim = opt.duration_s ? t0 + *opt.duration_s * cfg.sim.speed : 1e300;
 
     auto publishParams = [&](const calib::CalibrationParams& p, std::uint64_t version,
                              magcal_ParamOrigin origin, magcal_EstimatorKind est, double t_s) {
@@ -494,6 +494,8 @@ int runMagcald(const RunOptions& opt) {
     OrbitStatus lastOrbitStatus = OrbitStatus::MISSING;
     int exitCode = EXIT_OK;
     bool ended = false;
+    bool pendingSample = false;  // a sample read but not yet due (paced)
+    bool pendingReload = false;  // SIGHUP seen while pacing
 
     auto checkpoint = [&](double now) {
         if (!learnedDirty) {
@@ -530,8 +532,10 @@ int runMagcald(const RunOptions& opt) {
         // A slice of samples, then the control work (signals, store, status).
         const double sliceEnd = monotonic_s() + 0.02;
         while (monotonic_s() < sliceEnd) {
-            const SimSource::Next nx = source->next(in, truth);
-            if (nx == SimSource::Next::END || in.t_unix_s > endSim) {
+            const SimSource::Next nx =
+                pendingSample ? SimSource::Next::SAMPLE : source->next(in, truth);
+            pendingSample = false;
+            if (nx == SimSource::Next::END) {
                 ended = true;
                 break;
             }
@@ -547,12 +551,26 @@ int runMagcald(const RunOptions& opt) {
             }
             // Pace to the requested acceleration.
             const double due = wallStart + (in.t_unix_s - t0) / cfg.sim.speed;
-            const double wait = due - monotonic_s();
+            double wait = due - monotonic_s();
+            if (opt.duration_s) {
+                wait = std::min(wait, wallStart + *opt.duration_s - monotonic_s());
+            }
             if (wait > 0.0005) {
-                const SignalEvents ev = signals->wait(static_cast<int>(wait * 1000.0));
+                const SignalEvents ev =
+                    signals->wait(std::min(200, static_cast<int>(wait * 1000.0) + 1));
+                pendingReload = pendingReload || ev.reload;
                 if (ev.stop) {
+                    log.notice("stop requested by signal " + std::to_string(ev.lastSignal));
                     break;
                 }
+                if (monotonic_s() < due) {
+                    pendingSample = true;  // woken early: process this sample next time round
+                    break;
+                }
+            }
+            if (opt.duration_s && monotonic_s() - wallStart >= *opt.duration_s) {
+                ended = true;
+                break;
             }
             // Simulator side: publish the ADCS inputs for this sample time.
             if (cfg.sim.orbitDropoutAfter_s <= 0 ||
@@ -682,7 +700,7 @@ int runMagcald(const RunOptions& opt) {
                 nextProgressOrbit += 1.0;
                 const auto& c = loop->counters();
                 std::fprintf(stderr,
-                             "magcald: orbit %.0f: %llu samples, %llu accepted, residual rms "
+                             "<6>magcald: orbit %.0f: %llu samples, %llu accepted, residual rms "
                              "%.1f nT (active set), sgd steps %llu\n",
                              orbitsDone, static_cast<unsigned long long>(c.samples),
                              static_cast<unsigned long long>(c.accepted), recent.rms(),
@@ -695,7 +713,9 @@ int runMagcald(const RunOptions& opt) {
         if (ev.stop) {
             log.notice("stop requested by signal " + std::to_string(ev.lastSignal));
         }
-        if (ev.reload && !ev.stop) {
+        if ((ev.reload || pendingReload) && !signals->stopRequested()) {
+            pendingReload = false;
+            log.info("SIGHUP: reloading configuration");
             (void)notifier.reloading();
             auto next = buildConfig(opt);
             if (!next) {

@@ -21,7 +21,7 @@ constexpr std::string_view DRIVERS[] = {"rm3100", "emulator"};
 constexpr std::string_view SPI_MODES[] = {"0", "3"};
 constexpr std::string_view MODELS[] = {"bias", "diag", "sym"};
 constexpr std::string_view ESTIMATORS[] = {"sgd", "sgd-pre", "rls", "ekf"};
-constexpr std::string_view ESTIMATORS_DEFAULT[] = {"sgd", "rls"};
+constexpr std::string_view ESTIMATORS_DEFAULT[] = {"sgd-pre", "rls"};
 constexpr std::string_view MODES[] = {"auto", "manual", "frozen"};
 constexpr std::string_view LEVELS[] = {"debug", "info", "notice", "warning", "error"};
 constexpr std::span<const std::string_view> ANY{};
@@ -111,7 +111,7 @@ const ParamSpec SCHEMA[] = {
      "housekeeping older than this is treated as missing",
      MAGCAL_BIND(double, orbit.hkStalenessLimit_s), true},
     // [calibration]
-    {"calibration", "model", ValueType::STRING, "-", 0, 0, MODELS, std::string_view{"diag"},
+    {"calibration", "model", ValueType::STRING, "-", 0, 0, MODELS, std::string_view{"sym"},
      "calibration model: bias (3), diag (6, the paper's), sym (9)",
      MAGCAL_BIND(std::string, calibration.model), false},
     {"calibration", "estimators", ValueType::STRING_LIST, "-", 0, 0, ESTIMATORS,
@@ -123,7 +123,7 @@ const ParamSpec SCHEMA[] = {
     {"calibration", "sgd_rate_bias", ValueType::FLOAT, "-", 1e-12, 1.0, ANY, 1e-2,
      "SGD learning rate of the biases (paper Table 1)",
      MAGCAL_BIND(double, calibration.sgdRateBias), true},
-    {"calibration", "batch_size", ValueType::INT, "-", 1, 1000, ANY, I{1}, "SGD mini-batch size",
+    {"calibration", "batch_size", ValueType::INT, "-", 1, 1000, ANY, I{25}, "SGD mini-batch size",
      MAGCAL_BIND(std::int64_t, calibration.batchSize), true},
     {"calibration", "holdout_every", ValueType::INT, "-", 2, 1000, ANY, I{10},
      "every k-th accepted sample is held out for validation",

@@ -191,16 +191,29 @@ TEST(Magcald, RunsUnderAFakeSystemdAndStopsGracefullyOnSigterm) {
     const fs::path state = dir / "state";
     Child c = spawn({"--log-level", "debug"},
                     {"NOTIFY_SOCKET=" + sockPath, "STATE_DIRECTORY=" + state.string()});
-    const std::string first = receive(5000);
-    EXPECT_EQ(first.rfind("STATUS=", 0), 0U) << first;
-    EXPECT_EQ(first.find("READY=1"), std::string::npos) << "nothing probed, so not ready";
+    // Wait (bounded) for a notification that contains `what`; periodic STATUS= come between.
+    const auto receiveUntil = [&](std::string_view what, int timeoutMs) {
+        const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeoutMs);
+        std::string seen;
+        while (std::chrono::steady_clock::now() < end) {
+            const std::string m = receive(500);
+            if (m.find(what) != std::string::npos) {
+                return m;
+            }
+            seen += m + "|";
+        }
+        return "not seen; got: " + seen;
+    };
+    const std::string first = receive(10000);
+    EXPECT_EQ(first.rfind("READY=1\nSTATUS=", 0), 0U)
+        << "READY=1 after the probe, BIST and DDS set-up: " << first;
     EXPECT_TRUE(fs::is_directory(state)) << "the state store uses $STATE_DIRECTORY";
 
     ASSERT_EQ(::kill(c.pid, SIGHUP), 0);
-    const std::string reload = receive(5000);
+    const std::string reload = receiveUntil("STATUS=reloaded", 5000);
     EXPECT_NE(reload.find("STATUS=reloaded"), std::string::npos) << reload;
     ASSERT_EQ(::kill(c.pid, SIGTERM), 0);
-    const std::string stop = receive(5000);
+    const std::string stop = receiveUntil("STOPPING=1", 5000);
     EXPECT_EQ(stop.rfind("STOPPING=1", 0), 0U) << stop;
     const auto f = finish(c);
     ::close(sock);

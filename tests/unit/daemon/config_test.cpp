@@ -99,7 +99,7 @@ TEST(ConfigSchema, DefaultsAreValidAndMatchTheIssue) {
     EXPECT_DOUBLE_EQ(cfg.policy.gainMax, 2.0);
     EXPECT_DOUBLE_EQ(cfg.policy.offDiagMax, 0.2);
     EXPECT_DOUBLE_EQ(cfg.policy.offsetMax_nT, 200'000.0);
-    EXPECT_EQ(cfg.calibration.estimators, (std::vector<std::string>{"sgd", "rls"}));
+    EXPECT_EQ(cfg.calibration.estimators, (std::vector<std::string>{"sgd-pre", "rls"}));
     EXPECT_DOUBLE_EQ(cfg.calibration.sgdRateGain, 1e-11);
     EXPECT_DOUBLE_EQ(cfg.calibration.sgdRateBias, 1e-2);
     EXPECT_EQ(cfg.log.level, "info");
