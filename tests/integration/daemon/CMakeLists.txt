@@ -42,3 +42,13 @@ if(TARGET magcald)
                              MAGCALD_PATH="$<TARGET_FILE:magcald>")
   add_dependencies(daemon_magcald_process_test magcald)
 endif()
+
+# End to end: magcald beside a separate DDS subscriber (this test process); convergence,
+# persistence, kill -9 + resume, orbit input stopping, unusable state directory.
+if(TARGET magcald AND TARGET magcal_dds)
+  magcal_add_gtest(NAME daemon_magcald_e2e_test SOURCES magcald_e2e_test.cpp
+                   LIBS magcal_dds LABELS integration TIMEOUT 120)
+  target_compile_definitions(daemon_magcald_e2e_test PRIVATE
+                             MAGCALD_PATH="$<TARGET_FILE:magcald>")
+  add_dependencies(daemon_magcald_e2e_test magcald)
+endif()
