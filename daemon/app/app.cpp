@@ -491,6 +491,7 @@ int runMagcald(const RunOptions& opt) {
     bool learnedDirty = false;
     std::uint64_t learnedVersion = resumed ? nextVersion - 1 : 0;
     Stats recent;
+    Stats recentLearned;
     OrbitStatus lastOrbitStatus = OrbitStatus::MISSING;
     int exitCode = EXIT_OK;
     bool ended = false;
@@ -685,6 +686,10 @@ int runMagcald(const RunOptions& opt) {
             }
             if (out.reason == calib::RejectReason::ACCEPTED) {
                 recent.add(residual);
+                recentLearned.add(std::sqrt(out.learned_S_nT[0] * out.learned_S_nT[0] +
+                                            out.learned_S_nT[1] * out.learned_S_nT[1] +
+                                            out.learned_S_nT[2] * out.learned_S_nT[2]) -
+                                  out.refMagnitude_nT);
                 EvalSample& e = eval[evalHead];
                 e.raw = in.field_S_nT;
                 e.ref = out.refMagnitude_nT;
@@ -701,11 +706,12 @@ int runMagcald(const RunOptions& opt) {
                 const auto& c = loop->counters();
                 std::fprintf(stderr,
                              "<6>magcald: orbit %.0f: %llu samples, %llu accepted, residual rms "
-                             "%.1f nT (active set), sgd steps %llu\n",
+                             "%.1f nT active set, %.1f nT learned set, sgd steps %llu\n",
                              orbitsDone, static_cast<unsigned long long>(c.samples),
                              static_cast<unsigned long long>(c.accepted), recent.rms(),
-                             static_cast<unsigned long long>(c.sgdSteps));
+                             recentLearned.rms(), static_cast<unsigned long long>(c.sgdSteps));
                 recent = Stats{};
+                recentLearned = Stats{};
             }
         }
         // Control work.
@@ -828,11 +834,11 @@ int runMagcald(const RunOptions& opt) {
         }
         std::printf("; sensor faults %llu\n", static_cast<unsigned long long>(sensorFaults));
         std::printf(
-            "| | B_C - |B_ref| over the last orbit (%zu samples) | mean |r| [nT] | rms "
-            "[nT] | max |r| [nT] |\n|---|---|---|---|---|\n",
+            "\n| |B_C| - |B_ref|, last orbit (%zu accepted samples) | mean abs [nT] | rms [nT] "
+            "| max abs [nT] |\n|---|---|---|---|\n",
             evalCount);
         const auto row = [](const char* name, const Stats& s) {
-            std::printf("| %-28s | | %8.1f | %8.1f | %8.1f |\n", name, s.mean(), s.rms(), s.maxAbs);
+            std::printf("| %-28s | %8.1f | %8.1f | %8.1f |\n", name, s.mean(), s.rms(), s.maxAbs);
         };
         row("initial (active) set", sInit);
         row("learned set (online sgd)", sLearned);
