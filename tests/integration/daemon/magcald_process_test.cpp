@@ -231,6 +231,50 @@ TEST(Magcald, RunsUnderAFakeSystemdAndStopsGracefullyOnSigterm) {
     }
 }
 
+TEST(Magcald, WatchdogIsPetWhileSamplesFlow) {
+    const auto dir = tempDir("watchdog");
+    const std::string sockPath = "/tmp/magcald-wd-" + std::to_string(::getpid()) + ".sock";
+    ::unlink(sockPath.c_str());
+    const int sock = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    ASSERT_GE(sock, 0);
+    sockaddr_un addr{};
+    addr.sun_family = AF_UNIX;
+    std::strncpy(addr.sun_path, sockPath.c_str(), sizeof addr.sun_path - 1);
+    ASSERT_EQ(::bind(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+    // 100 Hz of samples (speed 200, 2 s interval), watchdog 0.2 s: pets every ~0.1 s.
+    Child c = spawn({"--sim", "tumbling-leo", "--speed", "200", "--duration", "1.5", "--state-dir",
+                     (dir / "s").string()},
+                    {"NOTIFY_SOCKET=" + sockPath, "WATCHDOG_USEC=200000"});
+    int pets = 0;
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (std::chrono::steady_clock::now() < end) {
+        pollfd p{sock, POLLIN, 0};
+        if (::poll(&p, 1, 200) <= 0) {
+            int st = 0;
+            if (::waitpid(c.pid, &st, WNOHANG) == c.pid) {
+                c.pid = -1;
+                break;
+            }
+            continue;
+        }
+        char buf[4096];
+        const ssize_t n = ::recv(sock, buf, sizeof buf, 0);
+        if (n > 0 &&
+            std::string(buf, static_cast<std::size_t>(n)).find("WATCHDOG=1") != std::string::npos) {
+            ++pets;
+        }
+    }
+    ::close(sock);
+    ::unlink(sockPath.c_str());
+    if (c.pid > 0) {
+        (void)finish(c);
+    } else {
+        ::close(c.outFd);
+        ::close(c.errFd);
+    }
+    EXPECT_GE(pets, 3) << "WATCHDOG=1 is sent from the sample path while samples flow";
+}
+
 TEST(Magcald, UnusableStateDirIsReportedAndTheDaemonKeepsRunning) {
     // Root ignores permissions: make the state dir's parent a regular file (ENOTDIR).
     const auto dir = tempDir("unusable");
