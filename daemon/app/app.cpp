@@ -317,9 +317,11 @@ int runMagcald(const RunOptions& opt) {
                 return fail(s.error().code, "sensor (emulator): " + s.error().message);
             }
             source = std::move(*s);
-            log.info("sensor: rm3100 emulator, REVID 0x" +
-                     std::to_string(source->device().health().lastRevid) + ", BIST 0x" +
-                     std::to_string(source->device().health().lastBist) + "; scenario " +
+            char idText[48];
+            std::snprintf(idText, sizeof idText, "REVID 0x%02X, BIST 0x%02X",
+                          static_cast<unsigned>(source->device().health().lastRevid),
+                          static_cast<unsigned>(source->device().health().lastBist));
+            log.info(std::string("sensor: rm3100 emulator, ") + idText + "; scenario " +
                      source->scenario().name + ", " + std::to_string(source->totalSamples()) +
                      " samples");
             return {};
@@ -473,8 +475,12 @@ int runMagcald(const RunOptions& opt) {
     WatchdogPolicy watchdog(notifier.watchdogUsec(), 2.0);
     (void)notifier.ready("running: scenario " + sc.name + ", " + store->summary());
     log.notice("magcald running: emulator + simulator '" + sc.name + "' at speed " +
-               std::to_string(cfg.sim.speed) + "x, " + std::to_string(source->totalSamples()) +
-               " samples (" +
+               [&] {
+                   char b[32];
+                   std::snprintf(b, sizeof b, "%g", cfg.sim.speed);
+                   return std::string(b);
+               }() +
+               "x, " + std::to_string(source->totalSamples()) + " samples (" +
                std::to_string(source->totalSamples() * sc.sampleInterval_s / period_s) +
                " orbits); dds domain " + std::to_string(cfg.dds.domain) +
                (participant->shmEnabled() ? " (shm)" : " (udp)"));
@@ -825,14 +831,17 @@ int runMagcald(const RunOptions& opt) {
             sc.name.c_str(), (in.t_unix_s - t0) / period_s,
             static_cast<unsigned long long>(c.samples), static_cast<unsigned long long>(c.accepted),
             wall, (in.t_unix_s - t0) / std::max(wall, 1e-9));
-        std::printf("rejects:");
+        std::printf("rejects by reason:");
+        bool anyReject = false;
         for (std::size_t i = 1; i < calib::REJECT_REASON_COUNT; ++i) {
             if (c.rejects[i] > 0) {
                 std::printf(" %s=%llu", calib::toString(static_cast<calib::RejectReason>(i)),
                             static_cast<unsigned long long>(c.rejects[i]));
+                anyReject = true;
             }
         }
-        std::printf("; sensor faults %llu\n", static_cast<unsigned long long>(sensorFaults));
+        std::printf("%s; sensor faults %llu\n", anyReject ? "" : " none",
+                    static_cast<unsigned long long>(sensorFaults));
         std::printf(
             "\n| |B_C| - |B_ref|, last orbit (%zu accepted samples) | mean abs [nT] | rms [nT] "
             "| max abs [nT] |\n|---|---|---|---|\n",
