@@ -40,9 +40,10 @@ fs::path tempDir(const std::string& name) {
     return p;
 }
 
-/// Domain ids of this test: 200 + pid-derived offset, so parallel ctest runs do not meet.
+/// Domain ids of this test: 20..119, pid-derived so parallel ctest runs do not meet, and below
+/// the DDS integration tests' 150.. range (tests/integration/dds/dds_test_util.hpp).
 std::uint32_t domainFor(int k) {
-    return 120U + static_cast<std::uint32_t>((::getpid() * 7 + k) % 100);
+    return 20U + static_cast<std::uint32_t>((::getpid() * 7 + k) % 100);
 }
 
 struct Daemon {

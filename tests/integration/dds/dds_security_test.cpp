@@ -89,6 +89,9 @@ int daemonChild(std::uint32_t domain, int expected, std::chrono::milliseconds li
                    ? 1
                    : 0;
         if (expected > 0 && got >= expected) {
+            // Stay up a little: the peer may still be fetching the transient-local status,
+            // which leaves with this participant.
+            std::this_thread::sleep_for(1500ms);
             break;
         }
     }

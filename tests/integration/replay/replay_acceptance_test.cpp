@@ -62,7 +62,10 @@ const SimFile& simFile(const std::string& name, double orbits, double interval_s
     f.sc.orbits = orbits;
     f.sc.duration_s = 0.0;
     f.sc.sampleInterval_s = interval_s;
-    f.csv = workDir() / (name + ".csv");
+    // One file per test case: ctest runs the cases of this binary as parallel processes, which
+    // would otherwise write and rename the same file at the same time.
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    f.csv = workDir() / (name + "." + (info ? info->name() : "shared") + ".csv");
     auto r = replay_test::writeSimCsv(f.sc, f.csv);
     EXPECT_TRUE(r) << (r ? "" : r.error().message);
     if (r) {
