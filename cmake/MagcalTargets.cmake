@@ -21,10 +21,12 @@ macro(magcal_add_subdirectories)
   endforeach()
 endmacro()
 
-# magcal_add_gtest(NAME n SOURCES ... LIBS ... [LABELS ...] [TIMEOUT s])
+# magcal_add_gtest(NAME n SOURCES ... LIBS ... [LABELS ...] [TIMEOUT s] [RESOURCE_LOCK name])
 # One GoogleTest executable; every TEST becomes a ctest test (discovered before the run).
+# Tests that start, stop or depend on the absence of a machine-wide service (iox-roudi) share
+# RESOURCE_LOCK "roudi", so ctest never runs two of them at once.
 function(magcal_add_gtest)
-  cmake_parse_arguments(T "" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "" "NAME;TIMEOUT;RESOURCE_LOCK" "SOURCES;LIBS;LABELS" ${ARGN})
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 300)
   endif()
@@ -33,8 +35,12 @@ function(magcal_add_gtest)
   target_compile_definitions(${T_NAME} PRIVATE
     MAGCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}" MAGCAL_BINARY_DIR="${PROJECT_BINARY_DIR}")
   magcal_warnings(${T_NAME})
+  set(_props LABELS "${T_LABELS}" TIMEOUT ${T_TIMEOUT})
+  if(T_RESOURCE_LOCK)
+    list(APPEND _props RESOURCE_LOCK ${T_RESOURCE_LOCK})
+  endif()
   gtest_discover_tests(${T_NAME} TEST_PREFIX "${T_NAME}." DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
-                       PROPERTIES LABELS "${T_LABELS}" TIMEOUT ${T_TIMEOUT})
+                       PROPERTIES ${_props})
 endfunction()
 
 # magcal_add_benchmark(NAME n SOURCES ... LIBS ...): a Google Benchmark program, run by

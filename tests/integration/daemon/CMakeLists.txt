@@ -37,7 +37,7 @@ endif()
 # magcald as a process (flags, exit codes, --dump-config, bad config, fake systemd + signals).
 if(TARGET magcald)
   magcal_add_gtest(NAME daemon_magcald_process_test SOURCES magcald_process_test.cpp
-                   LIBS magcal_daemon_core LABELS integration TIMEOUT 60)
+                   LIBS magcal_daemon_core LABELS integration TIMEOUT 60 RESOURCE_LOCK roudi)
   target_compile_definitions(daemon_magcald_process_test PRIVATE
                              MAGCALD_PATH="$<TARGET_FILE:magcald>")
   add_dependencies(daemon_magcald_process_test magcald)
@@ -47,7 +47,7 @@ endif()
 # persistence, kill -9 + resume, orbit input stopping, unusable state directory.
 if(TARGET magcald AND TARGET magcal_dds)
   magcal_add_gtest(NAME daemon_magcald_e2e_test SOURCES magcald_e2e_test.cpp
-                   LIBS magcal_dds LABELS integration TIMEOUT 120)
+                   LIBS magcal_dds LABELS integration TIMEOUT 120 RESOURCE_LOCK roudi)
   target_compile_definitions(daemon_magcald_e2e_test PRIVATE
                              MAGCALD_PATH="$<TARGET_FILE:magcald>")
   add_dependencies(daemon_magcald_e2e_test magcald)

@@ -3,7 +3,8 @@ magcal_add_gtest(NAME dds_integration_test
   SOURCES dds_types_test.cpp dds_transport_test.cpp dds_security_test.cpp dds_netns_test.cpp
   LIBS magcal_dds
   LABELS integration
-  TIMEOUT 60)
+  TIMEOUT 60
+  RESOURCE_LOCK roudi)
 
 # The CLI sub-commands (tools/magcal/cmd_echo|params|command.cpp) against a fake daemon.
 if(TARGET magcal)
