@@ -10,7 +10,7 @@ namespace magcal::dds {
 namespace {
 
 // Names are part of interfaces.md ("DDS topics"); descriptors come from idlc.
-const std::array<TopicSpec, 10> TOPICS{{
+const std::array<TopicSpec, 11> TOPICS{{
     {TopicKind::RAW, "magcal/raw", &magcal_MagRaw_desc, true},
     {TopicKind::CALIBRATED, "magcal/calibrated", &magcal_MagCalibrated_desc, true},
     {TopicKind::PARAMS, "magcal/params", &magcal_CalibrationParams_desc, false},
@@ -22,6 +22,7 @@ const std::array<TopicSpec, 10> TOPICS{{
     {TopicKind::SUN_VECTOR, "adcs/sun_vector", &magcal_SunVector_desc, true},
     {TopicKind::ROS_MAGNETIC_FIELD, "rt/magcal/magnetic_field",
      &sensor_msgs_msg_dds__MagneticField__desc, true},
+    {TopicKind::COMPARE_RESULT, "magcal/compare_result", &magcal_CompareResult_desc, false},
 }};
 
 /// Sample-stream liveliness: a finite AUTOMATIC lease keeps SHM (platform-notes §0.1) and lets
@@ -47,6 +48,7 @@ Qos makeQos(TopicKind kind, bool reader) {
             break;
         case TopicKind::PARAMS:
         case TopicKind::STATUS:
+        case TopicKind::COMPARE_RESULT:
             dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, RELIABLE_MAX_BLOCKING);
             dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
             dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);

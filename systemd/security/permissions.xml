@@ -17,7 +17,7 @@
           <topics>
             <topic>magcal/raw</topic><topic>magcal/calibrated</topic>
             <topic>magcal/params</topic><topic>magcal/status</topic>
-            <topic>magcal/command_ack</topic><topic>rt/magcal/*</topic>
+            <topic>magcal/command_ack</topic><topic>magcal/compare_result</topic><topic>rt/magcal/*</topic>
           </topics>
         </publish>
         <subscribe>
@@ -36,7 +36,7 @@
           <topics>
             <topic>magcal/raw</topic><topic>magcal/calibrated</topic>
             <topic>magcal/params</topic><topic>magcal/status</topic>
-            <topic>magcal/command_ack</topic><topic>rt/magcal/*</topic>
+            <topic>magcal/command_ack</topic><topic>magcal/compare_result</topic><topic>rt/magcal/*</topic>
           </topics>
         </subscribe>
       </allow_rule>

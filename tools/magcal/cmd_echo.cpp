@@ -101,6 +101,8 @@ cli::ExitCode runEcho(const EchoOptions& o) {
             return echoTopic<magcal_SunVector>(*pp, o);
         case mdds::TopicKind::ROS_MAGNETIC_FIELD:
             return echoTopic<sensor_msgs_msg_dds__MagneticField_>(*pp, o);
+        case mdds::TopicKind::COMPARE_RESULT:
+            return echoTopic<magcal_CompareResult>(*pp, o);
     }
     return cli::EXIT_BAD_INPUT;
 }

@@ -310,6 +310,38 @@ std::string toText(const magcal_SunVector& s) {
            fmt(" sun_B [%.4f, %.4f, %.4f]", s.sun_B[0], s.sun_B[1], s.sun_B[2]) +
            (s.valid ? "" : " INVALID");
 }
+json toJson(const magcal_CompareLeg& s) {
+    return {{"set", toJson(s.set)},
+            {"param_version", s.param_version},
+            {"start_time_unix_ns", s.start_time_unix_ns},
+            {"end_time_unix_ns", s.end_time_unix_ns},
+            {"orbits", s.orbits},
+            {"magnitude_error", stats(s.magnitude_error)},
+            {"sun_samples", s.sun_samples},
+            {"sun_mag_angle_error_mean_deg", s.sun_mag_angle_error_mean_deg},
+            {"sun_mag_angle_error_rms_deg", s.sun_mag_angle_error_rms_deg}};
+}
+json toJson(const magcal_CompareResult& s) {
+    return {{"sensor_id", s.sensor_id},
+            {"command_id", s.command_id},
+            {"completed", s.completed},
+            {"a", toJson(s.a)},
+            {"b", toJson(s.b)},
+            {"angle_samples", s.angle_samples},
+            {"angle_change_mean_deg", s.angle_change_mean_deg},
+            {"angle_change_rms_deg", s.angle_change_rms_deg},
+            {"angle_change_max_deg", s.angle_change_max_deg},
+            {"time_unix_ns", s.time_unix_ns},
+            {"message", std::string(textOf(s.message))}};
+}
+std::string toText(const magcal_CompareResult& s) {
+    return "compare " + std::to_string(s.command_id) + (s.completed ? " done" : " aborted") +
+           fmt(": A mean |err| %.1f nT (%u orbits), B mean |err| %.1f nT (%u orbits), angle "
+               "change mean %.4f deg",
+               s.a.magnitude_error.mean_abs_nT, s.a.orbits, s.b.magnitude_error.mean_abs_nT,
+               s.b.orbits, s.angle_change_mean_deg) +
+           ": " + std::string(textOf(s.message));
+}
 std::string toText(const sensor_msgs_msg_dds__MagneticField_& s) {
     return std::to_string(s.header.stamp.sec) + "." + std::to_string(s.header.stamp.nanosec) + " " +
            (s.header.frame_id != nullptr ? s.header.frame_id : "") +

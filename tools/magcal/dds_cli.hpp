@@ -47,6 +47,8 @@ nlohmann::json toJson(const magcal_Housekeeping& s);
 nlohmann::json toJson(const magcal_SunVector& s);
 nlohmann::json toJson(const sensor_msgs_msg_dds__MagneticField_& s);
 nlohmann::json toJson(const magcal_ParamSet& s);
+nlohmann::json toJson(const magcal_CompareLeg& s);
+nlohmann::json toJson(const magcal_CompareResult& s);
 
 /// One human line per sample (echo without --json).
 std::string toText(const magcal_MagRaw& s);
@@ -59,6 +61,7 @@ std::string toText(const magcal_OrbitState& s);
 std::string toText(const magcal_Housekeeping& s);
 std::string toText(const magcal_SunVector& s);
 std::string toText(const sensor_msgs_msg_dds__MagneticField_& s);
+std::string toText(const magcal_CompareResult& s);
 
 /// Parse a SET string (interfaces.md: `g=GX,GY,GZ;b=BX,BY,BZ` or `M=M11,...,M33;o=OX,OY,OZ`)
 /// with lib/calib's parser, into an IDL ParamSet. The model is inferred: identity M = bias,

@@ -6,13 +6,13 @@
 /// | topic | writer/reader QoS | SHM |
 /// |---|---|---|
 /// | magcal/raw, magcal/calibrated | best effort, volatile, keep last 1 (readers: keep last 64),
-/// automatic liveliness 500 ms, no deadline | yes, loans | | magcal/params | reliable (100 ms max
-/// blocking), transient local, keep last 1 per key, deadline 1 h | no (deadline) | | magcal/status
-/// | reliable, transient local, keep last 1, deadline 1 h | no (deadline) | | magcal/command,
-/// magcal/command_ack | reliable, volatile, keep all | no (keep all) | | adcs/orbit | reliable,
-/// volatile, keep last 4 | yes | | adcs/housekeeping, adcs/sun_vector | best effort, volatile, keep
-/// last 1 (readers: 4) | yes | | rt/magcal/magnetic_field | best effort, volatile, keep last 5 (ROS
-/// SensorDataQoS) | serialized |
+/// automatic liveliness 500 ms, no deadline | yes, loans | | magcal/params, magcal/compare_result |
+/// reliable (100 ms max blocking), transient local, keep last 1 per key, deadline 1 h | no
+/// (deadline) | | magcal/status | reliable, transient local, keep last 1, deadline 1 h | no
+/// (deadline) | | magcal/command, magcal/command_ack | reliable, volatile, keep all | no (keep all)
+/// | | adcs/orbit | reliable, volatile, keep last 4 | yes | | adcs/housekeeping, adcs/sun_vector |
+/// best effort, volatile, keep last 1 (readers: 4) | yes | | rt/magcal/magnetic_field | best
+/// effort, volatile, keep last 5 (ROS SensorDataQoS) | serialized |
 ///
 /// Transient-local over iceoryx loses late-joiner data in this build (cyclonedds#1584), and the
 /// deadline or KEEP_ALL is what keeps params/status/commands off shared memory (verified in
@@ -42,6 +42,7 @@ enum class TopicKind : std::uint8_t {
     HOUSEKEEPING,
     SUN_VECTOR,
     ROS_MAGNETIC_FIELD,
+    COMPARE_RESULT,
 };
 
 /// Everything needed to create a reader or writer of one topic.
@@ -86,6 +87,7 @@ MAGCAL_DDS_TOPIC_OF(magcal_OrbitState, TopicKind::ORBIT)
 MAGCAL_DDS_TOPIC_OF(magcal_Housekeeping, TopicKind::HOUSEKEEPING)
 MAGCAL_DDS_TOPIC_OF(magcal_SunVector, TopicKind::SUN_VECTOR)
 MAGCAL_DDS_TOPIC_OF(sensor_msgs_msg_dds__MagneticField_, TopicKind::ROS_MAGNETIC_FIELD)
+MAGCAL_DDS_TOPIC_OF(magcal_CompareResult, TopicKind::COMPARE_RESULT)
 #undef MAGCAL_DDS_TOPIC_OF
 
 }  // namespace magcal::dds

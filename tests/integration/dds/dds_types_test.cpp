@@ -268,7 +268,7 @@ TEST_F(DdsTypes, RosMagneticFieldRoundTripsInTesla) {
 TEST(DdsWireContract, EveryMagcalTypeIsFixedSizeAndNamedInModuleMagcal) {
     std::size_t n = 0;
     const TopicSpec* topics = allTopics(n);
-    ASSERT_EQ(n, 10U);
+    ASSERT_EQ(n, 11U);
     for (std::size_t i = 0; i < n; ++i) {
         const auto& t = topics[i];
         if (t.kind == TopicKind::ROS_MAGNETIC_FIELD) {
