@@ -301,7 +301,7 @@ TEST(DdsWireContract, IdlDeclaresEveryStructFinalWithoutOptionalStringOrSequence
         ++structs;
         EXPECT_EQ((*it)[1].str().rfind("@final", 0), 0U) << (*it)[2] << " is not @final";
     }
-    EXPECT_EQ(structs, 14);  // 3 nested + 9 topic types
+    EXPECT_EQ(structs, 14);  // 4 nested + 10 topic types
     EXPECT_EQ(text.find("@optional"), std::string::npos);
     EXPECT_EQ(text.find("@appendable"), std::string::npos);
     EXPECT_EQ(text.find("@mutable"), std::string::npos);
