@@ -15,6 +15,10 @@ PACKAGES=(
   libgpiod-dev libsystemd-dev systemd openssl iproute2
   # tests, benchmarks and plots
   googletest libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox
+  # cross-vendor DDS interop test (tests/integration/interop): a Fast DDS subscriber generated
+  # from idl/magcal.idl. fastddsgen is Java: this pulls a headless JRE (~40 packages, see
+  # daemon/dds/README.md for the measured install time). The test skips when they are absent.
+  libfastrtps-dev libfastcdr-dev fastddsgen
 )
 
 if [ "$(id -u)" -ne 0 ]; then
