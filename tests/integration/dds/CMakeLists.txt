@@ -15,3 +15,9 @@ if(TARGET magcal)
     TIMEOUT 60)
   add_dependencies(dds_cli_test magcal)
 endif()
+
+# Cross-vendor interop (Fast DDS subscriber): its own folder; added from here because the parent
+# tests/integration/CMakeLists.txt does not list it yet.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/../interop/CMakeLists.txt)
+  add_subdirectory(${CMAKE_CURRENT_SOURCE_DIR}/../interop ${CMAKE_CURRENT_BINARY_DIR}/interop)
+endif()
