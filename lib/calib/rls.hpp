@@ -25,6 +25,9 @@ public:
     UpdateCode update(const Observation& obs) noexcept;
     std::uint64_t count() const noexcept { return m_acc.count(); }
     void reset() noexcept { m_acc.reset(); }
+    /// Exact checkpoint and restore of the accumulated statistics (no allocation).
+    CentredAccumulator::State state() const noexcept { return m_acc.state(); }
+    bool restore(const CentredAccumulator::State& s) noexcept { return m_acc.restore(s); }
 
     /// Current estimate (solves a ≤9×9 system; a few µs; no allocation). False with fewer than
     /// paramCount+1 samples or a non positive-definite I+E; out is then left unchanged.

@@ -33,6 +33,24 @@ struct SgdStreamConfig {
     double maxGainStep{0.05};    ///< per-step clamp on |ΔG| entries
 };
 
+/// Everything an SgdStream has learned, for an exact checkpoint and restore (the daemon's
+/// estimator blob): restore(state()) continues bit-for-bit as if never interrupted. Fixed-max
+/// Eigen types: copying it does not allocate. Defined in stream_state.cpp.
+struct SgdStreamState {
+    Eigen::Matrix3d gain{Eigen::Matrix3d::Identity()};  ///< G (GD form)
+    Eigen::Vector3d bnn{Eigen::Vector3d::Zero()};       ///< b_NN [nT]
+    Eigen::Matrix<double, 3, static_cast<int>(MAX_HK)> d{
+        Eigen::Matrix<double, 3, static_cast<int>(MAX_HK)>::Zero()};  ///< d_k
+    Eigen::Matrix3d baseGain{Eigen::Matrix3d::Identity()};            ///< bias model: fixed G
+    ParamVec gradSum;     ///< gradient sum of the open batch
+    ParamVec fisherDiag;  ///< running Fisher diagonal (sgd-pre)
+    ParamMat fisher;      ///< running full Fisher (sgd-pre, fullFisher)
+    std::uint32_t inBatch{0};
+    std::uint64_t samples{0};
+    std::uint64_t steps{0};
+    std::uint64_t fisherCount{0};
+};
+
 /// One-sample-at-a-time SGD with bounded memory (the daemon's online estimator). No allocation
 /// in update(); all state is fixed-size.
 class SgdStream {
@@ -52,6 +70,12 @@ public:
 
     std::uint64_t samples() const noexcept { return m_samples; }
     std::uint64_t steps() const noexcept { return m_steps; }
+
+    /// The whole learned state (parameters, Fisher, open batch, counters). No allocation.
+    SgdStreamState state() const noexcept;
+    /// Continue from a saved state. False (state unchanged) when its vector sizes do not match
+    /// this stream's model (paramCount) or a value is non-finite.
+    bool restore(const SgdStreamState& s) noexcept;
 
 private:
     void applyStep() noexcept;

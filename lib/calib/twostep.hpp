@@ -32,6 +32,21 @@ public:
 
     std::uint64_t count() const noexcept { return m_count; }
     int dimension() const noexcept { return static_cast<int>(m_mean.size()); }
+
+    /// The accumulated statistics, for an exact checkpoint and restore (stream_state.cpp).
+    struct State {
+        std::uint64_t count{0};
+        double sumW{0.0};
+        Vec mean;
+        double meanZ{0.0};
+        Mat scatter;
+        Vec crossZ;
+        double scatterZ{0.0};
+    };
+    State state() const noexcept;
+    /// False (statistics unchanged) when the dimensions do not match this kind or a value is
+    /// non-finite.
+    bool restore(const State& s) noexcept;
     /// Centred Fisher matrix F̃ = Σ w (L − L̄)(L − L̄)ᵀ (scaled units), symmetrised.
     Mat centredFisher() const noexcept;
 
