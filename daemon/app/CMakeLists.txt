@@ -17,7 +17,8 @@ target_link_libraries(magcal_daemon_core PUBLIC magcal_core
 magcal_warnings(magcal_daemon_core)
 
 # magcal_daemon_loop: the sample loop (hot path) and the emulator+simulator sample source.
-add_library(magcal_daemon_loop STATIC sample_loop.cpp sim_source.cpp)
+add_library(magcal_daemon_loop STATIC sample_loop.cpp sim_source.cpp shadow_estimators.cpp
+            estimator_state.cpp)
 target_link_libraries(magcal_daemon_loop PUBLIC magcal_daemon_core magcal_calib magcal_field
                       magcal_geo magcal_sim magcal_rm3100)
 target_compile_definitions(magcal_daemon_loop PRIVATE

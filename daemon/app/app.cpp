@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "app/bytes.hpp"
+#include "app/estimator_state.hpp"
 #include "app/file_system.hpp"
 #include "app/health.hpp"
 #include "app/lifecycle.hpp"
@@ -40,7 +41,6 @@ namespace {
 constexpr int EXIT_OK = 0;
 constexpr int EXIT_BAD_INPUT = 1;
 constexpr int EXIT_FAILURE_RUNTIME = 3;
-constexpr std::uint32_t SGD_BLOB_SCHEMA = 1;
 
 double monotonic_s() {
     using namespace std::chrono;
@@ -250,12 +250,6 @@ int runMagcald(const RunOptions& opt) {
                 log.notice("resuming learning from persisted set v" +
                            std::to_string(store->candidate()->version));
             }
-            for (const auto& b : store->estimators()) {
-                if (b.name == "sgd" && b.schemaVersion != SGD_BLOB_SCHEMA) {
-                    log.warning("estimator state 'sgd' has schema " +
-                                std::to_string(b.schemaVersion) + ": starting it fresh");
-                }
-            }
             return {};
         },
         [&] {
@@ -394,7 +388,12 @@ int runMagcald(const RunOptions& opt) {
             lc.screening.maxPositionAge_s = cfg.orbit.stalenessLimit_s;
             lc.sensorSigma_nT = cfg.field.sigmaSensor_nT;
             lc.sigmaRefOverride_nT = cfg.field.sigmaRef_nT;
+            lc.shadowRls =
+                std::find(cfg.calibration.estimators.begin(), cfg.calibration.estimators.end(),
+                          "rls") != cfg.calibration.estimators.end();
             loop.emplace(*models, *frames, *orbit, lc, activeSet, learnedSet);
+            restoreEstimators(*loop, store->estimators(), spec,
+                              resumed ? store->candidate()->version : 0, log);
             return {};
         },
         [&] { loop.reset(); });
@@ -515,14 +514,7 @@ int runMagcald(const RunOptions& opt) {
             log.warning("state: learned set v" + std::to_string(learnedVersion) +
                         " not persisted yet: " + r.error().message);
         }
-        ByteWriter bw;
-        bw.u64(loop->sgd().samples());
-        bw.u64(loop->sgd().steps());
-        bw.u64(learnedVersion);
-        EstimatorBlob blob{"sgd", SGD_BLOB_SCHEMA, bw.take()};
-        std::vector<EstimatorBlob> blobs;
-        blobs.push_back(std::move(blob));
-        (void)store->saveEstimators(std::move(blobs), now);
+        (void)store->saveEstimators(estimatorBlobs(*loop, spec, learnedVersion), now);
         learnedDirty = false;
     };
 
@@ -816,13 +808,16 @@ int runMagcald(const RunOptions& opt) {
     const double wall = monotonic_s() - wallStart;
     const auto& c = loop->counters();
     if (opt.summary) {
-        Stats sInit, sLearned, sTruth, sFloor;
+        Stats sInit, sLearned, sTruth, sFloor, sRls;
+        calib::CalibrationParams rlsSet;
+        const bool haveRls = loop->shadowRls().estimate(rlsSet);
         for (std::size_t i = 0; i < evalCount; ++i) {
             const EvalSample& e = eval[i];
             const Eigen::Vector3d raw(e.raw[0], e.raw[1], e.raw[2]);
             sInit.add(calib::apply(initialSet, raw).norm() - e.ref);
             sLearned.add(calib::apply(loop->learned(), raw).norm() - e.ref);
             sTruth.add(calib::apply(truthSet, raw).norm() - e.ref);
+            sRls.add(calib::apply(rlsSet, raw).norm() - e.ref);
             sFloor.add(e.trueMag - e.ref);
         }
         std::printf(
@@ -851,6 +846,9 @@ int runMagcald(const RunOptions& opt) {
         };
         row("initial (active) set", sInit);
         row("learned set (online sgd)", sLearned);
+        if (haveRls) {
+            row("shadow rls set", sRls);
+        }
         row("truth set", sTruth);
         row("floor (|B_true| - |B_ref|)", sFloor);
         std::printf("learned: %s\n", calib::formatSet(loop->learned()).c_str());

@@ -37,8 +37,17 @@ SampleLoop::SampleLoop(const field::ModelSet& models, geo::FrameTransformer fram
       m_cfg(cfg),
       m_screen(cfg.screening),
       m_sgd(cfg.model, cfg.sgd, learnedStart),
+      m_rls(cfg.model, cfg.shadowRls),
       m_active(active),
       m_learned(learnedStart) {}
+
+bool SampleLoop::restoreSgd(const calib::SgdStreamState& s) noexcept {
+    if (!m_sgd.restore(s)) {
+        return false;
+    }
+    m_learned = m_sgd.params();
+    return true;
+}
 
 SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
     SampleOutput out;
@@ -119,6 +128,7 @@ SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
     ++m_counters.accepted;
     const std::uint64_t before = m_sgd.steps();
     (void)m_sgd.update(si.obs);
+    m_rls.update(si.obs);
     if (m_sgd.steps() != before) {
         m_learned = m_sgd.params();
         ++m_counters.sgdSteps;

@@ -9,6 +9,7 @@
 #include <cstdint>
 
 #include "app/orbit_buffer.hpp"
+#include "app/shadow_estimators.hpp"
 #include "calib/params.hpp"
 #include "calib/screening.hpp"
 #include "calib/sgd.hpp"
@@ -52,6 +53,7 @@ struct SampleLoopConfig {
     double sensorSigma_nT{15.0};        ///< [nT] 1σ per axis
     double sigmaRefOverride_nT{0.0};    ///< [nT] 0 = the model's own figure
     bool allowTimeExtrapolation{true};  ///< evaluate the field model outside its years (flagged)
+    bool shadowRls{false};  ///< run the shadow RLS on the accepted samples (`rls` in estimators)
 };
 
 /// Counters published on magcal/status.
@@ -82,6 +84,12 @@ public:
     void setActive(const calib::CalibrationParams& p) noexcept { m_active = p; }
     const SampleCounters& counters() const noexcept { return m_counters; }
     const calib::SgdStream& sgd() const noexcept { return m_sgd; }
+    /// The shadow RLS (its set: shadowRls().estimate(out)).
+    const ShadowRls& shadowRls() const noexcept { return m_rls; }
+    /// Exact resume (app/estimator_state.hpp): continue SGD from a checkpointed state; the
+    /// learned set follows it. False (nothing changed) when the state does not fit the model.
+    bool restoreSgd(const calib::SgdStreamState& s) noexcept;
+    bool restoreRls(const calib::CentredAccumulator::State& s) noexcept { return m_rls.restore(s); }
 
 private:
     const field::ModelSet& m_models;
@@ -90,6 +98,7 @@ private:
     SampleLoopConfig m_cfg;
     calib::Screening m_screen;
     calib::SgdStream m_sgd;
+    ShadowRls m_rls;
     calib::CalibrationParams m_active;
     calib::CalibrationParams m_learned;
     SampleCounters m_counters{};

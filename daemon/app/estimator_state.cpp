@@ -1,0 +1,230 @@
+// SPDX-License-Identifier: Apache-2.0
+// Estimator blobs. "sgd" schema 2 payload:
+//   u8 kind | u8 hkCount | u32 n (= paramCount) | f64 G[9] (row-major) | f64 b_NN[3] |
+//   f64 d[3×MAX_HK] (column-major) | f64 baseG[9] | f64 gradSum[n] | f64 fisherDiag[n] |
+//   f64 fisher[n×n] (column-major) | u32 inBatch | u64 samples | u64 steps | u64 fisherCount |
+//   u64 learnedVersion
+// "rls" schema 1 payload:
+//   u8 kind | u32 d | u64 count | f64 sumW | f64 mean[d] | f64 meanZ | f64 scatter[d×d] |
+//   f64 crossZ[d] | f64 scatterZ
+#include "app/estimator_state.hpp"
+
+#include <string>
+
+#include "app/bytes.hpp"
+
+namespace magcal::daemon {
+
+namespace {
+
+template <typename M>
+void putAll(ByteWriter& w, const M& m) {
+    for (Eigen::Index i = 0; i < m.size(); ++i) {
+        w.f64(m.data()[i]);
+    }
+}
+
+template <typename M>
+void getAll(ByteReader& r, M& m) {
+    for (Eigen::Index i = 0; i < m.size(); ++i) {
+        m.data()[i] = r.f64();
+    }
+}
+
+Result<void> checkHeader(const EstimatorBlob& blob, std::string_view name, std::uint32_t schema) {
+    if (blob.name != name) {
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    "estimator blob '" + blob.name + "' is not '" + std::string(name) + "'");
+    }
+    if (blob.schemaVersion != schema) {
+        return fail(ErrorCode::UNSUPPORTED, "estimator blob '" + blob.name + "' has schema " +
+                                                std::to_string(blob.schemaVersion) +
+                                                ", this build reads " + std::to_string(schema));
+    }
+    return {};
+}
+
+constexpr int MAX_RLS_DIM = 9;
+
+}  // namespace
+
+EstimatorBlob encodeSgdBlob(const SgdCheckpoint& c) {
+    ByteWriter w;
+    w.u8(static_cast<std::uint8_t>(c.model.kind));
+    w.u8(c.model.hkCount);
+    w.u32(static_cast<std::uint32_t>(c.state.gradSum.size()));
+    putAll(w, c.state.gain);
+    putAll(w, c.state.bnn);
+    putAll(w, c.state.d);
+    putAll(w, c.state.baseGain);
+    putAll(w, c.state.gradSum);
+    putAll(w, c.state.fisherDiag);
+    putAll(w, c.state.fisher);
+    w.u32(c.state.inBatch);
+    w.u64(c.state.samples);
+    w.u64(c.state.steps);
+    w.u64(c.state.fisherCount);
+    w.u64(c.learnedVersion);
+    return EstimatorBlob{"sgd", SGD_BLOB_SCHEMA, w.take()};
+}
+
+Result<SgdCheckpoint> decodeSgdBlob(const EstimatorBlob& blob, calib::ModelSpec expected) {
+    if (auto h = checkHeader(blob, "sgd", SGD_BLOB_SCHEMA); !h) {
+        return tl::unexpected(h.error());
+    }
+    ByteReader r(blob.data);
+    SgdCheckpoint c;
+    c.model.kind = static_cast<calib::ModelKind>(r.u8());
+    c.model.hkCount = r.u8();
+    const std::uint32_t n = r.u32();
+    if (!r.ok()) {
+        return fail(ErrorCode::CORRUPT, "estimator blob 'sgd': truncated header");
+    }
+    if (c.model.kind != expected.kind || c.model.hkCount != expected.hkCount) {
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    std::string("estimator blob 'sgd' is for model ") +
+                        calib::toString(c.model.kind) + "+" + std::to_string(c.model.hkCount) +
+                        ", configured " + calib::toString(expected.kind) + "+" +
+                        std::to_string(expected.hkCount));
+    }
+    const int want = calib::paramCount(expected);
+    if (static_cast<int>(n) != want) {
+        return fail(ErrorCode::CORRUPT, "estimator blob 'sgd': " + std::to_string(n) +
+                                            " parameters, model has " + std::to_string(want));
+    }
+    const int ni = static_cast<int>(n);
+    getAll(r, c.state.gain);
+    getAll(r, c.state.bnn);
+    getAll(r, c.state.d);
+    getAll(r, c.state.baseGain);
+    c.state.gradSum.resize(ni);
+    getAll(r, c.state.gradSum);
+    c.state.fisherDiag.resize(ni);
+    getAll(r, c.state.fisherDiag);
+    c.state.fisher.resize(ni, ni);
+    getAll(r, c.state.fisher);
+    c.state.inBatch = r.u32();
+    c.state.samples = r.u64();
+    c.state.steps = r.u64();
+    c.state.fisherCount = r.u64();
+    c.learnedVersion = r.u64();
+    if (!r.finished()) {
+        return fail(ErrorCode::CORRUPT,
+                    "estimator blob 'sgd': payload of " + std::to_string(blob.data.size()) +
+                        " bytes does not match " + std::to_string(n) + " parameters");
+    }
+    return c;
+}
+
+EstimatorBlob encodeRlsBlob(const RlsCheckpoint& c) {
+    ByteWriter w;
+    w.u8(static_cast<std::uint8_t>(c.kind));
+    w.u32(static_cast<std::uint32_t>(c.state.mean.size()));
+    w.u64(c.state.count);
+    w.f64(c.state.sumW);
+    putAll(w, c.state.mean);
+    w.f64(c.state.meanZ);
+    putAll(w, c.state.scatter);
+    putAll(w, c.state.crossZ);
+    w.f64(c.state.scatterZ);
+    return EstimatorBlob{"rls", RLS_BLOB_SCHEMA, w.take()};
+}
+
+Result<RlsCheckpoint> decodeRlsBlob(const EstimatorBlob& blob, calib::ModelKind expected) {
+    if (auto h = checkHeader(blob, "rls", RLS_BLOB_SCHEMA); !h) {
+        return tl::unexpected(h.error());
+    }
+    ByteReader r(blob.data);
+    RlsCheckpoint c;
+    c.kind = static_cast<calib::ModelKind>(r.u8());
+    const std::uint32_t d = r.u32();
+    if (!r.ok()) {
+        return fail(ErrorCode::CORRUPT, "estimator blob 'rls': truncated header");
+    }
+    if (c.kind != expected) {
+        return fail(ErrorCode::INVALID_ARGUMENT, std::string("estimator blob 'rls' is for model ") +
+                                                     calib::toString(c.kind) + ", configured " +
+                                                     calib::toString(expected));
+    }
+    if (d == 0 || d > static_cast<std::uint32_t>(MAX_RLS_DIM)) {
+        return fail(ErrorCode::CORRUPT,
+                    "estimator blob 'rls': dimension " + std::to_string(d) + " out of 1..9");
+    }
+    const int di = static_cast<int>(d);
+    c.state.count = r.u64();
+    c.state.sumW = r.f64();
+    c.state.mean.resize(di);
+    getAll(r, c.state.mean);
+    c.state.meanZ = r.f64();
+    c.state.scatter.resize(di, di);
+    getAll(r, c.state.scatter);
+    c.state.crossZ.resize(di);
+    getAll(r, c.state.crossZ);
+    c.state.scatterZ = r.f64();
+    if (!r.finished()) {
+        return fail(ErrorCode::CORRUPT, "estimator blob 'rls': payload of " +
+                                            std::to_string(blob.data.size()) +
+                                            " bytes does not match dimension " + std::to_string(d));
+    }
+    return c;
+}
+
+const EstimatorBlob* findBlob(const std::vector<EstimatorBlob>& blobs, std::string_view name) {
+    for (const auto& b : blobs) {
+        if (b.name == name) {
+            return &b;
+        }
+    }
+    return nullptr;
+}
+
+std::vector<EstimatorBlob> estimatorBlobs(const SampleLoop& loop, calib::ModelSpec spec,
+                                          std::uint64_t learnedVersion) {
+    std::vector<EstimatorBlob> blobs;
+    blobs.push_back(encodeSgdBlob(SgdCheckpoint{spec, loop.sgd().state(), learnedVersion}));
+    if (loop.shadowRls().enabled()) {
+        blobs.push_back(encodeRlsBlob(RlsCheckpoint{spec.kind, loop.shadowRls().state()}));
+    }
+    return blobs;
+}
+
+int restoreEstimators(SampleLoop& loop, const std::vector<EstimatorBlob>& blobs,
+                      calib::ModelSpec spec, std::uint64_t candidateVersion, Logger& log) {
+    int restored = 0;
+    if (const EstimatorBlob* b = findBlob(blobs, "sgd"); b != nullptr && candidateVersion != 0) {
+        auto c = decodeSgdBlob(*b, spec);
+        if (!c) {
+            log.warning("estimator state: " + c.error().message + "; sgd starts fresh from v" +
+                        std::to_string(candidateVersion));
+        } else if (c->learnedVersion != candidateVersion) {
+            log.warning("estimator state 'sgd' belongs to v" + std::to_string(c->learnedVersion) +
+                        ", the persisted set is v" + std::to_string(candidateVersion) +
+                        "; sgd starts fresh from it");
+        } else if (!loop.restoreSgd(c->state)) {
+            log.warning(
+                "estimator state 'sgd' does not fit the configured batch/model; sgd "
+                "starts fresh");
+        } else {
+            ++restored;
+            log.notice("estimator state 'sgd' restored exactly (" +
+                       std::to_string(c->state.samples) + " samples, " +
+                       std::to_string(c->state.steps) + " steps)");
+        }
+    }
+    if (const EstimatorBlob* b = findBlob(blobs, "rls");
+        b != nullptr && loop.shadowRls().enabled()) {
+        auto c = decodeRlsBlob(*b, spec.kind);
+        if (!c) {
+            log.warning("estimator state: " + c.error().message + "; rls starts empty");
+        } else if (!loop.restoreRls(c->state)) {
+            log.warning("estimator state 'rls' does not fit the model; rls starts empty");
+        } else {
+            ++restored;
+            log.notice("estimator state 'rls' restored (" + std::to_string(c->state.count) +
+                       " samples)");
+        }
+    }
+    return restored;
+}
+
+}  // namespace magcal::daemon
