@@ -26,7 +26,10 @@ constexpr std::string_view MODES[] = {"auto", "manual", "frozen"};
 constexpr std::string_view LEVELS[] = {"debug", "info", "notice", "warning", "error"};
 constexpr std::span<const std::string_view> ANY{};
 
+constexpr double IDENTITY_3X3[] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+
 using L = std::span<const std::string_view>;
+using F = std::span<const double>;
 using I = std::int64_t;
 
 // The schema. Ranges are inclusive. Defaults follow design.md / issue 8 / platform-notes §7.
@@ -59,6 +62,10 @@ const ParamSpec SCHEMA[] = {
     {"sensor", "reinit_after_faults", ValueType::INT, "-", 1, 10'000, ANY, I{10},
      "consecutive sensor faults before the sensor is re-initialised",
      MAGCAL_BIND(std::int64_t, sensor.reinitAfterFaults), true},
+    {"sensor", "dcm_body_sensor", ValueType::FLOAT_LIST, "-", -1.0, 1.0, ANY, F{IDENTITY_3X3},
+     "sensor-to-body rotation, 9 numbers row-major (v_B = DCM * v_S), orthonormal; used for "
+     "the sun-mag angle of the A/B comparison",
+     MAGCAL_BIND(std::vector<double>, sensor.dcmBodySensor), false},
     // [sim]
     {"sim", "scenario", ValueType::STRING, "-", 0, 0, ANY, std::string_view{"tumbling-leo"},
      "simulation scenario: a name in data/scenarios or a TOML file path",
@@ -158,6 +165,25 @@ const ParamSpec SCHEMA[] = {
     {"policy", "max_condition_number", ValueType::FLOAT, "-", 1.0, 1e12, ANY, 1e4,
      "observability gate: no activation above this condition number",
      MAGCAL_BIND(double, policy.maxConditionNumber), true},
+    {"policy", "hk_coeff_max_nT", ValueType::FLOAT, "nT", 0.0, 1e7, ANY, 100'000.0,
+     "bound on |hk coefficient| of every term (nT per channel unit)",
+     MAGCAL_BIND(double, policy.hkCoeffMax_nT), true},
+    {"policy", "min_improvement", ValueType::FLOAT, "-", 0.0, 0.9, ANY, 0.05,
+     "a learned set wins when its held-out rms is below (1 - this) x the active set's",
+     MAGCAL_BIND(double, policy.minImprovement), true},
+    {"policy", "rollback_window", ValueType::INT, "-", 0, 1'000'000, ANY, I{0},
+     "held-out samples watched after an activation before the rollback decision; 0 = "
+     "min_validation_samples",
+     MAGCAL_BIND(std::int64_t, policy.rollbackWindow), true},
+    {"policy", "require_observability", ValueType::BOOL, "-", 0, 0, ANY, true,
+     "no learned set is activated before a first observability report",
+     MAGCAL_BIND(bool, policy.requireObservability), true},
+    {"policy", "max_compare_orbits", ValueType::INT, "-", 1, 100, ANY, I{16},
+     "largest N of `compare A B --orbits N`", MAGCAL_BIND(std::int64_t, policy.maxCompareOrbits),
+     true},
+    {"policy", "compare_orbit_timeout_s", ValueType::FLOAT, "s", 60.0, 1e6, ANY, 10'800.0,
+     "a comparison without valid adcs/orbit input for this long (sample time) is aborted",
+     MAGCAL_BIND(double, policy.compareOrbitTimeout_s), true},
     // [state]
     {"state", "dir", ValueType::STRING, "-", 0, 0, ANY, std::string_view{""},
      "state directory; empty = $STATE_DIRECTORY (systemd), else /var/lib/magcald",
@@ -274,6 +300,10 @@ std::string rangeText(const ParamSpec& spec) {
     if (spec.type == ValueType::BOOL) {
         return "true or false";
     }
+    if (spec.type == ValueType::FLOAT_LIST) {
+        return "numbers in [" + formatBound(spec, spec.min) + ", " + formatBound(spec, spec.max) +
+               "]";
+    }
     return "any string";
 }
 
@@ -289,6 +319,12 @@ std::string defaultText(const ParamSpec& spec) {
                 return formatDouble(d);
             } else if constexpr (std::is_same_v<D, std::string_view>) {
                 return quoteToml(d);
+            } else if constexpr (std::is_same_v<D, std::span<const double>>) {
+                std::string a = "[";
+                for (std::size_t i = 0; i < d.size(); ++i) {
+                    a += (i ? ", " : "") + formatDouble(d[i]);
+                }
+                return a + "]";
             } else {
                 std::string a = "[";
                 for (std::size_t i = 0; i < d.size(); ++i) {
@@ -357,6 +393,14 @@ std::string checkSpec(const ParamSpec& spec, Config& cfg) {
                 return checkString(spec, v);
             } else if constexpr (std::is_same_v<V, std::vector<std::string>>) {
                 return checkList(spec, v);
+            } else if constexpr (std::is_same_v<V, std::vector<double>>) {
+                for (std::size_t i = 0; i < v.size(); ++i) {
+                    if (!std::isfinite(v[i]) || v[i] < spec.min || v[i] > spec.max) {
+                        return spec.key() + "[" + std::to_string(i) + "] = " + formatDouble(v[i]) +
+                               " is outside the allowed range " + rangeText(spec);
+                    }
+                }
+                return {};
             } else {
                 return {};
             }
@@ -377,6 +421,23 @@ std::string crossCheck(const Config& cfg) {
     }
     if (cfg.field.model.empty()) {
         return "field.model must be \"auto\" or a model name, not empty";
+    }
+    if (cfg.sensor.dcmBodySensor.size() != 9) {
+        return "sensor.dcm_body_sensor must have 9 numbers (row-major 3x3), not " +
+               std::to_string(cfg.sensor.dcmBodySensor.size());
+    }
+    for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) {
+            double dot = 0.0;  // (D D^T)_rc must be the identity: rows orthonormal
+            for (int k = 0; k < 3; ++k) {
+                dot += cfg.sensor.dcmBodySensor[static_cast<std::size_t>(3 * r + k)] *
+                       cfg.sensor.dcmBodySensor[static_cast<std::size_t>(3 * c + k)];
+            }
+            if (std::abs(dot - (r == c ? 1.0 : 0.0)) > 1e-6) {
+                return "sensor.dcm_body_sensor is not orthonormal: row " + std::to_string(r + 1) +
+                       " . row " + std::to_string(c + 1) + " = " + formatDouble(dot);
+            }
+        }
     }
     if (cfg.orbit.maxGap_s < cfg.orbit.stalenessLimit_s) {
         return "orbit.max_gap_s = " + formatDouble(cfg.orbit.maxGap_s) +
@@ -447,6 +508,22 @@ std::string assignNode(const ParamSpec& spec, const toml::node& node, Config& cf
                     return typeErr;
                 }
                 v = s->get();
+            } else if constexpr (std::is_same_v<V, std::vector<double>>) {
+                const auto* a = node.as_array();
+                if (!a) {
+                    return typeErr;
+                }
+                v.clear();
+                for (const auto& e : *a) {
+                    if (const auto* f = e.as_floating_point()) {
+                        v.push_back(f->get());
+                    } else if (const auto* i = e.as_integer()) {
+                        v.push_back(static_cast<double>(i->get()));
+                    } else {
+                        return spec.key() + " must be an array of numbers, but has " +
+                               std::string(tomlTypeName(e));
+                    }
+                }
             } else {
                 const auto* a = node.as_array();
                 if (!a) {
@@ -481,6 +558,8 @@ std::string_view toString(ValueType type) noexcept {
             return "a string";
         case ValueType::STRING_LIST:
             return "an array of strings";
+        case ValueType::FLOAT_LIST:
+            return "an array of numbers";
     }
     return "?";
 }
@@ -519,6 +598,9 @@ Config defaultConfig() {
                     v = std::get<double>(spec.defaultValue);
                 } else if constexpr (std::is_same_v<V, std::string>) {
                     v = std::string(std::get<std::string_view>(spec.defaultValue));
+                } else if constexpr (std::is_same_v<V, std::vector<double>>) {
+                    const auto d = std::get<std::span<const double>>(spec.defaultValue);
+                    v.assign(d.begin(), d.end());
                 } else {
                     v.clear();
                     for (auto e : std::get<std::span<const std::string_view>>(spec.defaultValue)) {
@@ -633,6 +715,25 @@ Result<void> setConfigValue(Config& cfg, std::string_view key, std::string_view 
                 v = parsed;
             } else if constexpr (std::is_same_v<V, std::string>) {
                 v = std::string(value);
+            } else if constexpr (std::is_same_v<V, std::vector<double>>) {
+                v.clear();
+                std::string_view rest = value;
+                while (!rest.empty()) {
+                    const auto comma = rest.find(',');
+                    std::string_view item = rest.substr(0, comma);
+                    while (!item.empty() && item.front() == ' ') {
+                        item.remove_prefix(1);
+                    }
+                    double parsed = 0.0;
+                    auto [ptr, ec] =
+                        std::from_chars(item.data(), item.data() + item.size(), parsed);
+                    if (ec != std::errc{} || ptr != item.data() + item.size() || item.empty()) {
+                        return bad;
+                    }
+                    v.push_back(parsed);
+                    rest = comma == std::string_view::npos ? std::string_view{}
+                                                           : rest.substr(comma + 1);
+                }
             } else {
                 v.clear();
                 std::string_view rest = value;
@@ -687,6 +788,12 @@ std::string dumpConfig(const Config& cfgIn) {
                     return formatDouble(v);
                 } else if constexpr (std::is_same_v<V, std::string>) {
                     return quoteToml(v);
+                } else if constexpr (std::is_same_v<V, std::vector<double>>) {
+                    std::string a = "[";
+                    for (std::size_t i = 0; i < v.size(); ++i) {
+                        a += (i ? ", " : "") + formatDouble(v[i]);
+                    }
+                    return a + "]";
                 } else {
                     std::string a = "[";
                     for (std::size_t i = 0; i < v.size(); ++i) {

@@ -25,16 +25,17 @@ namespace magcal::daemon {
 
 /// `[sensor]`: which magnetometer and how to talk to it.
 struct SensorConfig {
-    std::string driver;                ///< "rm3100" (spidev + gpiod) or "emulator"
-    std::string spiDevice;             ///< e.g. /dev/spidev0.0
-    std::int64_t spiMode{};            ///< SPI mode, 0 or 3
-    std::int64_t speed_hz{};           ///< [Hz] SCLK
-    std::string drdyChip;              ///< gpiochip name or path
-    std::int64_t drdyLine{};           ///< line offset on drdyChip
-    std::int64_t cycleCount{};         ///< RM3100 cycle count (all axes)
-    std::int64_t tmrc{};               ///< RM3100 TMRC register code (0x92..0x9F)
-    double drdyTimeout_s{};            ///< [s] wait for DRDY before a STATUS poll fallback
-    std::int64_t reinitAfterFaults{};  ///< consecutive faults before a sensor re-init
+    std::string driver;                 ///< "rm3100" (spidev + gpiod) or "emulator"
+    std::string spiDevice;              ///< e.g. /dev/spidev0.0
+    std::int64_t spiMode{};             ///< SPI mode, 0 or 3
+    std::int64_t speed_hz{};            ///< [Hz] SCLK
+    std::string drdyChip;               ///< gpiochip name or path
+    std::int64_t drdyLine{};            ///< line offset on drdyChip
+    std::int64_t cycleCount{};          ///< RM3100 cycle count (all axes)
+    std::int64_t tmrc{};                ///< RM3100 TMRC register code (0x92..0x9F)
+    double drdyTimeout_s{};             ///< [s] wait for DRDY before a STATUS poll fallback
+    std::int64_t reinitAfterFaults{};   ///< consecutive faults before a sensor re-init
+    std::vector<double> dcmBodySensor;  ///< [-] 9 numbers, row-major: v_B = DCM · v_S
 };
 
 /// `[sim]`: the simulated data source (emulator driver).
@@ -93,6 +94,12 @@ struct PolicyConfig {
     double rollbackMargin{};              ///< [-] relative validation rise that triggers rollback
     std::int64_t minValidationSamples{};  ///< held-out samples before a decision
     double maxConditionNumber{};          ///< [-] observability gate
+    double hkCoeffMax_nT{};               ///< [nT per unit] bound on |hk coefficient|
+    double minImprovement{};              ///< [-] relative validation gain a new set must show
+    std::int64_t rollbackWindow{};        ///< held-out samples watched after an activation
+    bool requireObservability{};          ///< no learned activation before an observability report
+    std::int64_t maxCompareOrbits{};      ///< [orbits] largest N of `compare`
+    double compareOrbitTimeout_s{};       ///< [s] abort a comparison without orbit input
 };
 
 /// `[state]`: the state store.
@@ -142,18 +149,19 @@ struct Config {
 };
 
 /// Type of a configuration value.
-enum class ValueType : std::uint8_t { BOOL, INT, FLOAT, STRING, STRING_LIST };
+enum class ValueType : std::uint8_t { BOOL, INT, FLOAT, STRING, STRING_LIST, FLOAT_LIST };
 
 /// Human name of a value type, e.g. "integer".
 std::string_view toString(ValueType type) noexcept;
 
 /// Typed access to the member a key is bound to (captureless lambdas in the table).
 using Binding = std::variant<bool& (*)(Config&), std::int64_t& (*)(Config&), double& (*)(Config&),
-                             std::string& (*)(Config&), std::vector<std::string>& (*)(Config&)>;
+                             std::string& (*)(Config&), std::vector<std::string>& (*)(Config&),
+                             std::vector<double>& (*)(Config&)>;
 
 /// A default value: the alternative matches the key's type.
-using DefaultValue =
-    std::variant<bool, std::int64_t, double, std::string_view, std::span<const std::string_view>>;
+using DefaultValue = std::variant<bool, std::int64_t, double, std::string_view,
+                                  std::span<const std::string_view>, std::span<const double>>;
 
 /// One key of the schema.
 struct ParamSpec {
@@ -161,8 +169,8 @@ struct ParamSpec {
     std::string_view name;     ///< key in the table, e.g. "speed_hz"
     ValueType type;            ///< value type
     std::string_view unit;     ///< unit ("-" for none)
-    double min;                ///< inclusive lower bound (INT, FLOAT); ignored otherwise
-    double max;                ///< inclusive upper bound (INT, FLOAT); ignored otherwise
+    double min;                ///< inclusive lower bound (INT, FLOAT, each FLOAT_LIST entry)
+    double max;                ///< inclusive upper bound (INT, FLOAT, each FLOAT_LIST entry)
     std::span<const std::string_view> choices;  ///< allowed values; empty = any (within range)
     DefaultValue defaultValue;                  ///< the default
     std::string_view description;               ///< one line

@@ -47,6 +47,10 @@ TEST(ConfigSchema, EveryKeyHasTypeUnitRangeDefaultAndDescription) {
                 EXPECT_TRUE(
                     std::holds_alternative<std::span<const std::string_view>>(spec.defaultValue));
                 break;
+            case ValueType::FLOAT_LIST:
+                EXPECT_TRUE(std::holds_alternative<std::span<const double>>(spec.defaultValue));
+                EXPECT_LT(spec.min, spec.max);
+                break;
         }
     }
     for (const char* required : {"sensor.driver",
@@ -76,6 +80,13 @@ TEST(ConfigSchema, EveryKeyHasTypeUnitRangeDefaultAndDescription) {
                                  "policy.off_diagonal_max",
                                  "policy.offset_max_nT",
                                  "policy.rollback_margin",
+                                 "policy.hk_coeff_max_nT",
+                                 "policy.min_improvement",
+                                 "policy.rollback_window",
+                                 "policy.require_observability",
+                                 "policy.max_compare_orbits",
+                                 "policy.compare_orbit_timeout_s",
+                                 "sensor.dcm_body_sensor",
                                  "state.dir",
                                  "state.history_len",
                                  "dds.domain",
@@ -290,6 +301,62 @@ TEST(ConfigDiff, SeparatesReloadableKeysFromRestartKeys) {
     const auto diff = diffConfig(a, b);
     EXPECT_EQ(diff.changed, (std::vector<std::string>{"sensor.speed_hz", "log.level"}));
     EXPECT_EQ(diff.needRestart, (std::vector<std::string>{"sensor.speed_hz"}));
+}
+
+}  // namespace
+}  // namespace magcal::daemon
+
+namespace magcal::daemon {
+namespace {
+
+TEST(ConfigPolicyKeys, DefaultsOfTheIssue8Keys) {
+    const Config cfg = defaultConfig();
+    EXPECT_DOUBLE_EQ(cfg.policy.hkCoeffMax_nT, 100'000.0);
+    EXPECT_DOUBLE_EQ(cfg.policy.minImprovement, 0.05);
+    EXPECT_EQ(cfg.policy.rollbackWindow, 0);
+    EXPECT_TRUE(cfg.policy.requireObservability);
+    EXPECT_EQ(cfg.policy.maxCompareOrbits, 16);
+    EXPECT_DOUBLE_EQ(cfg.policy.compareOrbitTimeout_s, 10'800.0);
+    EXPECT_EQ(cfg.sensor.dcmBodySensor, (std::vector<double>{1, 0, 0, 0, 1, 0, 0, 0, 1}));
+}
+
+TEST(ConfigPolicyKeys, DcmBodySensorParsesValidatesAndDumps) {
+    auto ok = parseConfig(
+        "[sensor]\ndcm_body_sensor = [0, 1, 0, -1, 0, 0, 0, 0, 1]\n"
+        "[policy]\nmax_compare_orbits = 3\nrequire_observability = false\n",
+        "t.toml");
+    ASSERT_TRUE(ok.has_value()) << ok.error().message;
+    EXPECT_EQ(ok->sensor.dcmBodySensor, (std::vector<double>{0, 1, 0, -1, 0, 0, 0, 0, 1}));
+    EXPECT_EQ(ok->policy.maxCompareOrbits, 3);
+    EXPECT_FALSE(ok->policy.requireObservability);
+    // The dump writes the array and parses back to the same value.
+    auto again = parseConfig(dumpConfig(*ok), "dump.toml");
+    ASSERT_TRUE(again.has_value()) << again.error().message;
+    EXPECT_EQ(again->sensor.dcmBodySensor, ok->sensor.dcmBodySensor);
+
+    auto shortList = parseConfig("[sensor]\ndcm_body_sensor = [1, 0, 0]\n", "t.toml");
+    ASSERT_FALSE(shortList.has_value());
+    EXPECT_NE(shortList.error().message.find("9 numbers"), std::string::npos)
+        << shortList.error().message;
+    auto skew =
+        parseConfig("[sensor]\ndcm_body_sensor = [1, 0.1, 0, 0, 1, 0, 0, 0, 1]\n", "t.toml");
+    ASSERT_FALSE(skew.has_value());
+    EXPECT_NE(skew.error().message.find("not orthonormal"), std::string::npos)
+        << skew.error().message;
+    auto big = parseConfig("[sensor]\ndcm_body_sensor = [2, 0, 0, 0, 1, 0, 0, 0, 1]\n", "t.toml");
+    ASSERT_FALSE(big.has_value());
+    EXPECT_NE(big.error().message.find("sensor.dcm_body_sensor[0] = 2"), std::string::npos)
+        << big.error().message;
+    auto strings = parseConfig("[sensor]\ndcm_body_sensor = [\"a\"]\n", "t.toml");
+    ASSERT_FALSE(strings.has_value());
+    EXPECT_NE(strings.error().message.find("array of numbers"), std::string::npos);
+
+    Config cfg = defaultConfig();
+    ASSERT_TRUE(setConfigValue(cfg, "sensor.dcm_body_sensor", "0,0,1, 0,1,0, -1,0,0").has_value());
+    EXPECT_EQ(cfg.sensor.dcmBodySensor, (std::vector<double>{0, 0, 1, 0, 1, 0, -1, 0, 0}));
+    EXPECT_FALSE(setConfigValue(cfg, "sensor.dcm_body_sensor", "1,x,0").has_value());
+    EXPECT_FALSE(setConfigValue(cfg, "policy.max_compare_orbits", "0").has_value());
+    EXPECT_FALSE(setConfigValue(cfg, "policy.min_improvement", "0.95").has_value());
 }
 
 }  // namespace
