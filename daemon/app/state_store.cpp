@@ -21,7 +21,7 @@ std::size_t idx(RecordId id) noexcept {
     return static_cast<std::size_t>(id);
 }
 
-void putSet(ByteWriter& w, const StoredParameterSet& s) {
+void putSet(ByteWriter& w, const StoredParameterSet& s) {  // always the current format
     w.u64(s.version);
     w.u32(s.sensorId);
     w.str(s.model);
@@ -46,9 +46,18 @@ void putSet(ByteWriter& w, const StoredParameterSet& s) {
     w.str(s.reason);
     w.f64(s.activated_unix_s);
     w.f64(s.validationRms_nT);
+    w.u64(s.parentVersion);
+    w.f64(s.created_unix_s);
 }
 
-StoredParameterSet getSet(ByteReader& r) {
+void putOptionalSet(ByteWriter& w, const std::optional<StoredParameterSet>& s) {
+    w.boolean(s.has_value());
+    if (s) {
+        putSet(w, *s);
+    }
+}
+
+StoredParameterSet getSet(ByteReader& r, std::uint16_t formatVersion) {
     StoredParameterSet s;
     s.version = r.u64();
     s.sensorId = r.u32();
@@ -79,6 +88,10 @@ StoredParameterSet getSet(ByteReader& r) {
     s.reason = r.str();
     s.activated_unix_s = r.f64();
     s.validationRms_nT = r.f64();
+    if (formatVersion >= 2) {
+        s.parentVersion = r.u64();
+        s.created_unix_s = r.f64();
+    }
     return s;
 }
 
@@ -139,6 +152,13 @@ std::vector<std::uint8_t> encodeStateFile(std::uint16_t formatVersion, std::uint
 
 FileFault checkStateFile(std::span<const std::uint8_t> file, std::uint16_t expectedKind,
                          std::span<const std::uint8_t>& payload, std::uint64_t& generation) {
+    std::uint16_t formatVersion = 0;
+    return checkStateFile(file, expectedKind, payload, generation, formatVersion);
+}
+
+FileFault checkStateFile(std::span<const std::uint8_t> file, std::uint16_t expectedKind,
+                         std::span<const std::uint8_t>& payload, std::uint64_t& generation,
+                         std::uint16_t& formatVersion) {
     if (file.size() < HEADER_SIZE + TRAILER_SIZE) {
         return file.size() >= sizeof MAGIC && std::memcmp(file.data(), MAGIC, sizeof MAGIC) != 0
                    ? FileFault::BAD_MAGIC
@@ -166,7 +186,7 @@ FileFault checkStateFile(std::span<const std::uint8_t> file, std::uint16_t expec
     if (crc32(file.first(body)) != t.u32()) {
         return FileFault::BAD_CHECKSUM;
     }
-    if (version != StateStore::FORMAT_VERSION) {
+    if (version < StateStore::MIN_FORMAT_VERSION || version > StateStore::FORMAT_VERSION) {
         return FileFault::WRONG_VERSION;
     }
     if (kind != expectedKind) {
@@ -174,6 +194,7 @@ FileFault checkStateFile(std::span<const std::uint8_t> file, std::uint16_t expec
     }
     payload = file.subspan(HEADER_SIZE, static_cast<std::size_t>(len));
     generation = gen;
+    formatVersion = version;
     return FileFault::NONE;
 }
 
@@ -229,11 +250,12 @@ void StateStore::load(RecordId id) {
             return FileFault::READ_ERROR;
         }
         std::span<const std::uint8_t> payload;
-        const FileFault f = checkStateFile(*bytes, kindOf(id), payload, gen);
+        std::uint16_t version = 0;
+        const FileFault f = checkStateFile(*bytes, kindOf(id), payload, gen, version);
         if (f != FileFault::NONE) {
             return f;
         }
-        if (!decode(id, payload)) {
+        if (!decode(id, payload, version)) {
             clear(id);
             return FileFault::UNDECODABLE;
         }
@@ -265,6 +287,9 @@ void StateStore::clear(RecordId id) {
             m_active.reset();
             m_candidate.reset();
             m_history.clear();
+            m_ground.reset();
+            m_learned.reset();
+            m_policyMode.reset();
             break;
         case RecordId::ESTIMATORS:
             m_estimators.clear();
@@ -291,6 +316,11 @@ std::vector<std::uint8_t> StateStore::encode(RecordId id) const {
             for (const auto& s : m_history) {
                 putSet(w, s);
             }
+            // format 2
+            putOptionalSet(w, m_ground);
+            putOptionalSet(w, m_learned);
+            w.boolean(m_policyMode.has_value());
+            w.u8(m_policyMode.value_or(0));
             break;
         case RecordId::ESTIMATORS:
             w.u32(static_cast<std::uint32_t>(m_estimators.size()));
@@ -316,22 +346,41 @@ std::vector<std::uint8_t> StateStore::encode(RecordId id) const {
     return w.take();
 }
 
-bool StateStore::decode(RecordId id, std::span<const std::uint8_t> payload) {
+bool StateStore::decode(RecordId id, std::span<const std::uint8_t> payload,
+                        std::uint16_t formatVersion) {
     ByteReader r(payload);
     switch (id) {
         case RecordId::PARAMS: {
             if (r.boolean()) {
-                m_active = getSet(r);
+                m_active = getSet(r, formatVersion);
             }
             if (r.boolean()) {
-                m_candidate = getSet(r);
+                m_candidate = getSet(r, formatVersion);
             }
             const std::uint32_t n = r.count(64);
             for (std::uint32_t i = 0; i < n && r.ok(); ++i) {
-                m_history.push_back(getSet(r));
+                m_history.push_back(getSet(r, formatVersion));
             }
             while (m_history.size() > m_options.historyLen) {
                 m_history.pop_back();
+            }
+            if (formatVersion >= 2) {
+                if (r.boolean()) {
+                    m_ground = getSet(r, formatVersion);
+                }
+                if (r.boolean()) {
+                    m_learned = getSet(r, formatVersion);
+                }
+                const bool hasMode = r.boolean();
+                const std::uint8_t mode = r.u8();
+                if (hasMode) {
+                    m_policyMode = mode;
+                }
+            } else {
+                // Format 1 had no learned slot: magcald kept the estimator's checkpoint in the
+                // candidate slot. It is the learned set, not a set awaiting "activate".
+                m_learned = std::move(m_candidate);
+                m_candidate.reset();
             }
             break;
         }
@@ -446,6 +495,23 @@ Result<void> StateStore::revertTo(std::size_t index, double now_s) {
 
 Result<void> StateStore::setCandidate(std::optional<StoredParameterSet> set, double now_s) {
     m_candidate = std::move(set);
+    return persist(RecordId::PARAMS, now_s, false);
+}
+
+Result<void> StateStore::setLearned(std::optional<StoredParameterSet> set, double now_s) {
+    m_learned = std::move(set);
+    return persist(RecordId::PARAMS, now_s, false);
+}
+
+Result<void> StateStore::replacePolicyState(PolicySnapshot snapshot, double now_s) {
+    m_active = std::move(snapshot.active);
+    m_history = std::move(snapshot.history);
+    while (m_history.size() > m_options.historyLen) {
+        m_history.pop_back();
+    }
+    m_candidate = std::move(snapshot.candidate);
+    m_ground = std::move(snapshot.ground);
+    m_policyMode = snapshot.mode;
     return persist(RecordId::PARAMS, now_s, false);
 }
 

@@ -53,9 +53,11 @@ struct StoredParameterSet {
     std::vector<HkTerm> hk;                                   ///< housekeeping terms
     std::vector<double> sigma;  ///< 1σ in the same layout; empty if not estimated
     ParamOrigin origin{ParamOrigin::UNKNOWN};
-    std::string reason;            ///< why it became active (e.g. "validation improved")
-    double activated_unix_s{0.0};  ///< [s] UTC when it became active / was stored
-    double validationRms_nT{0.0};  ///< [nT] held-out RMS residual when stored; NaN if none
+    std::string reason;              ///< why it became active (e.g. "validation improved")
+    double activated_unix_s{0.0};    ///< [s] UTC when it became active / was stored
+    double validationRms_nT{0.0};    ///< [nT] held-out RMS residual when stored; NaN if none
+    std::uint64_t parentVersion{0};  ///< the set it came from (0 = none); format >= 2
+    double created_unix_s{0.0};      ///< [s] UTC when the set was made; format >= 2 (v1: 0)
     bool operator==(const StoredParameterSet&) const = default;
 };
 
@@ -152,6 +154,25 @@ public:
     Result<void> revertTo(std::size_t index, double now_s);
     /// Store (or clear) the candidate set waiting for approval.
     Result<void> setCandidate(std::optional<StoredParameterSet> set, double now_s);
+    /// The last ground upload ("load"), the target of "revert ground" (format >= 2).
+    const std::optional<StoredParameterSet>& ground() const noexcept { return m_ground; }
+    /// The online estimator's latest set (its checkpoint, where learning resumes; format >= 2).
+    /// A format-1 file kept this in the candidate slot: it is read back here.
+    const std::optional<StoredParameterSet>& learned() const noexcept { return m_learned; }
+    Result<void> setLearned(std::optional<StoredParameterSet> set, double now_s);
+    /// The operator's policy mode (idl Mode value), if one was ever set (format >= 2).
+    std::optional<std::uint8_t> policyMode() const noexcept { return m_policyMode; }
+
+    /// The whole policy view of the parameter record, replaced and persisted in one write
+    /// (the policy owns its history: revert and rollback pop it, which activate() cannot).
+    struct PolicySnapshot {
+        std::optional<StoredParameterSet> active;
+        std::deque<StoredParameterSet> history;  ///< newest first (trimmed to historyLen)
+        std::optional<StoredParameterSet> candidate;
+        std::optional<StoredParameterSet> ground;
+        std::optional<std::uint8_t> mode;
+    };
+    Result<void> replacePolicyState(PolicySnapshot snapshot, double now_s);
 
     // --- estimator state
     const std::vector<EstimatorBlob>& estimators() const noexcept { return m_estimators; }
@@ -182,12 +203,15 @@ public:
 
     /// File name of a record ("params.bin", ...).
     static std::string_view fileName(RecordId id) noexcept;
-    /// The current file format version.
-    static constexpr std::uint16_t FORMAT_VERSION = 1;
+    /// The current file format version (written). 2 added parentVersion/created time of every
+    /// set, the ground and learned slots and the policy mode to params.bin.
+    static constexpr std::uint16_t FORMAT_VERSION = 2;
+    /// The oldest format version this build still reads (migrated on the next write).
+    static constexpr std::uint16_t MIN_FORMAT_VERSION = 1;
 
 private:
     std::vector<std::uint8_t> encode(RecordId id) const;
-    bool decode(RecordId id, std::span<const std::uint8_t> payload);
+    bool decode(RecordId id, std::span<const std::uint8_t> payload, std::uint16_t formatVersion);
     void clear(RecordId id);
     Result<void> persist(RecordId id, double now_s, bool ignoreBackoff);
     std::string path(RecordId id, std::string_view suffix) const;
@@ -198,6 +222,9 @@ private:
     std::optional<StoredParameterSet> m_active;
     std::optional<StoredParameterSet> m_candidate;
     std::deque<StoredParameterSet> m_history;
+    std::optional<StoredParameterSet> m_ground;
+    std::optional<StoredParameterSet> m_learned;
+    std::optional<std::uint8_t> m_policyMode;
     std::vector<EstimatorBlob> m_estimators;
     std::deque<CommandRecord> m_commands;
     std::array<RecordStatus, RECORD_COUNT> m_status{};
@@ -210,7 +237,11 @@ std::vector<std::uint8_t> encodeStateFile(std::uint16_t formatVersion, std::uint
                                           std::uint64_t generation,
                                           std::span<const std::uint8_t> payload);
 
-/// Check a state file; on success `payload` and `generation` are set.
+/// Check a state file; on success `payload` and `generation` are set. Any version in
+/// [MIN_FORMAT_VERSION, FORMAT_VERSION] is accepted; `formatVersion` receives it.
+FileFault checkStateFile(std::span<const std::uint8_t> file, std::uint16_t expectedKind,
+                         std::span<const std::uint8_t>& payload, std::uint64_t& generation,
+                         std::uint16_t& formatVersion);
 FileFault checkStateFile(std::span<const std::uint8_t> file, std::uint16_t expectedKind,
                          std::span<const std::uint8_t>& payload, std::uint64_t& generation);
 

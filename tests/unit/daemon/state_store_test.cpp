@@ -547,3 +547,134 @@ TEST(StateStore, RestartResumesAfterManyWritesWithoutLosingGenerations) {
 
 }  // namespace
 }  // namespace magcal::daemon
+
+namespace magcal::daemon {
+namespace {
+
+TEST(StateStoreFormat2, PolicySnapshotGroundLearnedModeAndParentsSurviveARestart) {
+    TempDir dir;
+    PosixFileSystem posix;
+    const StoreOptions opt{.dir = dir.str(), .historyLen = 2};
+    {
+        StateStore store(posix, opt);
+        ASSERT_TRUE(store.open());
+        StateStore::PolicySnapshot snap;
+        snap.active = makeSet(9, 1.1, 30.0);
+        snap.active->parentVersion = 7;
+        snap.active->created_unix_s = 1797206000.5;
+        snap.history = {makeSet(8, 1.0, 20.0), makeSet(5, 0.9, 10.0), makeSet(3, 0.8, 5.0)};
+        snap.candidate = makeSet(10, 1.2, 40.0);
+        snap.ground = makeSet(4, 1.05, 15.0);
+        snap.ground->origin = ParamOrigin::GROUND;
+        snap.mode = 1;  // manual
+        ASSERT_TRUE(store.replacePolicyState(snap, 1.0).has_value());
+        ASSERT_TRUE(store.setLearned(makeSet(11, 1.15, 35.0), 1.0).has_value());
+    }
+    StateStore again(posix, opt);
+    ASSERT_TRUE(again.open());
+    ASSERT_TRUE(again.active().has_value());
+    EXPECT_EQ(again.active()->version, 9U);
+    EXPECT_EQ(again.active()->parentVersion, 7U);
+    EXPECT_EQ(again.active()->created_unix_s, 1797206000.5);
+    ASSERT_EQ(again.history().size(), 2U);  // trimmed to historyLen, newest first
+    EXPECT_EQ(again.history()[1].version, 5U);
+    ASSERT_TRUE(again.candidate().has_value());
+    EXPECT_EQ(again.candidate()->version, 10U);
+    ASSERT_TRUE(again.ground().has_value());
+    EXPECT_EQ(again.ground()->origin, ParamOrigin::GROUND);
+    ASSERT_TRUE(again.learned().has_value());
+    EXPECT_TRUE(sameSet(*again.learned(), makeSet(11, 1.15, 35.0)));
+    ASSERT_TRUE(again.policyMode().has_value());
+    EXPECT_EQ(*again.policyMode(), 1U);
+    std::span<const std::uint8_t> payload;
+    std::uint64_t gen = 0;
+    std::uint16_t version = 0;
+    EXPECT_EQ(checkStateFile(readAll(dir.path() / "params.bin"), 1, payload, gen, version),
+              FileFault::NONE);
+    EXPECT_EQ(version, StateStore::FORMAT_VERSION);
+}
+
+/// A params.bin exactly as format 1 wrote it (no parent/created, no ground/learned/mode).
+std::vector<std::uint8_t> formatOneParams(const StoredParameterSet& active,
+                                          const StoredParameterSet& candidate) {
+    const auto put = [](ByteWriter& w, const StoredParameterSet& s) {
+        w.u64(s.version);
+        w.u32(s.sensorId);
+        w.str(s.model);
+        for (double v : s.matrix) {
+            w.f64(v);
+        }
+        for (double v : s.offset_S_nT) {
+            w.f64(v);
+        }
+        w.u32(0);  // no hk
+        w.u32(0);  // no sigma
+        w.u8(static_cast<std::uint8_t>(s.origin));
+        w.str(s.reason);
+        w.f64(s.activated_unix_s);
+        w.f64(s.validationRms_nT);
+    };
+    ByteWriter w;
+    w.boolean(true);
+    put(w, active);
+    w.boolean(true);
+    put(w, candidate);
+    w.u32(0);  // history
+    const auto payload = w.take();
+    return encodeStateFile(1, 1, 4, payload);
+}
+
+TEST(StateStoreFormat2, ReadsAFormatOneFileMovesItsCandidateToLearnedAndRewritesAsTwo) {
+    TempDir dir;
+    StoredParameterSet a = makeSet(3, 1.0, 10.0);
+    a.hk.clear();
+    a.sigma.clear();
+    StoredParameterSet c = makeSet(4, 1.1, 12.0);
+    c.hk.clear();
+    c.sigma.clear();
+    writeAll(dir.path() / "params.bin", formatOneParams(a, c));
+    PosixFileSystem posix;
+    {
+        StateStore store(posix, {.dir = dir.str()});
+        EXPECT_TRUE(store.open()) << store.summary();
+        ASSERT_TRUE(store.active().has_value());
+        EXPECT_TRUE(sameSet(*store.active(), a));
+        EXPECT_EQ(store.active()->parentVersion, 0U);
+        EXPECT_FALSE(store.candidate().has_value());  // v1's candidate was the learned set
+        ASSERT_TRUE(store.learned().has_value());
+        EXPECT_EQ(store.learned()->version, 4U);
+        EXPECT_FALSE(store.ground().has_value());
+        EXPECT_FALSE(store.policyMode().has_value());
+        ASSERT_TRUE(store.setCandidate(std::nullopt, 1.0).has_value());  // any write migrates
+    }
+    std::span<const std::uint8_t> payload;
+    std::uint64_t gen = 0;
+    std::uint16_t version = 0;
+    EXPECT_EQ(checkStateFile(readAll(dir.path() / "params.bin"), 1, payload, gen, version),
+              FileFault::NONE);
+    EXPECT_EQ(version, 2U);
+    EXPECT_EQ(gen, 5U);
+    StateStore again(posix, {.dir = dir.str()});
+    ASSERT_TRUE(again.open());
+    EXPECT_EQ(again.learned()->version, 4U);
+    EXPECT_EQ(again.active()->version, 3U);
+}
+
+TEST(StateStoreFormat2, AFutureFormatIsRefusedNotMisread) {
+    TempDir dir;
+    ByteWriter w;
+    w.boolean(false);
+    w.boolean(false);
+    w.u32(0);
+    const auto payload = w.take();
+    writeAll(dir.path() / "params.bin",
+             encodeStateFile(StateStore::FORMAT_VERSION + 1, 1, 1, payload));
+    PosixFileSystem posix;
+    StateStore store(posix, {.dir = dir.str()});
+    EXPECT_FALSE(store.open());
+    EXPECT_EQ(store.status(RecordId::PARAMS).primaryFault, FileFault::WRONG_VERSION);
+    EXPECT_EQ(store.status(RecordId::PARAMS).outcome, LoadOutcome::NO_GOOD_COPY);
+}
+
+}  // namespace
+}  // namespace magcal::daemon
