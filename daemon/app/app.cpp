@@ -159,6 +159,9 @@ Result<Config> buildConfig(const RunOptions& opt) {
     if (opt.logLevel && r) {
         r = set("log.level", *opt.logLevel, "--log-level");
     }
+    if (opt.domain && r) {
+        r = set("dds.domain", std::to_string(*opt.domain), "--domain");
+    }
     if (!r) {
         return tl::unexpected<Error>(r.error());
     }
@@ -207,6 +210,7 @@ int runMagcald(const RunOptions& opt) {
     std::optional<OrbitBuffer> orbit;
     std::optional<HousekeepingHolder> hk;
     std::optional<SampleLoop> loop;
+    geo::FrameConfig simFrameConfig;  // the simulator side's frames (sim.orbit_frame)
 
     calib::ModelSpec spec;
     spec.kind = cfg.calibration.model == "bias"  ? calib::ModelKind::BIAS
@@ -290,6 +294,7 @@ int runMagcald(const RunOptions& opt) {
                 return fail(f.error().code, "frames: " + f.error().message);
             }
             frames.emplace(*f);
+            simFrameConfig = fc;
             return {};
         },
         [&] { frames.reset(); });
@@ -300,6 +305,10 @@ int runMagcald(const RunOptions& opt) {
             so.scenario = cfg.sim.scenario;
             so.orbits = opt.orbits;
             so.seed = static_cast<std::uint64_t>(cfg.sim.seed);
+            so.sensorDeadAfter_s = cfg.sim.sensorDeadAfter_s;
+            if (cfg.sim.epoch == "now") {
+                so.epoch_unix_s = std::floor(wallclock_s());
+            }
             const char* env = std::getenv("GEOGRAPHICLIB_MAGNETIC_PATH");
             std::vector<std::filesystem::path> overrides;
             if (!cfg.field.modelDir.empty()) {
@@ -520,6 +529,12 @@ int runMagcald(const RunOptions& opt) {
 
     SampleInput in;
     sim::SimSample truth;
+    // The simulator side converts its GCRS orbit into sim.orbit_frame with its own transformer.
+    geo::FrameTransformer simFrames = *frames;
+    const OrbitFrame simOrbitFrame = cfg.sim.orbitFrame == "itrs"   ? OrbitFrame::ITRS
+                                     : cfg.sim.orbitFrame == "teme" ? OrbitFrame::TEME
+                                                                    : OrbitFrame::GCRS;
+    std::uint64_t faultStreak = 0;
     const calib::CalibrationParams truthSet = [&] {
         calib::CalibrationParams p;
         p.matrix = source->simulator().truth().matrix;
@@ -540,8 +555,20 @@ int runMagcald(const RunOptions& opt) {
             }
             if (nx == SimSource::Next::SENSOR_FAULT) {
                 ++sensorFaults;
+                if (++faultStreak == 1) {
+                    log.warning("sensor fault (" + std::to_string(sensorFaults) +
+                                " so far): " + rm3100::toError(source->lastError()).message);
+                }
+                if (faultStreak > 10) {
+                    // A dead sensor: retry at ~100 Hz instead of spinning; no WATCHDOG=1 is
+                    // sent until samples flow again.
+                    const SignalEvents ev = signals->wait(10);
+                    pendingReload = pendingReload || ev.reload;
+                    break;
+                }
                 continue;
             }
+            faultStreak = 0;
             if (nx == SimSource::Next::SIM_FAULT) {
                 log.error("simulator fault at sample " + std::to_string(truth.index));
                 exitCode = EXIT_FAILURE_RUNTIME;
@@ -574,13 +601,18 @@ int runMagcald(const RunOptions& opt) {
             // Simulator side: publish the ADCS inputs for this sample time.
             if (cfg.sim.orbitDropoutAfter_s <= 0 ||
                 truth.t_unix_s - t0 < cfg.sim.orbitDropoutAfter_s) {
+                OrbitState os;
+                (void)simOrbitInFrame(simFrames, simFrameConfig, simOrbitFrame, truth.t_unix_s,
+                                      truth.orbit.pos_gcrs_m, truth.orbit.vel_gcrs_m_s, os);
                 (void)simOrbitWriter->publish([&](magcal_OrbitState& o) {
                     o.seq = truth.index;
                     o.epoch_unix_ns = toNs(truth.t_unix_s);
-                    o.frame = magcal_FRAME_GCRS;
+                    o.frame = simOrbitFrame == OrbitFrame::ITRS   ? magcal_FRAME_ITRS
+                              : simOrbitFrame == OrbitFrame::TEME ? magcal_FRAME_TEME
+                                                                  : magcal_FRAME_GCRS;
                     for (int i = 0; i < 3; ++i) {
-                        o.pos_m[i] = truth.orbit.pos_gcrs_m[i];
-                        o.vel_m_s[i] = truth.orbit.vel_gcrs_m_s[i];
+                        o.pos_m[i] = os.pos_m[static_cast<std::size_t>(i)];
+                        o.vel_m_s[i] = os.vel_m_s[static_cast<std::size_t>(i)];
                     }
                     o.pos_sigma_m = std::nan("");
                     o.source = magcal_ORBIT_SOURCE_SIMULATOR;

@@ -21,6 +21,7 @@ struct RunOptions {
     std::optional<std::string> stateDir;
     std::optional<std::string> ddsConfig;
     std::optional<std::string> logLevel;
+    std::optional<std::int64_t> domain;  ///< --domain: DDS domain id (dds.domain)
     bool dumpConfig{false};
     bool summary{true};  ///< print the Table 2-style summary at the end of a simulation
 };

@@ -23,6 +23,8 @@ constexpr std::string_view MODELS[] = {"bias", "diag", "sym"};
 constexpr std::string_view ESTIMATORS[] = {"sgd", "sgd-pre", "rls", "ekf"};
 constexpr std::string_view ESTIMATORS_DEFAULT[] = {"sgd-pre", "rls"};
 constexpr std::string_view MODES[] = {"auto", "manual", "frozen"};
+constexpr std::string_view ORBIT_FRAMES[] = {"gcrs", "teme", "itrs"};
+constexpr std::string_view SIM_EPOCHS[] = {"scenario", "now"};
 constexpr std::string_view LEVELS[] = {"debug", "info", "notice", "warning", "error"};
 constexpr std::span<const std::string_view> ANY{};
 
@@ -78,6 +80,18 @@ const ParamSpec SCHEMA[] = {
      "fault injection: the simulator side stops publishing adcs/orbit this many simulated "
      "seconds after the start; 0 = never",
      MAGCAL_BIND(double, sim.orbitDropoutAfter_s), false},
+    {"sim", "sensor_dead_after_s", ValueType::FLOAT, "s", 0.0, 1e9, ANY, 0.0,
+     "fault injection: the emulated sensor bus dies (every read fails) this many simulated "
+     "seconds after the start; 0 = never",
+     MAGCAL_BIND(double, sim.sensorDeadAfter_s), false},
+    {"sim", "orbit_frame", ValueType::STRING, "-", 0, 0, ORBIT_FRAMES, std::string_view{"gcrs"},
+     "frame in which the simulator side publishes adcs/orbit (exercises the daemon's TEME and "
+     "ITRS input paths)",
+     MAGCAL_BIND(std::string, sim.orbitFrame), false},
+    {"sim", "epoch", ValueType::STRING, "-", 0, 0, SIM_EPOCHS, std::string_view{"scenario"},
+     "start time of the simulation: the scenario's epoch, or now (wall clock at start-up, so "
+     "sample times compare with a subscriber's clock at speed 1: latency benchmarks)",
+     MAGCAL_BIND(std::string, sim.epoch), false},
     // [field]
     {"field", "model", ValueType::STRING, "-", 0, 0, ANY, std::string_view{"auto"},
      "reference model: auto (the model valid at the sample time) or a name, e.g. wmm2025",

@@ -44,6 +44,9 @@ struct SimConfig {
     double speed{};                ///< [-] time acceleration factor
     std::int64_t seed{};           ///< RNG seed
     double orbitDropoutAfter_s{};  ///< [s] fault injection: stop publishing adcs/orbit; 0 = never
+    double sensorDeadAfter_s{};    ///< [s] fault injection: the emulated bus dies; 0 = never
+    std::string orbitFrame;        ///< "gcrs" | "teme" | "itrs": frame of the simulated adcs/orbit
+    std::string epoch;             ///< "scenario" | "now": the simulation's start time
 };
 
 /// `[field]`: reference field model.

@@ -33,6 +33,7 @@ int main(int argc, char** argv) {
                  "print every configuration key with its unit, range and default (or the value "
                  "from --config) as TOML, then exit");
     app.add_option("--log-level", opt.logLevel, "debug|info|notice|warning|error");
+    app.add_option("--domain", opt.domain, "DDS domain id (overrides dds.domain)");
     bool noSummary = false;
     app.add_flag("--no-summary", noSummary, "do not print the end-of-run summary (simulation)");
     try {

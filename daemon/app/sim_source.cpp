@@ -30,6 +30,37 @@ Result<fs::path> resolveScenario(const std::string& arg) {
                 "unknown scenario '" + arg + "' (looked for" + searched + ")");
 }
 
+bool simOrbitInFrame(geo::FrameTransformer& frames, const geo::FrameConfig& cfg, OrbitFrame frame,
+                     double t_unix_s, const Eigen::Vector3d& pos_gcrs_m,
+                     const Eigen::Vector3d& vel_gcrs_m_s, OrbitState& out) noexcept {
+    Eigen::Vector3d pos = pos_gcrs_m;
+    Eigen::Vector3d vel = vel_gcrs_m_s;
+    if (frame == OrbitFrame::ITRS) {
+        auto pv = frames.toItrs(geo::PositionFrame::GCRS, t_unix_s, geo::PosVel{pos, vel});
+        if (!pv) {
+            return false;
+        }
+        pos = pv->pos_m;
+        vel = pv->vel_m_s;
+    } else if (frame == OrbitFrame::TEME) {
+        auto c2i = frames.gcrsToItrsMatrix(t_unix_s);
+        auto t2i = geo::temeToItrsMatrix(t_unix_s, cfg);
+        if (!c2i || !t2i) {
+            return false;
+        }
+        const Eigen::Matrix3d tFromC = t2i->transpose() * *c2i;
+        pos = tFromC * pos;
+        vel = tFromC * vel;
+    }
+    out.t_unix_s = t_unix_s;
+    out.frame = frame;
+    for (int i = 0; i < 3; ++i) {
+        out.pos_m[static_cast<std::size_t>(i)] = pos[i];
+        out.vel_m_s[static_cast<std::size_t>(i)] = vel[i];
+    }
+    return true;
+}
+
 Result<std::unique_ptr<SimSource>> SimSource::create(const SimSourceOptions& opt) {
     auto path = resolveScenario(opt.scenario);
     if (!path) {
@@ -50,7 +81,12 @@ Result<std::unique_ptr<SimSource>> SimSource::create(const SimSourceOptions& opt
         sc.orbits = *opt.orbits;
         sc.duration_s = 0.0;
     }
+    if (opt.epoch_unix_s) {
+        sc.epoch_unix_s = *opt.epoch_unix_s;
+    }
     std::unique_ptr<SimSource> self(new SimSource());
+    self->m_epoch_unix_s = sc.epoch_unix_s;
+    self->m_deadAfter_s = opt.sensorDeadAfter_s;
     auto fields = sim::loadTruthFields(sc.field, opt.modelDirs);
     if (!fields) {
         return fail(fields.error().code,
@@ -100,6 +136,15 @@ SimSource::Next SimSource::next(SampleInput& in, sim::SimSample& truth) noexcept
             return Next::SIM_FAULT;
         }
         m_havePending = true;
+    }
+    if (m_deadAfter_s > 0.0 && !m_sensorDead &&
+        m_pending.t_unix_s - m_epoch_unix_s >= m_deadAfter_s) {
+        // Injected death: the chip stops answering for good (MISO reads zeros). The driver
+        // keeps failing and re-initialising; the daemon keeps running and counting faults.
+        rm3100::EmulatorFaults f = m_emu->faults();
+        f.bus = rm3100::EmulatorFaults::Bus::DEAD_ZEROS;
+        m_emu->setFaults(f);
+        m_sensorDead = true;
     }
     m_rawNow = {m_pending.fieldRaw_S_nT.x(), m_pending.fieldRaw_S_nT.y(),
                 m_pending.fieldRaw_S_nT.z()};

@@ -12,8 +12,10 @@
 #include <string>
 #include <vector>
 
+#include "app/orbit_buffer.hpp"
 #include "app/sample_loop.hpp"
 #include "core/result.hpp"
+#include "geo/transformer.hpp"
 #include "rm3100/rm3100.hpp"
 #include "rm3100/rm3100_emulator.hpp"
 #include "sim/scenario.hpp"
@@ -26,11 +28,27 @@ namespace magcal::daemon {
 /// anything with a '/' or ending in .toml is a file.
 Result<std::filesystem::path> resolveScenario(const std::string& arg);
 
+/// The simulator side's orbit state in `frame` (`sim.orbit_frame`), from the simulated GCRS
+/// state: ITRS via the transformer (velocity with the Earth-rotation term), TEME by the
+/// rotation TEME←GCRS at t (velocity rotated too: TEME's drift against GCRS, precession and
+/// nutation, is ~1e-11 rad/s, i.e. < 1e-4 m/s at LEO radius). GCRS is copied.
+/// @param[in] cfg the frame configuration (DUT1, polar motion) of `frames`, for TEME
+/// @return false when a frame conversion fails (out is then unchanged)
+bool simOrbitInFrame(geo::FrameTransformer& frames, const geo::FrameConfig& cfg, OrbitFrame frame,
+                     double t_unix_s, const Eigen::Vector3d& pos_gcrs_m,
+                     const Eigen::Vector3d& vel_gcrs_m_s, OrbitState& out) noexcept;
+
 struct SimSourceOptions {
     std::string scenario{"tumbling-leo"};
     std::optional<double> orbits;  ///< override the scenario's length
     std::optional<std::uint64_t> seed;
     std::vector<std::filesystem::path> modelDirs;  ///< field model search path
+    /// [s] UTC: replaces the scenario's epoch (`sim.epoch = "now"` dates the run at start-up
+    /// wall-clock time so sample times compare with a subscriber's clock at --speed 1).
+    std::optional<double> epoch_unix_s;
+    /// [s] fault injection: the emulated bus dies this many simulated seconds after the epoch
+    /// (every read fails from then on); 0 = never.
+    double sensorDeadAfter_s{0.0};
 };
 
 class SimSource {
@@ -54,6 +72,8 @@ public:
     double orbitPeriod_s() const noexcept { return m_period_s; }
     std::uint64_t totalSamples() const noexcept { return m_total; }
     rm3100::DeviceError lastError() const noexcept { return m_lastError; }
+    /// The injected sensor death (sensorDeadAfter_s) has happened.
+    bool sensorDead() const noexcept { return m_sensorDead; }
 
 private:
     SimSource() = default;
@@ -67,6 +87,9 @@ private:
     rm3100::DeviceError m_lastError{};
     sim::SimSample m_pending{};
     bool m_havePending{false};
+    double m_epoch_unix_s{0.0};
+    double m_deadAfter_s{0.0};
+    bool m_sensorDead{false};
 };
 
 }  // namespace magcal::daemon
