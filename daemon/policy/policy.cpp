@@ -323,6 +323,9 @@ void Policy::restore(const RestoredState& st) {
     if (!m_commands.empty()) {
         m_lastCommandId = m_commands.back().commandId;
     }
+    if (st.hasMode) {
+        m_mode = st.mode;
+    }
     m_window = {};
     m_monitor = {};
 }

@@ -309,6 +309,8 @@ struct RestoredState {
     VersionedSet ground{};
     std::uint64_t maxVersionSeen{0};     ///< versions continue above this
     std::deque<CommandResult> commands;  ///< executed commands, oldest first
+    bool hasMode{false};                 ///< the operator's last set-mode (persisted)
+    Mode mode{Mode::AUTO};
 };
 
 class Policy {
@@ -323,6 +325,12 @@ public:
 
     /// One sample. Real-time safe: no allocation, bounded work (a few set applications).
     SampleOutcome onSample(const SampleInput& in) noexcept;
+    /// Whether the next sample, if accepted, will be trained on (`SampleOutcome::train`): not
+    /// held out and not frozen. For a daemon whose sample loop trains before `onSample` runs.
+    bool nextAcceptedTrains() const noexcept {
+        const std::uint32_t k = m_cfg.holdoutEvery > 0 ? m_cfg.holdoutEvery : 1U;
+        return m_mode != Mode::FROZEN && ((m_accepted + 1) % k) != 0;
+    }
 
     /// Execute one command (control path). Results also queue events for persistence.
     CommandResult handle(const Command& cmd, double now_unix_s);

@@ -6,8 +6,9 @@
 /// Header-only on the store's plain structs: no link dependency on magcal_daemon_core.
 /// Control path only (allocates).
 ///
-/// Not persisted by StoredParameterSet (so lost across a restart): VersionedSet::parentVersion
-/// and created_unix_s. The hk channel of each term is the daemon's choice, passed in.
+/// Every VersionedSet field is persisted (parentVersion and created_unix_s since state format 2;
+/// a format-1 set reads back with parentVersion 0 and created = activated). The hk channel of
+/// each term is the daemon's choice, passed in.
 
 #include <algorithm>
 #include <cstdint>
@@ -48,6 +49,8 @@ inline daemon::StoredParameterSet toStored(const VersionedSet& v, std::uint32_t 
     s.reason = std::move(reason);
     s.activated_unix_s = v.activated_unix_s != 0.0 ? v.activated_unix_s : v.created_unix_s;
     s.validationRms_nT = v.validationRms_nT;
+    s.parentVersion = v.parentVersion;
+    s.created_unix_s = v.created_unix_s;
     return s;
 }
 
@@ -71,8 +74,9 @@ inline VersionedSet fromStored(const daemon::StoredParameterSet& s) {
     }
     v.params.hkCount = static_cast<std::uint8_t>(n);
     v.activated_unix_s = s.activated_unix_s;
-    v.created_unix_s = s.activated_unix_s;
+    v.created_unix_s = s.created_unix_s != 0.0 ? s.created_unix_s : s.activated_unix_s;
     v.validationRms_nT = s.validationRms_nT;
+    v.parentVersion = s.parentVersion;
     return v;
 }
 
