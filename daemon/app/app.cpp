@@ -559,6 +559,10 @@ int runMagcald(const RunOptions& opt) {
                     log.warning("sensor fault (" + std::to_string(sensorFaults) +
                                 " so far): " + rm3100::toError(source->lastError()).message);
                 }
+                if (opt.duration_s && monotonic_s() - wallStart >= *opt.duration_s) {
+                    ended = true;  // --duration ends a run whose sensor is dead, too
+                    break;
+                }
                 if (faultStreak > 10) {
                     // A dead sensor: retry at ~100 Hz instead of spinning; no WATCHDOG=1 is
                     // sent until samples flow again.
