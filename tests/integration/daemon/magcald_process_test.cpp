@@ -5,11 +5,13 @@
 #include <poll.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/mount.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
@@ -35,8 +37,19 @@ struct Child {
     int errFd{-1};
 };
 
-/// Start magcald with `args` and extra environment entries ("K=V").
-Child spawn(const std::vector<std::string>& args, const std::vector<std::string>& env = {}) {
+/// This test's DDS domain: 120..149, pid-derived so parallel runs do not meet, clear of the e2e
+/// test's 20..119 and the DDS tests' 150.. (and of the default domain 0).
+std::string processDomain() {
+    return std::to_string(120 + ::getpid() % 30);
+}
+
+/// Start magcald with `args` (plus `--domain`, except for --dump-config whose output the tests
+/// compare with the defaults) and extra environment entries ("K=V").
+Child spawn(std::vector<std::string> args, const std::vector<std::string>& env = {}) {
+    if (std::find(args.begin(), args.end(), "--dump-config") == args.end() &&
+        std::find(args.begin(), args.end(), "--domain") == args.end()) {
+        args.insert(args.end(), {"--domain", processDomain()});
+    }
     int out[2];
     int err[2];
     EXPECT_EQ(::pipe2(out, O_CLOEXEC), 0);
@@ -111,6 +124,57 @@ fs::path tempDir(const std::string& name) {
     fs::remove_all(p);
     fs::create_directories(p);
     return p;
+}
+
+/// A fake systemd notify socket (AF_UNIX datagram) bound at a per-test path.
+struct NotifySocket {
+    std::string path;
+    int fd{-1};
+    explicit NotifySocket(const std::string& tag)
+        : path("/tmp/magcald-" + tag + "-" + std::to_string(::getpid()) + ".sock") {
+        ::unlink(path.c_str());
+        fd = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+        sockaddr_un addr{};
+        addr.sun_family = AF_UNIX;
+        std::strncpy(addr.sun_path, path.c_str(), sizeof addr.sun_path - 1);
+        if (fd < 0 || ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+            ADD_FAILURE() << "cannot bind " << path;
+        }
+    }
+    ~NotifySocket() {
+        ::close(fd);
+        ::unlink(path.c_str());
+    }
+    NotifySocket(const NotifySocket&) = delete;
+    NotifySocket& operator=(const NotifySocket&) = delete;
+    /// One datagram, or "" after timeoutMs.
+    std::string receive(int timeoutMs) const {
+        pollfd p{fd, POLLIN, 0};
+        if (::poll(&p, 1, timeoutMs) <= 0) {
+            return {};
+        }
+        char buf[4096];
+        const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+        return n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : std::string{};
+    }
+};
+
+bool exited(Child& c) {
+    int st = 0;
+    if (c.pid > 0 && ::waitpid(c.pid, &st, WNOHANG) == c.pid) {
+        c.pid = -1;
+        return true;
+    }
+    return c.pid <= 0;
+}
+
+/// Collect the streams of a child that has already been reaped.
+Finished collect(Child c) {
+    Finished f;
+    f.out = readAll(c.outFd);
+    f.err = readAll(c.errFd);
+    f.status = 0;
+    return f;
 }
 
 TEST(Magcald, HelpExitsZero) {
@@ -296,6 +360,124 @@ TEST(Magcald, DurationEndsTheRun) {
     EXPECT_EQ(f.status, 0) << f.err;
     EXPECT_LT(elapsed, 5.0);  // generous: a sanity bound on termination, not a timing test
     EXPECT_TRUE(fs::is_directory(dir / "s"));
+}
+
+TEST(Magcald, DomainFlagSetsTheDdsDomain) {
+    const auto f = runMagcald({"--domain", "7", "--dump-config"});
+    ASSERT_EQ(f.status, 0) << f.err;
+    auto parsed = parseConfig(f.out, "dump");
+    ASSERT_TRUE(parsed.has_value()) << parsed.error().message;
+    EXPECT_EQ(parsed->dds.domain, 7);
+    const auto g = runMagcald({"--domain", "233", "--dump-config"});
+    EXPECT_EQ(g.status, 1);
+    EXPECT_NE(g.err.find("--domain"), std::string::npos) << g.err;
+    EXPECT_NE(g.err.find("dds.domain = 233"), std::string::npos) << g.err;
+    // A run logs the domain it joined.
+    const auto dir = tempDir("domain");
+    const auto h =
+        runMagcald({"--state-dir", (dir / "s").string(), "--duration", "0.3", "--domain", "121"});
+    EXPECT_EQ(h.status, 0) << h.err;
+    EXPECT_NE(h.err.find("dds domain 121"), std::string::npos) << h.err;
+}
+
+TEST(Magcald, WatchdogStopsWhenTheSensorDiesWhileTheDaemonRunsOnCountingFaults) {
+    const auto dir = tempDir("sensor-dead");
+    NotifySocket sock("dead");
+    // 100 Hz of samples (2 s interval at speed 200); the emulated bus dies after 200 simulated
+    // seconds (~1 s); STATUS= at 5 Hz. Watchdog 0.2 s: pets every ~0.1 s while samples flow.
+    std::ofstream(dir / "c.toml") << "[sim]\nsensor_dead_after_s = 200.0\n[dds]\nstatus_rate_hz = "
+                                     "5.0\n";
+    Child c = spawn({"--config", (dir / "c.toml").string(), "--sim", "tumbling-leo", "--speed",
+                     "200", "--duration", "3.5", "--state-dir", (dir / "s").string()},
+                    {"NOTIFY_SOCKET=" + sock.path, "WATCHDOG_USEC=200000"});
+    int petsBefore = 0;
+    int petsAfterIdle = 0;
+    int statusAfterIdle = 0;
+    bool idle = false;  // a STATUS= has reported 0 samples/s: the sensor is dead
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+    while (std::chrono::steady_clock::now() < end && !exited(c)) {
+        const std::string m = sock.receive(200);
+        if (m.find("WATCHDOG=1") != std::string::npos) {
+            (idle ? petsAfterIdle : petsBefore) += 1;
+        }
+        if (m.find("STATUS=") != std::string::npos && idle) {
+            ++statusAfterIdle;
+        }
+        if (m.find("STATUS=0 samples/s") != std::string::npos) {
+            idle = true;
+        }
+    }
+    if (c.pid > 0) {
+        ::kill(c.pid, SIGKILL);
+        (void)finish(c);
+        FAIL() << "magcald did not end after --duration";
+    }
+    const Finished f = collect(c);
+    EXPECT_GE(petsBefore, 3) << "WATCHDOG=1 while samples flow";
+    ASSERT_TRUE(idle) << "no STATUS= reported the dead sensor (0 samples/s)\n" << f.err;
+    EXPECT_EQ(petsAfterIdle, 0) << "WATCHDOG=1 must stop once samples stop";
+    EXPECT_GE(statusAfterIdle, 1) << "the daemon keeps running (and reporting) without samples";
+    EXPECT_NE(f.err.find("sensor fault (1 so far)"), std::string::npos) << f.err;
+    EXPECT_NE(f.err.find("<6>magcald stopped"), std::string::npos) << f.err;
+    // The summary's fault count: far more than one failed read was counted.
+    const auto pos = f.out.find("sensor faults ");
+    ASSERT_NE(pos, std::string::npos) << f.out;
+    EXPECT_GT(std::stoull(f.out.substr(pos + 14)), 10U) << f.out;
+}
+
+TEST(Magcald, DiskFullIsReportedRetriedAndPersistedWhenSpaceReturns) {
+    if (::geteuid() != 0) {
+        GTEST_SKIP() << "needs root to mount a 64 KiB tmpfs as the state directory";
+    }
+    const auto dir = tempDir("disk-full");
+    const fs::path state = dir / "state";
+    fs::create_directories(state);
+    if (::mount("tmpfs", state.c_str(), "tmpfs", 0, "size=64k") != 0) {
+        GTEST_SKIP() << "mount -t tmpfs -o size=64k failed: " << std::strerror(errno);
+    }
+    struct Unmount {
+        fs::path p;
+        ~Unmount() { ::umount2(p.c_str(), MNT_DETACH); }
+    } unmount{state};
+    // Fill it: write until ENOSPC.
+    {
+        const int fd = ::open((state / "filler").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        ASSERT_GE(fd, 0);
+        char block[4096] = {};
+        while (::write(fd, block, sizeof block) > 0) {
+        }
+        ::close(fd);
+    }
+    NotifySocket sock("full");
+    std::ofstream(dir / "c.toml") << "[state]\ncheckpoint_s = 1.0\n[dds]\nstatus_rate_hz = 5.0\n";
+    Child c = spawn({"--config", (dir / "c.toml").string(), "--sim", "tumbling-leo", "--speed",
+                     "2000", "--duration", "12", "--state-dir", state.string()},
+                    {"NOTIFY_SOCKET=" + sock.path});
+    bool failing = false;
+    bool recovered = false;
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(25);
+    while (std::chrono::steady_clock::now() < end && !exited(c)) {
+        const std::string m = sock.receive(200);
+        if (!failing && m.find("storage failing") != std::string::npos) {
+            failing = true;
+            fs::remove(state / "filler");  // space returns
+        } else if (failing && m.find("storage ok") != std::string::npos) {
+            recovered = true;
+            ::kill(c.pid, SIGTERM);
+        }
+    }
+    if (c.pid > 0) {
+        ::kill(c.pid, SIGKILL);
+        (void)finish(c);
+        FAIL() << "magcald did not end";
+    }
+    const Finished f = collect(c);
+    EXPECT_TRUE(failing) << "STATUS= reports the storage fault\n" << f.err;
+    EXPECT_NE(f.err.find("No space left on device"), std::string::npos) << f.err;
+    EXPECT_TRUE(recovered) << "a retry persisted once space returned\n" << f.err;
+    EXPECT_TRUE(fs::exists(state / "params.bin")) << f.err;
+    EXPECT_TRUE(fs::exists(state / "estimators.bin")) << f.err;
+    EXPECT_NE(f.err.find("<6>magcald stopped"), std::string::npos) << f.err;
 }
 
 }  // namespace
