@@ -26,3 +26,5 @@ magcal_add_gtest(NAME daemon_sample_loop_test SOURCES sample_loop_test.cpp
                  LIBS magcal_daemon_loop magcal_test_counting_allocator LABELS unit)
 magcal_add_gtest(NAME daemon_estimator_state_test SOURCES estimator_state_test.cpp
                  LIBS magcal_daemon_loop magcal_test_counting_allocator LABELS unit)
+magcal_add_gtest(NAME daemon_orbit_frames_test SOURCES orbit_frames_test.cpp
+                 LIBS magcal_daemon_loop LABELS unit)
