@@ -26,8 +26,15 @@ target_compile_definitions(magcal_daemon_loop PRIVATE
   MAGCAL_INSTALL_DATA_DIR="${MAGCAL_INSTALL_DATA_DIR}")
 magcal_warnings(magcal_daemon_loop)
 
+# magcal_daemon_policy: the policy (issue 8) wired to the daemon: PolicyRunner (per sample,
+# commands, events -> state store and publishers, status) and CommandService (its DDS entities).
+add_library(magcal_daemon_policy STATIC policy_runner.cpp command_service.cpp)
+target_link_libraries(magcal_daemon_policy PUBLIC magcal_daemon_loop magcal_policy magcal_dds)
+magcal_warnings(magcal_daemon_policy)
+
 # magcald: the composition root (app.cpp) and its flags (main.cpp).
 add_executable(magcald main.cpp app.cpp)
-target_link_libraries(magcald PRIVATE magcal_daemon_loop magcal_dds CLI11::CLI11)
+target_link_libraries(magcald PRIVATE magcal_daemon_loop magcal_daemon_policy magcal_dds
+                      CLI11::CLI11)
 magcal_warnings(magcald)
 install(TARGETS magcald RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -14,12 +14,14 @@
 #include <vector>
 
 #include "app/bytes.hpp"
+#include "app/command_service.hpp"
 #include "app/estimator_state.hpp"
 #include "app/file_system.hpp"
 #include "app/health.hpp"
 #include "app/lifecycle.hpp"
 #include "app/log.hpp"
 #include "app/orbit_buffer.hpp"
+#include "app/policy_runner.hpp"
 #include "app/realtime.hpp"
 #include "app/sample_loop.hpp"
 #include "app/signals.hpp"
@@ -210,6 +212,9 @@ int runMagcald(const RunOptions& opt) {
     std::optional<OrbitBuffer> orbit;
     std::optional<HousekeepingHolder> hk;
     std::optional<SampleLoop> loop;
+    std::optional<CommandService> commands;  // policy (issue 8): command/ack/compare/sun topics
+    std::optional<PolicyRunner> policyRunner;
+    std::optional<SunEphemeris> simSun;
     geo::FrameConfig simFrameConfig;  // the simulator side's frames (sim.orbit_frame)
 
     calib::ModelSpec spec;
@@ -247,12 +252,12 @@ int runMagcald(const RunOptions& opt) {
             }
             learnedSet = activeSet;
             nextVersion = activeVersion + 1;
-            if (store->candidate()) {
-                learnedSet = fromStored(*store->candidate());
-                nextVersion = std::max(nextVersion, store->candidate()->version + 1);
+            if (store->learned()) {
+                learnedSet = fromStored(*store->learned());
+                nextVersion = std::max(nextVersion, store->learned()->version + 1);
                 resumed = true;
                 log.notice("resuming learning from persisted set v" +
-                           std::to_string(store->candidate()->version));
+                           std::to_string(store->learned()->version));
             }
             return {};
         },
@@ -362,10 +367,12 @@ int runMagcald(const RunOptions& opt) {
             // them through the real DDS input path.
             MAGCAL_MAKE(simOrbitWriter, dds::Writer<magcal_OrbitState>::create(*participant));
             MAGCAL_MAKE(simHkWriter, dds::Writer<magcal_Housekeeping>::create(*participant));
+            MAGCAL_MAKE(commands, CommandService::create(*participant, true));
 #undef MAGCAL_MAKE
             return {};
         },
         [&] {
+            commands.reset();
             simHkWriter.reset();
             simOrbitWriter.reset();
             hkReader.reset();
@@ -400,12 +407,25 @@ int runMagcald(const RunOptions& opt) {
             lc.shadowRls =
                 std::find(cfg.calibration.estimators.begin(), cfg.calibration.estimators.end(),
                           "rls") != cfg.calibration.estimators.end();
+            // The policy decides the active set (persisted, else the scenario's on-board set).
+            policyRunner.emplace(PolicyRunner::optionsFrom(cfg, spec),
+                                 scenarioFactorySet(source->scenario()), *frames, *store, log,
+                                 source->scenario().epoch_unix_s);
+            policyRunner->restore();
+            activeSet = policyRunner->policy().active().params;
+            activeVersion = policyRunner->policy().active().version;
+            learnedSet = resumed ? learnedSet : activeSet;
+            simSun.emplace(*frames);
             loop.emplace(*models, *frames, *orbit, lc, activeSet, learnedSet);
             restoreEstimators(*loop, store->estimators(), spec,
-                              resumed ? store->candidate()->version : 0, log);
+                              resumed ? store->learned()->version : 0, log);
             return {};
         },
-        [&] { loop.reset(); });
+        [&] {
+            loop.reset();
+            simSun.reset();
+            policyRunner.reset();
+        });
     lifecycle.add(
         "realtime",
         [&]() -> Result<void> {
@@ -519,12 +539,29 @@ int runMagcald(const RunOptions& opt) {
         learnedVersion = nextVersion++;
         auto st = toStored(loop->learned(), learnedVersion, sensorId, cfg.calibration.model,
                            ParamOrigin::LEARNED, "online sgd", wallclock_s());
-        if (auto r = store->setCandidate(st, now); !r) {
+        if (auto r = store->setLearned(st, now); !r) {
             log.warning("state: learned set v" + std::to_string(learnedVersion) +
                         " not persisted yet: " + r.error().message);
         }
         (void)store->saveEstimators(estimatorBlobs(*loop, spec, learnedVersion), now);
         learnedDirty = false;
+    };
+
+    PolicyRunner::Sinks policySinks;
+    policySinks.publishActive = [&](const policy::VersionedSet& v, magcal_ParamOrigin origin) {
+        magcal_CalibrationParams m;
+        toIdl(v, sensorId, toIdl(spec.kind), origin, m);
+        (void)paramsWriter->write(m);
+        activeVersion = v.version;
+    };
+    policySinks.resetEstimators = [&](const calib::CalibrationParams& p) {
+        loop->resetLearning(p);
+        learnedDirty = true;
+    };
+    policySinks.setActive = [&](const calib::CalibrationParams& p) { loop->setActive(p); };
+    policySinks.saveEstimators = [&] {
+        learnedDirty = true;
+        checkpoint(monotonic_s());
     };
 
     SampleInput in;
@@ -634,6 +671,7 @@ int runMagcald(const RunOptions& opt) {
                 h.eclipse = truth.eclipse;
                 h.valid_mask = 0x3F;
             });
+            commands->onSimSample(truth, policyRunner->policy().config().dcmBodySensor, *simSun);
             // Daemon side: consume the inputs.
             (void)orbitReader->take(
                 [&](const magcal_OrbitState& o, const dds_sample_info_t&) {
@@ -669,7 +707,11 @@ int runMagcald(const RunOptions& opt) {
             in.payloadCurrent_A =
                 hk->get(in.t_unix_s, hs) == LatestStatus::FRESH ? hs.payloadCurrent_A : 0.0;
 
-            const SampleOutput out = loop->process(in);
+            commands->takeSun(*policyRunner);
+            in.learn = policyRunner->learnNext();
+            SampleOutput out = loop->process(in);
+            const PolicyRunner::Step pstep =
+                policyRunner->onSample(in, out, *orbit, loop->learned());
             lastOrbitStatus = out.orbit;
             ++seq;
             const double residual = std::sqrt(out.calibrated_S_nT[0] * out.calibrated_S_nT[0] +
@@ -701,8 +743,9 @@ int runMagcald(const RunOptions& opt) {
             cal.ref_magnitude_nT = out.refMagnitude_nT;
             cal.ref_sigma_nT = out.refSigma_nT;
             cal.residual_nT = out.refMagnitude_nT > 0 ? residual : std::nan("");
-            cal.param_version = activeVersion;
+            cal.param_version = pstep.paramVersion;
             cal.quality_flags =
+                pstep.qualityFlags |
                 (out.flags & out_flag::REJECTED ? magcal_QUALITY_REJECTED : 0) |
                 (out.flags & out_flag::POSITION_INVALID ? magcal_QUALITY_NO_REFERENCE : 0) |
                 (in.saturated ? magcal_QUALITY_SATURATED : 0);
@@ -780,15 +823,13 @@ int runMagcald(const RunOptions& opt) {
         const double now = monotonic_s();
         if (now >= nextCheckpoint) {
             nextCheckpoint = now + cfg.state.checkpoint_s;
-            checkpoint(now);
-            if (learnedVersion != 0) {
-                publishParams(loop->learned(), learnedVersion, magcal_ORIGIN_LEARNED,
-                              magcal_ESTIMATOR_SGD, in.t_unix_s);
-            }
+            checkpoint(now);  // magcal/params carries the active set only (policy events)
         }
         store->service(now);
+        (void)commands->service(*policyRunner, policySinks, toNs(wallclock_s()), now);
         if (now >= nextStatus) {
             nextStatus = now + 1.0 / cfg.dds.statusRate_hz;
+            policyRunner->statusTick();
             const auto& c = loop->counters();
             const double dt = std::max(1e-9, now - lastStatusWall);
             const double rate = static_cast<double>(c.samples - lastSamples) / dt;
@@ -829,6 +870,7 @@ int runMagcald(const RunOptions& opt) {
                           (store->storageFailing() ? magcal_STATUS_STATE_STORE_FAULT : 0U) |
                           (sensorFaults > 0 ? magcal_STATUS_SENSOR_FAULT : 0U) |
                           (participant->shmEnabled() ? magcal_STATUS_SHM_ACTIVE : 0U);
+                policyRunner->fillStatus(s);  // mode, versions, compare state, last command
                 dds::copyText(s.summary, summary);
             });
             (void)notifier.status(summary);
@@ -837,10 +879,7 @@ int runMagcald(const RunOptions& opt) {
     // Final checkpoint of the learned set, then the summary.
     learnedDirty = learnedDirty || loop->counters().sgdSteps > 0;
     checkpoint(monotonic_s());
-    if (learnedVersion != 0) {
-        publishParams(loop->learned(), learnedVersion, magcal_ORIGIN_LEARNED, magcal_ESTIMATOR_SGD,
-                      in.t_unix_s);
-    }
+    (void)commands->service(*policyRunner, policySinks, toNs(wallclock_s()), monotonic_s());
     const double wall = monotonic_s() - wallStart;
     const auto& c = loop->counters();
     if (opt.summary) {

@@ -49,6 +49,12 @@ bool SampleLoop::restoreSgd(const calib::SgdStreamState& s) noexcept {
     return true;
 }
 
+void SampleLoop::resetLearning(const calib::CalibrationParams& start) noexcept {
+    m_sgd.reset(start);
+    m_learned = start;
+    m_rls = ShadowRls(m_cfg.model, m_cfg.shadowRls);
+}
+
 SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
     SampleOutput out;
     ++m_counters.samples;
@@ -98,6 +104,7 @@ SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
         }
         if (fst == field::FieldStatus::OK) {
             out.refMagnitude_nT = fs.F_nT;
+            out.refField_itrs_nT = fs.field_itrs_nT;
             out.refSigma_nT =
                 m_cfg.sigmaRefOverride_nT > 0 ? m_cfg.sigmaRefOverride_nT : fs.sigmaF_nT;
             si.obs.refMagnitude_nT = out.refMagnitude_nT;
@@ -126,6 +133,9 @@ SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
         return out;
     }
     ++m_counters.accepted;
+    if (!in.learn) {
+        return out;  // held out for validation, or frozen: screened and calibrated only
+    }
     const std::uint64_t before = m_sgd.steps();
     (void)m_sgd.update(si.obs);
     m_rls.update(si.obs);

@@ -25,6 +25,9 @@ struct SampleInput {
     std::array<double, 3> field_S_nT{};  ///< [nT] raw, sensor frame
     bool saturated{false};               ///< the driver's saturation flag
     double payloadCurrent_A{0.0};        ///< [A] from adcs/housekeeping (0 when unknown)
+    /// false: screen and calibrate but do not update the estimators (the policy's held-out
+    /// validation samples and frozen mode; PolicyRunner::learnNext).
+    bool learn{true};
 };
 
 /// Output flags (mirrors the calibrated topic's flags).
@@ -36,10 +39,11 @@ inline constexpr std::uint8_t TIME_BACKWARDS = 0x04;    ///< sample older than t
 
 /// What the loop produced for one sample.
 struct SampleOutput {
-    std::array<double, 3> calibrated_S_nT{};  ///< [nT] with the active set (always produced)
-    std::array<double, 3> learned_S_nT{};     ///< [nT] with the learned (SGD) set
-    double refMagnitude_nT{0.0};              ///< [nT] |B_ref| (0 when no position)
-    double refSigma_nT{0.0};                  ///< [nT] 1σ of |B_ref|
+    std::array<double, 3> calibrated_S_nT{};   ///< [nT] with the active set (always produced)
+    std::array<double, 3> learned_S_nT{};      ///< [nT] with the learned (SGD) set
+    double refMagnitude_nT{0.0};               ///< [nT] |B_ref| (0 when no position)
+    double refSigma_nT{0.0};                   ///< [nT] 1σ of |B_ref|
+    std::array<double, 3> refField_itrs_nT{};  ///< [nT] B_ref in ITRS axes (sun–mag angle)
     calib::RejectReason reason{calib::RejectReason::ACCEPTED};
     OrbitStatus orbit{OrbitStatus::MISSING};
     std::uint8_t flags{0};
@@ -82,6 +86,8 @@ public:
     const calib::CalibrationParams& active() const noexcept { return m_active; }
     const calib::CalibrationParams& learned() const noexcept { return m_learned; }
     void setActive(const calib::CalibrationParams& p) noexcept { m_active = p; }
+    /// Restart the online estimators from `start` (the policy's "reset"); control path.
+    void resetLearning(const calib::CalibrationParams& start) noexcept;
     const SampleCounters& counters() const noexcept { return m_counters; }
     const calib::SgdStream& sgd() const noexcept { return m_sgd; }
     /// The shadow RLS (its set: shadowRls().estimate(out)).
