@@ -18,7 +18,7 @@ magcal_warnings(magcal_daemon_core)
 
 # magcal_daemon_loop: the sample loop (hot path) and the emulator+simulator sample source.
 add_library(magcal_daemon_loop STATIC sample_loop.cpp sim_source.cpp shadow_estimators.cpp
-            estimator_state.cpp)
+            estimator_state.cpp rm3100_source.cpp)
 target_link_libraries(magcal_daemon_loop PUBLIC magcal_daemon_core magcal_calib magcal_field
                       magcal_geo magcal_sim magcal_rm3100)
 target_compile_definitions(magcal_daemon_loop PRIVATE

@@ -23,6 +23,7 @@
 #include "app/orbit_buffer.hpp"
 #include "app/policy_runner.hpp"
 #include "app/realtime.hpp"
+#include "app/rm3100_source.hpp"
 #include "app/sample_loop.hpp"
 #include "app/signals.hpp"
 #include "app/sim_source.hpp"
@@ -186,9 +187,17 @@ int runMagcald(const RunOptions& opt) {
     Config cfg = std::move(*cfgR);
     // 2. Log.
     Logger log(*parseLogLevel(cfg.log.level));
-    if (cfg.sensor.driver != "emulator") {
-        log.error("magcald: sensor.driver = " + cfg.sensor.driver +
-                  ": only the emulator driver is wired into the sample loop so far");
+    if (cfg.sensor.driver == "rm3100") {
+        // spidev + gpiod + the Rm3100 driver: open and probe (a missing device fails here,
+        // naming it and its key); the hardware sample loop itself is not wired yet.
+        auto hw = Rm3100Source::open(cfg.sensor);
+        if (!hw) {
+            log.error("magcald: " + hw.error().message);
+            return EXIT_BAD_INPUT;
+        }
+        log.error("magcald: sensor.driver = rm3100: " + (*hw)->summary() +
+                  " opened and probed, but the hardware sample loop is not wired yet; use "
+                  "sensor.driver = \"emulator\"");
         return EXIT_BAD_INPUT;
     }
     Notifier notifier;
