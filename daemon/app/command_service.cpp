@@ -69,6 +69,7 @@ int CommandService::service(PolicyRunner& runner, const PolicyRunner::Sinks& sin
     std::vector<magcal_Command> pending;
     (void)m_commands->take(
         [&](const magcal_Command& c, const dds_sample_info_t&) { pending.push_back(c); }, 64);
+    runner.statusTick();  // the observability gate's input, throttled by samples
     std::vector<magcal_CommandAck> acks;
     acks.reserve(pending.size());
     for (const auto& c : pending) {

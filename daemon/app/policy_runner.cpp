@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 
 #include "calib/params.hpp"
 #include "policy/store_mapping.hpp"
@@ -33,6 +34,11 @@ void toIdl(const calib::ResidualStats& r, magcal_FitStats& out) noexcept {
     out.rms_nT = r.n > 0 ? r.rms_nT : std::nan("");
     out.max_abs_nT = r.n > 0 ? r.max_nT : std::nan("");
 }
+
+/// [nT] a direction whose 1σ field effect exceeds this is poorly determined (lib/calib's default).
+constexpr double WEAK_SIGMA_NT = 50.0;
+/// Trained samples between two observability reports.
+constexpr std::uint64_t OBSERVABILITY_EVERY_SAMPLES = 200;
 
 /// RMS from the population mean and standard deviation: E[x²] = mean² + std².
 double rmsDeg(const calib::AngleStats& a) noexcept {
@@ -458,6 +464,7 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
                 m_rls = calib::RlsEstimator(m_opt.spec, m_policy.active().params.matrix);
                 m_sumRef_nT = 0.0;
                 m_nRef = 0;
+                m_nRefAtObs = 0;
                 m_obs = {};
                 m_policy.setLearnedObservability(m_obs);
                 if (sinks.resetEstimators) {
@@ -507,19 +514,72 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
     }
 }
 
-void PolicyRunner::statusTick() {
-    if (m_nRef < 50) {
-        return;  // too few samples for a meaningful information matrix
+calib::Observability gateObservability(const calib::Observability& o, double maxConditionNumber,
+                                       double weakSigma_nT) {
+    // lib/calib flags a direction weak when its eigenvalue is below λ_max/1e3; the policy's
+    // own limit is policy.max_condition_number (default 1e4), so re-apply the ratio with it and
+    // keep calib's absolute criterion (σ of the direction above weakSigma_nT).
+    calib::Observability g;
+    g.conditionNumber = o.conditionNumber;
+    g.sigma_nT = o.sigma_nT;
+    double sMin = std::numeric_limits<double>::infinity();
+    for (double s : o.sigma_nT) {
+        if (s > 0.0) {
+            sMin = std::min(sMin, s);
+        }
     }
+    for (const calib::WeakDirection& w : o.weak) {
+        const double ratio = (w.sigma_nT / sMin) * (w.sigma_nT / sMin);
+        if (std::isfinite(w.sigma_nT) && w.sigma_nT <= weakSigma_nT &&
+            ratio <= maxConditionNumber) {
+            continue;
+        }
+        g.weak.push_back(w);
+        // "M22 (0.97) + o_y (0.24)": the names before each " (".
+        std::size_t pos = 0;
+        while (pos < w.description.size()) {
+            const std::size_t open = w.description.find(" (", pos);
+            if (open == std::string::npos) {
+                break;
+            }
+            const std::string name = w.description.substr(pos, open - pos);
+            if (std::find(g.weakParameters.begin(), g.weakParameters.end(), name) ==
+                g.weakParameters.end()) {
+                g.weakParameters.push_back(name);
+            }
+            const std::size_t plus = w.description.find(" + ", open);
+            pos = plus == std::string::npos ? w.description.size() : plus + 3;
+        }
+    }
+    return g;
+}
+
+void PolicyRunner::statusTick() {
+    // Throttled by trained samples, not by wall time: in an accelerated simulation a 1 Hz status
+    // tick would be several orbits apart. A few hundred µs per report (9×9 eigen-decomposition).
+    if (m_nRef < 50 || m_nRef < m_nRefAtObs + OBSERVABILITY_EVERY_SAMPLES) {
+        return;
+    }
+    m_nRefAtObs = m_nRef;
     const calib::Observability o =
-        m_rls.observabilityNow(m_sumRef_nT / static_cast<double>(m_nRef));
+        gateObservability(m_rls.observabilityNow(m_sumRef_nT / static_cast<double>(m_nRef)),
+                          m_opt.policy.maxConditionNumber, WEAK_SIGMA_NT);
     m_obs = policy::summarise(o);
     m_policy.setLearnedObservability(m_obs);
     if (m_obs.weakCount > 0 && !m_weakLogged) {
-        m_log.info("observability: condition " + std::to_string(m_obs.conditionNumber) +
-                   ", weak parameters " + std::string(policy::view(m_obs.weakParameters)));
+        char line[320];
+        std::snprintf(line, sizeof line,
+                      "observability: condition %.3g, weak parameters %s (learned sets are not "
+                      "activated until they are determined)",
+                      m_obs.conditionNumber, policy::view(m_obs.weakParameters).data());
+        m_log.info(line);
         m_weakLogged = true;
-    } else if (m_obs.weakCount == 0) {
+    } else if (m_obs.weakCount == 0 && m_weakLogged) {
+        char line[120];
+        std::snprintf(line, sizeof line,
+                      "observability: condition %.3g, every parameter determined",
+                      m_obs.conditionNumber);
+        m_log.info(line);
         m_weakLogged = false;
     }
 }

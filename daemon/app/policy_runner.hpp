@@ -36,6 +36,11 @@ policy::PolicyConfig toPolicyConfig(const Config& cfg);
 /// has one, B_C = g∘(B_M + b) as M = diag(g), o = −b; else the identity.
 calib::CalibrationParams scenarioFactorySet(const sim::Scenario& sc);
 
+/// The observability the gate sees: lib/calib's report with its weak directions re-judged by the
+/// policy's limit (eigenvalue below λ_max / maxConditionNumber, or σ above weakSigma_nT).
+calib::Observability gateObservability(const calib::Observability& o, double maxConditionNumber,
+                                       double weakSigma_nT);
+
 /// idl Command -> policy Command (ParamSet -> CalibrationParams; hk terms with HK_CHANNEL_NONE
 /// are skipped). Enumerators are cast unchecked: the policy rejects unknown values.
 policy::Command fromIdl(const magcal_Command& c);
@@ -137,7 +142,8 @@ public:
     /// Control path: execute the queued events (persist, publish, log).
     void drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, double mono_s);
 
-    /// Control path (status tick): observability of the learned set for the gate.
+    /// Control path (called from every control slice and the status tick): observability of
+    /// what the estimators learned, for the gate; recomputed every 200 trained samples.
     void statusTick();
 
     /// Fill the policy fields of magcal/status: mode, active/candidate version, compare state
@@ -159,6 +165,7 @@ private:
     calib::RlsEstimator m_rls;  ///< observability of what the estimators learn from
     double m_sumRef_nT{0.0};
     std::uint64_t m_nRef{0};
+    std::uint64_t m_nRefAtObs{0};  ///< m_nRef at the last observability report
     double m_lastT{0.0};
     // latest sun vector
     bool m_sunValid{false};
