@@ -480,4 +480,37 @@ TEST(Magcald, DiskFullIsReportedRetriedAndPersistedWhenSpaceReturns) {
     EXPECT_NE(f.err.find("<6>magcald stopped"), std::string::npos) << f.err;
 }
 
+TEST(Magcald, Rm3100DriverFailsAtStartNamingTheDeviceAndTheKey) {
+    const auto dir = tempDir("rm3100");
+    if (fs::exists("/dev/spidev9.9") || fs::exists("/dev/gpiochip77")) {
+        GTEST_SKIP() << "this machine has /dev/spidev9.9 or /dev/gpiochip77";
+    }
+    // 1. No spidev node.
+    std::ofstream(dir / "a.toml") << "[sensor]\ndriver = \"rm3100\"\nspi_device = "
+                                     "\"/dev/spidev9.9\"\n";
+    const auto a = runMagcald({"--config", (dir / "a.toml").string(), "--duration", "1"});
+    EXPECT_EQ(a.status, 1) << a.err;
+    EXPECT_NE(a.err.find("sensor.spi_device = \"/dev/spidev9.9\""), std::string::npos) << a.err;
+    EXPECT_NE(a.err.find("No such file"), std::string::npos) << a.err;
+    // 2. The SPI node exists, the DRDY gpiochip does not: named before anything is opened.
+    std::ofstream(dir / "spidev") << "";
+    std::ofstream(dir / "b.toml") << "[sensor]\ndriver = \"rm3100\"\nspi_device = \""
+                                  << (dir / "spidev").string()
+                                  << "\"\ndrdy_chip = \"gpiochip77\"\n";
+    const auto b = runMagcald({"--config", (dir / "b.toml").string(), "--duration", "1"});
+    EXPECT_EQ(b.status, 1) << b.err;
+    EXPECT_NE(b.err.find("sensor.drdy_chip"), std::string::npos) << b.err;
+    EXPECT_NE(b.err.find("/dev/gpiochip77"), std::string::npos) << b.err;
+    // 3. A node that is not a spidev (a regular file; the chip given as a label is looked up by
+    //    libgpiod later): the SPI ioctl fails, named with its key.
+    std::ofstream(dir / "c.toml") << "[sensor]\ndriver = \"rm3100\"\nspi_device = \""
+                                  << (dir / "spidev").string()
+                                  << "\"\ndrdy_chip = \"no-such-label\"\n";
+    const auto c = runMagcald({"--config", (dir / "c.toml").string(), "--duration", "1"});
+    EXPECT_EQ(c.status, 1) << c.err;
+    EXPECT_NE(c.err.find("sensor.spi_device: open " + (dir / "spidev").string()), std::string::npos)
+        << c.err;
+    EXPECT_EQ(c.err.rfind("<3>", 0), 0U) << c.err;
+}
+
 }  // namespace
