@@ -83,4 +83,15 @@ SignalEvents SignalSet::wait(int timeoutMs) noexcept {
     return poll();
 }
 
+SignalEvents SignalSet::waitFor(double timeout_s) noexcept {
+    if (timeout_s > 0.0) {
+        pollfd p{m_fd, POLLIN, 0};
+        const auto whole = static_cast<long>(timeout_s);
+        timespec ts{whole, static_cast<long>((timeout_s - static_cast<double>(whole)) * 1e9)};
+        // The mask argument is null: the signals stay blocked; they are read from the signalfd.
+        (void)::ppoll(&p, 1, &ts, nullptr);
+    }
+    return poll();
+}
+
 }  // namespace magcal::daemon

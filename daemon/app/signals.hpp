@@ -44,6 +44,9 @@ public:
     SignalEvents poll() noexcept;
     /// Wait up to `timeoutMs` (-1: forever) for a signal, then read them all.
     SignalEvents wait(int timeoutMs) noexcept;
+    /// Wait up to `timeout_s` (ppoll, nanosecond resolution, so pacing does not round to
+    /// whole milliseconds) for a signal, then read them all. timeout_s <= 0 only polls.
+    SignalEvents waitFor(double timeout_s) noexcept;
 
     /// Sticky: a stop was requested at some point.
     bool stopRequested() const noexcept { return m_stop; }

@@ -45,6 +45,19 @@ TEST(SignalSet, WaitTimesOutWithoutASignal) {
     EXPECT_EQ(ev.count, 0U);
 }
 
+TEST(SignalSet, WaitForTakesFractionalSecondsAndReturnsOnASignal) {
+    auto set = SignalSet::create();
+    ASSERT_TRUE(set) << set.error().message;
+    SignalEvents ev = set->waitFor(0.0025);  // sub-millisecond resolution (ppoll)
+    EXPECT_FALSE(ev.stop || ev.reload);
+    ev = set->waitFor(0.0);  // only polls
+    EXPECT_FALSE(ev.stop || ev.reload);
+    ASSERT_EQ(::kill(::getpid(), SIGHUP), 0);
+    ev = set->waitFor(10.0);  // returns on the signal, long before the timeout
+    EXPECT_TRUE(ev.reload);
+    EXPECT_FALSE(set->stopRequested());
+}
+
 TEST(SignalSet, DestructionRestoresTheMaskAndSwallowsPendingSignals) {
     {
         auto set = SignalSet::create();
