@@ -524,6 +524,11 @@ int runMagcald(const RunOptions& opt) {
 
     const double wallStart = monotonic_s();
     double nextStatus = wallStart;
+    // Pacing origin: sample t is due at paceStart + (t − t0)/speed. With sim.epoch = "now" it is
+    // anchored to the wall clock, so at speed 1 a sample's time is the wall-clock instant of its
+    // emulated DRDY edge (what the latency benchmark compares a subscriber's clock with).
+    const double paceStart =
+        cfg.sim.epoch == "now" ? monotonic_s() - (wallclock_s() - t0) : wallStart;
     double nextCheckpoint = wallStart + cfg.state.checkpoint_s;
     double nextRos = 0.0;
     double nextProgressOrbit = 1.0;
@@ -626,14 +631,13 @@ int runMagcald(const RunOptions& opt) {
                 break;
             }
             // Pace to the requested acceleration.
-            const double due = wallStart + (in.t_unix_s - t0) / cfg.sim.speed;
+            const double due = paceStart + (in.t_unix_s - t0) / cfg.sim.speed;
             double wait = due - monotonic_s();
             if (opt.duration_s) {
                 wait = std::min(wait, wallStart + *opt.duration_s - monotonic_s());
             }
-            if (wait > 0.0005) {
-                const SignalEvents ev =
-                    signals->wait(std::min(200, static_cast<int>(wait * 1000.0) + 1));
+            if (wait > 50e-6) {  // shorter waits cost more than the timer slack they would save
+                const SignalEvents ev = signals->waitFor(std::min(0.2, wait));
                 pendingReload = pendingReload || ev.reload;
                 if (ev.stop) {
                     log.notice("stop requested by signal " + std::to_string(ev.lastSignal));
