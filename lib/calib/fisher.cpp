@@ -227,12 +227,18 @@ Result<void> validateObservations(std::span<const Observation> data, ModelSpec s
             }
         }
     }
-    std::vector<std::size_t> idx(data.size());
-    std::iota(idx.begin(), idx.end(), std::size_t{0});
     auto key = [&](std::size_t i) {
         const Observation& o = data[i];
         return std::array<double, 4>{o.t_unix_s, o.field_S_nT[0], o.field_S_nT[1], o.field_S_nT[2]};
     };
+    // Fast path: data in strictly increasing (time, field) order, the usual case, has no
+    // duplicate and needs no sort (the sort of 1M indices was ~3 % of a 1M-row replay).
+    bool increasing = true;
+    for (std::size_t j = 1; j < data.size() && increasing; ++j) {
+        increasing = key(j - 1) < key(j);
+    }
+    std::vector<std::size_t> idx(increasing ? 0 : data.size());
+    std::iota(idx.begin(), idx.end(), std::size_t{0});
     std::sort(idx.begin(), idx.end(), [&](std::size_t a, std::size_t b) {
         return key(a) < key(b) || (key(a) == key(b) && a < b);
     });

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <string>
 #include <vector>
@@ -289,6 +290,13 @@ Result<FitReport> fitSgd(const DataSplit& split, ModelSpec spec, const SgdConfig
     const std::span<const Observation> valSet = split.val.empty() ? split.train : split.val;
     CalibrationParams best = startSet;
     const double startLoss = sgdLoss(valSet, startSet);
+    std::vector<double> lossTrain, lossVal;
+    if (config.recordLoss) {
+        lossTrain.reserve(config.epochs + 1);
+        lossVal.reserve(config.epochs + 1);
+        lossTrain.push_back(sgdLoss(split.train, startSet));
+        lossVal.push_back(startLoss);
+    }
     double bestLoss = startLoss;
     std::uint32_t bestEpoch = 0;
     std::vector<std::size_t> idx(split.train.size());
@@ -321,10 +329,18 @@ Result<FitReport> fitSgd(const DataSplit& split, ModelSpec spec, const SgdConfig
         }
         const CalibrationParams cur = stream.params();
         if (!finiteParams(cur)) {
+            if (config.recordLoss) {
+                lossTrain.push_back(std::numeric_limits<double>::infinity());
+                lossVal.push_back(std::numeric_limits<double>::infinity());
+            }
             diverged = true;
             break;
         }
         const double loss = sgdLoss(valSet, cur);
+        if (config.recordLoss) {
+            lossTrain.push_back(sgdLoss(split.train, cur));
+            lossVal.push_back(loss);
+        }
         if (!std::isfinite(loss) || loss > 1e6 * std::max(startLoss, 1.0)) {
             diverged = true;
             break;
@@ -356,6 +372,8 @@ Result<FitReport> fitSgd(const DataSplit& split, ModelSpec spec, const SgdConfig
                   "%s%u epochs; best validation loss %.6g nT^2 at epoch %u (start %.6g)",
                   diverged ? "diverged after " : "", ran, bestLoss, bestEpoch, startLoss);
     rep.reason = buf;
+    rep.lossTrain = std::move(lossTrain);
+    rep.lossVal = std::move(lossVal);
     return rep;
 }
 

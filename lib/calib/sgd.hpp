@@ -107,6 +107,10 @@ struct SgdConfig {
     /// the paper). The averaged set competes for the checkpoint like any other.
     std::uint32_t averageEpochs{0};
     const char* name{"sgd"};
+    /// Record the loss of every epoch in FitReport::lossTrain / lossVal (epoch 0 = the start
+    /// set), for loss plots without re-running the epochs. Off by default: the training loss
+    /// costs one extra pass over the training set per epoch. Does not change the fit.
+    bool recordLoss{false};
 };
 
 /// The paper's Table 1 settings, in nT units.

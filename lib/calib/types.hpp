@@ -110,6 +110,10 @@ struct FitReport {
     int iterations{0};
     bool converged{false};
     std::string reason;  ///< why it stopped (always set)
+    /// SGD with SgdConfig::recordLoss only: the mean loss (sgdLoss, nT²) on the training and
+    /// validation set (the training set when there is none) after each epoch, index 0 = the
+    /// start set. A diverged run ends with the non-finite or exploding epoch. Empty otherwise.
+    std::vector<double> lossTrain, lossVal;
 };
 
 /// Outcome of one streaming update (hot path: an enum, no message).

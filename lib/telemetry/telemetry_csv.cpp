@@ -271,6 +271,7 @@ struct CsvReader::Impl {
     double lastT{0.0};
     bool haveLast{false};
     std::uint64_t line{0};
+    std::uint64_t bytes{0};  // bytes of the lines returned so far (with their '\n')
     std::uint64_t skipped{0};
     std::vector<std::string> messages;
 
@@ -300,6 +301,7 @@ struct CsvReader::Impl {
             if (nl != nullptr) {
                 out = std::string_view(b, static_cast<std::size_t>(nl - b));
                 begin += out.size() + 1;
+                bytes += out.size() + 1;
                 newline = true;
                 ++line;
                 return 1;
@@ -308,6 +310,7 @@ struct CsvReader::Impl {
                 if (begin < end) {
                     out = std::string_view(b, end - begin);
                     begin = end;
+                    bytes += out.size();
                     newline = false;
                     ++line;
                     return 1;
@@ -682,6 +685,10 @@ std::uint64_t CsvReader::skippedRows() const noexcept {
 const std::vector<std::string>& CsvReader::skippedMessages() const noexcept {
     return m_impl->messages;
 }
+std::uint64_t CsvReader::bytesRead() const noexcept {
+    return m_impl->bytes;
+}
+
 std::uint64_t CsvReader::linesRead() const noexcept {
     return m_impl->line;
 }

@@ -123,6 +123,9 @@ public:
     const std::vector<std::string>& skippedMessages() const noexcept;
     /// Lines consumed so far (including the header).
     std::uint64_t linesRead() const noexcept;
+    /// Bytes of the lines consumed so far (including the header and the line ends): with the
+    /// file size, the fraction done (progress and ETA).
+    std::uint64_t bytesRead() const noexcept;
 
 private:
     struct Impl;

@@ -23,6 +23,8 @@ struct ReplayFlags {
     bool noPayloadFilter{false};
     bool noProgress{false};
     bool whiteSigma{false};
+    bool noResidualScreen{false};
+    std::string truth;
 };
 
 void setupReplay(CLI::App& sub, ExitCode& exitCode) {
@@ -63,6 +65,12 @@ void setupReplay(CLI::App& sub, ExitCode& exitCode) {
     sub.add_option("--seed", o.seed, "seed of the SGD shuffling")->default_val(1);
     sub.add_flag("--white-sigma", f->whiteSigma,
                  "report the white-noise 1 sigma (no inflation for correlated residuals)");
+    sub.add_flag("--no-residual-screen", f->noResidualScreen,
+                 "skip the second screening pass (k robust sigmas of the residuals of a first "
+                 "NLLS fit)");
+    sub.add_option("--truth", f->truth,
+                   "truth JSON of magcal simulate: also report the empirical floor from the "
+                   "simulated field (default: STEM.truth.json next to FILE, if present)");
     sub.add_flag("--no-progress", f->noProgress, "no progress on stderr even on a terminal");
     sub.callback([f, &exitCode] {
         replay::ReplayOptions opts = f->opts;
@@ -71,6 +79,8 @@ void setupReplay(CLI::App& sub, ExitCode& exitCode) {
         opts.plots = f->plots;
         opts.payloadFilter = !f->noPayloadFilter;
         opts.correlatedSigma = !f->whiteSigma;
+        opts.residualScreen = !f->noResidualScreen;
+        opts.truth = f->truth;
         opts.modelDirs.assign(f->modelDirs.begin(), f->modelDirs.end());
         opts.hk.clear();
         std::size_t start = 0;

@@ -12,6 +12,8 @@
 #include <string_view>
 #include <thread>
 
+#include <sys/mman.h>
+
 #include <Eigen/LU>
 
 #include "calib/calib.hpp"
@@ -312,41 +314,6 @@ std::uint64_t nameHash(std::string_view s) {
     return h;
 }
 
-/// Re-runs the paper's epoch loop with calib::SgdStream to record the loss per epoch (fitSgd
-/// keeps only the checkpoint). Same start, shuffling and seed as the fit; used for the plot.
-void traceSgd(const calib::DataSplit& split, calib::ModelSpec spec, const calib::SgdConfig& cfg,
-              std::uint64_t seed, const calib::CalibrationParams* start, SetResult& out) {
-    calib::CalibrationParams startSet;
-    if (cfg.start == calib::SgdStart::WARM && start != nullptr) {
-        startSet = calib::project(*start, spec);
-    }
-    startSet.hkCount = spec.hkCount;
-    calib::SgdStream stream(spec, cfg.stream, startSet);
-    std::mt19937_64 rng(seed);
-    std::vector<std::size_t> idx(split.train.size());
-    std::iota(idx.begin(), idx.end(), std::size_t{0});
-    out.lossTrain.push_back(calib::sgdLoss(split.train, startSet));
-    out.lossVal.push_back(calib::sgdLoss(split.val, startSet));
-    for (std::uint32_t epoch = 1; epoch <= cfg.epochs; ++epoch) {
-        const double f = 1.0 / (1.0 + cfg.lrDecay * static_cast<double>(epoch - 1));
-        stream.setLearningRates(cfg.stream.gainLearningRate * f, cfg.stream.biasLearningRate * f,
-                                cfg.stream.hkLearningRate * f);
-        if (cfg.shuffle) {
-            std::shuffle(idx.begin(), idx.end(), rng);
-        }
-        for (std::size_t i : idx) {
-            stream.update(split.train[i]);
-        }
-        stream.flush();
-        const auto p = stream.params();
-        out.lossTrain.push_back(calib::sgdLoss(split.train, p));
-        out.lossVal.push_back(calib::sgdLoss(split.val, p));
-        if (!std::isfinite(out.lossTrain.back())) {
-            break;
-        }
-    }
-}
-
 /// The integrated autocorrelation time τ = 1 + 2 Σ ρ_k of the training residuals (in time
 /// order), summed until ρ falls below 0.05 (at most 2000 lags). The reference error along an
 /// orbit is correlated (external fields, model error), so N samples carry only N/τ independent
@@ -393,7 +360,138 @@ bool isDiagonal(const Eigen::Matrix3d& m) {
            m(2, 1) == 0.0;
 }
 
+/// Asks for transparent huge pages on the reserved (still untouched) storage of a large vector:
+/// first touches then fault 2 MB instead of 4 kB at a time. Page faults were ~10 % of a 1M-row
+/// replay. Advice only: a failure (or THP off) changes nothing.
+template <class T>
+void adviseHugePages(std::vector<T>& v) {
+    constexpr std::uintptr_t HUGE_PAGE = 2U << 20;
+    const auto begin = reinterpret_cast<std::uintptr_t>(v.data());
+    const std::uintptr_t end = begin + v.capacity() * sizeof(T);
+    const std::uintptr_t a = (begin + HUGE_PAGE - 1) & ~(HUGE_PAGE - 1);
+    if (end > a + HUGE_PAGE) {
+        ::madvise(reinterpret_cast<void*>(a), (end - a) & ~(HUGE_PAGE - 1), MADV_HUGEPAGE);
+    }
+}
+
+/// Decimal years for a run of times, recomputing the year's bounds only when a time leaves
+/// them: the same arithmetic as time::decimalYear (y + (t - start) / (end - start)), without
+/// the civil-calendar conversion per row.
+class YearCache {
+public:
+    bool at(double t_unix_s, double& year) noexcept {
+        if (!(t_unix_s >= m_start && t_unix_s < m_end)) {
+            auto y = time::decimalYear(t_unix_s);
+            if (!y) {
+                return false;
+            }
+            const double yInt = std::floor(*y);
+            auto a = time::fromDecimalYear(yInt);
+            auto b = time::fromDecimalYear(yInt + 1.0);
+            if (!a || !b) {
+                year = *y;
+                return true;
+            }
+            m_year = yInt;
+            m_start = *a;
+            m_end = *b;
+        }
+        year = m_year + (t_unix_s - m_start) / (m_end - m_start);
+        return true;
+    }
+
+private:
+    double m_year{0.0};
+    double m_start{1.0};
+    double m_end{0.0};  // empty range: the first call fills it
+};
+
+/// Removes from train, val and test (and their row indices) the samples whose residual
+/// r = |B_C| - |B_ref| with `fitted` is more than k robust sigmas from the median of all of
+/// them; the robust sigma is 1.4826 MAD, floored (as calib::robustOutliers does) at the
+/// sample's own sqrt(σ_ref² + σ_s²), so the real heavy tails of the reference error (auroral
+/// and ring-current fields, hundreds of nT) are kept and only spikes go. Marks the rows
+/// RESIDUAL_OUTLIER_REASON. @return how many were removed
+std::uint64_t residualScreen(ReplayResult& res, const calib::CalibrationParams& fitted, double k,
+                             double minSigma_nT) {
+    const std::size_t nTrain = res.train.size();
+    const std::size_t nVal = res.val.size();
+    std::vector<double> r;
+    r.reserve(nTrain + nVal + res.test.size());
+    for (const auto* set : {&res.train, &res.val, &res.test}) {
+        for (const auto& o : *set) {
+            r.push_back(calib::apply(fitted, o).norm() - o.refMagnitude_nT);
+        }
+    }
+    if (r.size() < 8) {
+        return 0;
+    }
+    std::vector<double> tmp = r;
+    auto median = [](std::vector<double>& v) {
+        const auto m = static_cast<std::ptrdiff_t>(v.size() / 2);
+        std::nth_element(v.begin(), v.begin() + m, v.end());
+        return v[static_cast<std::size_t>(m)];
+    };
+    const double med = median(tmp);
+    for (std::size_t i = 0; i < r.size(); ++i) {
+        tmp[i] = std::abs(r[i] - med);
+    }
+    const double sigmaHat = 1.4826 * median(tmp);
+    res.residualLimit_nT = k * std::max(sigmaHat, minSigma_nT);
+    std::uint64_t removed = 0;
+    std::size_t at = 0;  // index into r
+    auto sweep = [&](std::vector<calib::Observation>& obs, std::vector<std::size_t>& rows,
+                     std::size_t rowOffset) {
+        std::size_t w = 0;
+        for (std::size_t i = 0; i < obs.size(); ++i, ++at) {
+            const calib::Observation& o = obs[i];
+            const double floor =
+                std::sqrt(o.refSigma_nT * o.refSigma_nT + o.sensorSigma_nT * o.sensorSigma_nT);
+            const double limit = k * std::max(sigmaHat, std::max(floor, minSigma_nT));
+            const bool out = !std::isfinite(r[at]) || std::abs(r[at] - med) > limit;
+            if (out) {
+                res.data[rows[rowOffset + i]].reason = RESIDUAL_OUTLIER_REASON;
+                ++removed;
+                continue;
+            }
+            obs[w] = obs[i];
+            rows[rowOffset + w] = rows[rowOffset + i];
+            ++w;
+        }
+        return w;
+    };
+    // trainValRows holds the train rows, then the val rows.
+    const std::size_t keptTrain = sweep(res.train, res.trainValRows, 0);
+    const std::size_t keptVal = sweep(res.val, res.trainValRows, nTrain);
+    std::copy(res.trainValRows.begin() + static_cast<std::ptrdiff_t>(nTrain),
+              res.trainValRows.begin() + static_cast<std::ptrdiff_t>(nTrain + keptVal),
+              res.trainValRows.begin() + static_cast<std::ptrdiff_t>(keptTrain));
+    res.train.resize(keptTrain);
+    res.val.resize(keptVal);
+    res.trainValRows.resize(keptTrain + keptVal);
+    const std::size_t keptTest = sweep(res.test, res.testRows, 0);
+    res.test.resize(keptTest);
+    res.testRows.resize(keptTest);
+    return removed;
+}
+
 }  // namespace
+
+calib::Observation makeObservation(const ReplayResult& r, std::size_t row, double sensorSigma_nT) {
+    const Row& d = r.data[row];
+    calib::Observation o{};
+    o.field_S_nT = d.mag_nT;
+    o.refMagnitude_nT = d.ref_nT;
+    o.refSigma_nT = d.refSigma_nT;
+    o.sensorSigma_nT = sensorSigma_nT;
+    o.t_unix_s = d.t_unix_s;
+    const std::size_t nHk = r.hkNames.size();
+    for (std::size_t k = 0; k < nHk; ++k) {
+        o.hk[k] = r.hkValues[row * nHk + k];
+    }
+    o.hkCount = static_cast<std::uint8_t>(nHk);
+    return o;
+}
 
 Result<void> checkOptions(const ReplayOptions& opts) {
     if (auto u = telemetry::parseMagUnit(opts.magUnit); !u) {
@@ -492,8 +590,10 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
         return tl::unexpected(models.error());
     }
 
-    // ---- read
-    auto t0 = Clock::now();
+    // ---- read, uncalibrate, reference and screen in ONE streaming pass over blocks of rows.
+    // Per row only a compact Row (64 bytes) is kept; positions live in a block buffer. The
+    // reference of a block runs on nThreads contiguous parts (one FrameTransformer per thread,
+    // kept across blocks), then the block is screened in time order on this thread.
     telemetry::ReaderOptions ropts;
     ropts.magUnit = *unit;
     ropts.strict = opts.strict;
@@ -508,89 +608,62 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     }
     res.hkNames = opts.hk;
     const auto nHk = static_cast<std::uint8_t>(hkSources->size());
-    std::vector<std::array<double, 3>> pos;
-    telemetry::Sample s;
-    const Eigen::Matrix3d existingInverse =
-        existing ? Eigen::Matrix3d(existing->matrix.inverse()) : Eigen::Matrix3d::Identity();
-    for (;;) {
-        auto got = reader->next(s);
-        if (!got) {
-            return tl::unexpected(got.error());
-        }
-        if (!*got) {
-            break;
-        }
-        Row row;
-        row.t_unix_s = s.t_unix_s;
-        row.line = s.line;
-        if (existing) {
-            // The downlink is B_C = M(B_M - o): B_M = M^-1 B_C + o.
-            const Eigen::Vector3d bc(s.mag_nT[0], s.mag_nT[1], s.mag_nT[2]);
-            const Eigen::Vector3d bm = existingInverse * bc + existing->offset_nT;
-            row.mag_nT = {bm.x(), bm.y(), bm.z()};
-        } else {
-            row.mag_nT = s.mag_nT;
-        }
-        row.payloadCurrent_A = std::isnan(s.payloadCurrent_A) ? 0.0 : s.payloadCurrent_A;
-        row.eclipse = s.eclipse;
-        for (std::size_t k = 0; k < hkSources->size(); ++k) {
-            const auto& src = (*hkSources)[k];
-            switch (src.kind) {
-                case HkSource::Kind::PAYLOAD:
-                    row.hk[k] = s.payloadCurrent_A;
-                    break;
-                case HkSource::Kind::TEMP:
-                    row.hk[k] = s.temp_C;
-                    break;
-                case HkSource::Kind::ECLIPSE:
-                    row.hk[k] = s.eclipse < 0 ? std::nan("") : static_cast<double>(s.eclipse);
-                    break;
-                case HkSource::Kind::HK:
-                    row.hk[k] = s.hk[src.index];
-                    break;
-            }
-        }
-        res.data.push_back(row);
-        pos.push_back(s.pos);
-        if (progress && (res.data.size() & 0xFFFF) == 0) {
-            progress("read", res.data.size(), 0);
-        }
-    }
-    res.rows = res.data.size();
-    res.skippedRows = reader->skippedRows();
-    res.skippedMessages = reader->skippedMessages();
-    res.readSeconds = secondsSince(t0);
-    if (res.data.empty()) {
-        return fail(ErrorCode::INVALID_ARGUMENT, file + ": no data rows");
-    }
-
-    // ---- reference, on nThreads contiguous chunks (one FrameTransformer per thread)
-    t0 = Clock::now();
     const geo::PositionFrame frame = toGeoFrame(cols.frame);
     const auto& modelList = models->models();
     for (const auto& m : modelList) {
         res.modelNames.push_back(m.info().name);
     }
-    std::vector<double> lat(res.data.size(), 0.0);
-    std::atomic<std::uint64_t> refDone{0};
-    auto refWork = [&](std::size_t begin, std::size_t end, bool reporter) {
-        geo::FrameTransformer ft;
+    std::error_code sizeErr;
+    const auto fileBytes = std::filesystem::file_size(opts.file, sizeErr);
+    // Reserve from the file size (a row has at least ~40 bytes in practice): reserved pages
+    // that are never touched cost nothing, while a vector that grows by doubling copies and
+    // page-faults its memory twice over (that was ~20 % of the time on 1M rows).
+    const std::size_t guessRows = sizeErr ? 0 : static_cast<std::size_t>(fileBytes / 40 + 16);
+    res.data.reserve(guessRows);
+    adviseHugePages(res.data);
+    res.hkValues.reserve(guessRows * nHk);
+    std::vector<double> lat;  // geodetic latitude per row (the orbit split)
+    lat.reserve(guessRows);
+    adviseHugePages(lat);
+    std::vector<std::size_t> acceptedRow;
+    acceptedRow.reserve(guessRows);
+    adviseHugePages(acceptedRow);
+
+    const Eigen::Matrix3d existingInverse =
+        existing ? Eigen::Matrix3d(existing->matrix.inverse()) : Eigen::Matrix3d::Identity();
+    calib::ScreeningConfig scfg;
+    scfg.rejectPayloadCurrent = opts.payloadFilter;
+    scfg.outlierK = opts.outlierK;
+    calib::Screening screen(scfg);
+    const calib::CalibrationParams screenSet = existing ? *existing : calib::CalibrationParams{};
+    std::vector<geo::FrameTransformer> transformers(nThreads);
+    constexpr std::size_t BLOCK = 8192;
+    std::vector<std::array<double, 3>> pos(BLOCK);
+    std::vector<double> payload(BLOCK);
+    telemetry::Sample s;
+    double sumRefVar = 0.0;
+    double readS = 0.0, refS = 0.0;
+
+    // |B_ref| of rows [first + b, first + e) of the block, with transformer `w`.
+    auto refWork = [&](unsigned w, std::size_t first, std::size_t b, std::size_t e) {
+        geo::FrameTransformer& ft = transformers[w];
         field::FieldSample fs;
-        for (std::size_t i = begin; i < end; ++i) {
-            Row& row = res.data[i];
-            const Eigen::Vector3d p(pos[i][0], pos[i][1], pos[i][2]);
+        YearCache years;
+        for (std::size_t k = b; k < e; ++k) {
+            Row& row = res.data[first + k];
+            const Eigen::Vector3d p(pos[k][0], pos[k][1], pos[k][2]);
             auto g = ft.toGeodetic(frame, row.t_unix_s, p);
             if (!g) {
                 row.reason = static_cast<std::uint8_t>(reasonOf(g.error()));
                 continue;
             }
-            lat[i] = g->lat_deg;
-            auto year = time::decimalYear(row.t_unix_s);
-            if (!year) {
+            lat[first + k] = g->lat_deg;
+            double year = 0.0;
+            if (!years.at(row.t_unix_s, year)) {
                 row.reason = static_cast<std::uint8_t>(calib::RejectReason::TIME_OUTSIDE_MODEL);
                 continue;
             }
-            const field::FieldStatus st = models->at(field::FieldQuery{*year, *g}, fs);
+            const field::FieldStatus st = models->at(field::FieldQuery{year, *g}, fs);
             if (st != field::FieldStatus::OK) {
                 row.reason = static_cast<std::uint8_t>(reasonOf(st));
                 continue;
@@ -602,71 +675,126 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                     row.model = static_cast<std::uint8_t>(m);
                 }
             }
-            if (reporter && progress && ((i - begin) & 0x3FFF) == 0) {
-                progress("reference", (i - begin) * nThreads, res.data.size());
+        }
+    };
+
+    for (bool eof = false; !eof;) {
+        auto tb = Clock::now();
+        const std::size_t first = res.data.size();
+        std::size_t k = 0;
+        for (; k < BLOCK; ++k) {
+            auto got = reader->next(s);
+            if (!got) {
+                return tl::unexpected(got.error());
+            }
+            if (!*got) {
+                eof = true;
+                break;
+            }
+            Row& row = res.data.emplace_back();
+            row.t_unix_s = s.t_unix_s;
+            row.line = s.line;
+            if (existing) {
+                // The downlink is B_C = M(B_M - o): B_M = M^-1 B_C + o.
+                const Eigen::Vector3d bc(s.mag_nT[0], s.mag_nT[1], s.mag_nT[2]);
+                const Eigen::Vector3d bm = existingInverse * bc + existing->offset_nT;
+                row.mag_nT = {bm.x(), bm.y(), bm.z()};
+            } else {
+                row.mag_nT = s.mag_nT;
+            }
+            payload[k] = std::isnan(s.payloadCurrent_A) ? 0.0 : s.payloadCurrent_A;
+            pos[k] = s.pos;
+            lat.push_back(0.0);
+            for (std::size_t h = 0; h < hkSources->size(); ++h) {
+                const auto& src = (*hkSources)[h];
+                double v = 0.0;
+                switch (src.kind) {
+                    case HkSource::Kind::PAYLOAD:
+                        v = s.payloadCurrent_A;
+                        break;
+                    case HkSource::Kind::TEMP:
+                        v = s.temp_C;
+                        break;
+                    case HkSource::Kind::ECLIPSE:
+                        v = s.eclipse < 0 ? std::nan("") : static_cast<double>(s.eclipse);
+                        break;
+                    case HkSource::Kind::HK:
+                        v = s.hk[src.index];
+                        break;
+                }
+                res.hkValues.push_back(v);
             }
         }
-        refDone += end - begin;
-    };
-    {
-        const std::size_t n = res.data.size();
-        const unsigned parts = n < 4096 ? 1U : nThreads;
-        std::vector<std::thread> pool;
-        for (unsigned k = 1; k < parts; ++k) {
-            pool.emplace_back(refWork, n * k / parts, n * (k + 1) / parts, false);
+        auto tr = Clock::now();
+        readS += std::chrono::duration<double>(tr - tb).count();
+        if (k == 0) {
+            break;
         }
-        refWork(0, n / parts, true);
-        for (auto& th : pool) {
-            th.join();
+        const unsigned parts = k < 1024 ? 1U : nThreads;
+        if (parts == 1) {
+            refWork(0, first, 0, k);
+        } else {
+            std::vector<std::thread> pool;
+            pool.reserve(parts - 1);
+            for (unsigned w = 1; w < parts; ++w) {
+                pool.emplace_back(refWork, w, first, k * w / parts, k * (w + 1) / parts);
+            }
+            refWork(0, first, 0, k / parts);
+            for (auto& th : pool) {
+                th.join();
+            }
         }
-    }
-    res.referenceSeconds = secondsSince(t0);
-    pos.clear();
-    pos.shrink_to_fit();
-
-    // ---- screen (sequential: the robust scale is a running estimate in time order)
-    calib::ScreeningConfig scfg;
-    scfg.rejectPayloadCurrent = opts.payloadFilter;
-    scfg.outlierK = opts.outlierK;
-    calib::Screening screen(scfg);
-    const calib::CalibrationParams screenSet = existing ? *existing : calib::CalibrationParams{};
-    std::vector<calib::Observation> accepted;
-    std::vector<std::size_t> acceptedRow;
-    accepted.reserve(res.data.size());
-    double sumRefVar = 0.0;
-    for (std::size_t i = 0; i < res.data.size(); ++i) {
-        Row& row = res.data[i];
-        calib::Observation obs{};
-        obs.field_S_nT = row.mag_nT;
-        obs.refMagnitude_nT = row.ref_nT;
-        obs.refSigma_nT = row.refSigma_nT;
-        obs.sensorSigma_nT = opts.sensorSigma_nT;
-        obs.t_unix_s = row.t_unix_s;
-        obs.hk = row.hk;
-        obs.hkCount = nHk;
-        if (row.reason != 0) {
+        auto tf = Clock::now();
+        refS += std::chrono::duration<double>(tf - tr).count();
+        // screen in time order (the robust scale is a running estimate)
+        for (std::size_t j = 0; j < k; ++j) {
+            const std::size_t i = first + j;
+            Row& row = res.data[i];
+            if (row.reason != 0) {
+                ++res.rejects[row.reason];
+                continue;
+            }
+            calib::ScreenInput in{};
+            in.obs = makeObservation(res, i, opts.sensorSigma_nT);
+            in.payloadCurrent_A = payload[j];
+            const calib::RejectReason why = screen.check(in, screenSet);
+            row.reason = static_cast<std::uint8_t>(why);
             ++res.rejects[row.reason];
-            continue;
+            if (why == calib::RejectReason::ACCEPTED) {
+                acceptedRow.push_back(i);
+                sumRefVar += row.refSigma_nT * row.refSigma_nT;
+            }
         }
-        calib::ScreenInput in{};
-        in.obs = obs;
-        in.payloadCurrent_A = row.payloadCurrent_A;
-        const calib::RejectReason why = screen.check(in, screenSet);
-        row.reason = static_cast<std::uint8_t>(why);
-        ++res.rejects[row.reason];
-        if (why == calib::RejectReason::ACCEPTED) {
-            accepted.push_back(obs);
-            acceptedRow.push_back(i);
-            sumRefVar += row.refSigma_nT * row.refSigma_nT;
+        readS += secondsSince(tf);
+        if (progress) {
+            const std::uint64_t done = reader->bytesRead();
+            const auto total = sizeErr ? 0 : static_cast<std::uint64_t>(fileBytes);
+            progress("read+reference", res.data.size(),
+                     done > 0 && total >= done
+                         ? static_cast<std::uint64_t>(static_cast<double>(res.data.size()) *
+                                                      static_cast<double>(total) /
+                                                      static_cast<double>(done))
+                         : 0);
         }
     }
-    res.accepted = accepted.size();
+    res.rows = res.data.size();
+    res.skippedRows = reader->skippedRows();
+    res.skippedMessages = reader->skippedMessages();
+    res.readSeconds = readS;
+    res.referenceSeconds = refS;
+    if (res.data.empty()) {
+        return fail(ErrorCode::INVALID_ARGUMENT, file + ": no data rows");
+    }
+    pos = {};
+    payload = {};
+
+    res.accepted = acceptedRow.size();
     res.sensorSigma_nT = opts.sensorSigma_nT;
     res.refSigmaRms_nT =
-        accepted.empty() ? 0.0 : std::sqrt(sumRefVar / static_cast<double>(accepted.size()));
+        acceptedRow.empty() ? 0.0 : std::sqrt(sumRefVar / static_cast<double>(acceptedRow.size()));
     res.floor_nT = std::sqrt(res.sensorSigma_nT * res.sensorSigma_nT +
                              res.refSigmaRms_nT * res.refSigmaRms_nT);
-    if (accepted.empty()) {
+    if (acceptedRow.empty()) {
         return fail(ErrorCode::INVALID_ARGUMENT,
                     file +
                         ": no sample passed screening (see the reject counts; is the data "
@@ -674,8 +802,8 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     }
 
     // ---- split: 0 train, 1 val, 2 test
-    std::vector<std::uint8_t> part(accepted.size(), 0);
-    const std::size_t n = accepted.size();
+    const std::size_t n = acceptedRow.size();
+    std::vector<std::uint8_t> part(n, 0);
     auto randomAssign = [&](const std::vector<std::size_t>& members, double fa, double fb,
                             std::uint64_t seed, bool withTest) {
         std::vector<std::size_t> order = members;
@@ -702,7 +830,7 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             res.splitKind = "date";
             std::vector<std::size_t> before;
             for (std::size_t k = 0; k < n; ++k) {
-                if (accepted[k].t_unix_s < split->date_unix_s) {
+                if (res.data[acceptedRow[k]].t_unix_s < split->date_unix_s) {
                     before.push_back(k);
                 } else {
                     part[k] = 2;
@@ -742,21 +870,37 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             break;
         }
     }
+    {
+        std::array<std::size_t, 4> count{};
+        for (std::uint8_t p : part) {
+            ++count[p];
+        }
+        res.train.reserve(count[0]);
+        res.val.reserve(count[1]);
+        res.test.reserve(count[2]);
+        adviseHugePages(res.train);
+        adviseHugePages(res.val);
+        adviseHugePages(res.test);
+        res.trainValRows.reserve(count[0] + count[1]);
+        res.testRows.reserve(count[2]);
+    }
     for (std::size_t k = 0; k < n; ++k) {
         if (part[k] == 0) {
-            res.train.push_back(accepted[k]);
+            res.train.push_back(makeObservation(res, acceptedRow[k], opts.sensorSigma_nT));
             res.trainValRows.push_back(acceptedRow[k]);
         }
     }
     for (std::size_t k = 0; k < n; ++k) {
         if (part[k] == 1) {
-            res.val.push_back(accepted[k]);
+            res.val.push_back(makeObservation(res, acceptedRow[k], opts.sensorSigma_nT));
             res.trainValRows.push_back(acceptedRow[k]);
         } else if (part[k] == 2) {
-            res.test.push_back(accepted[k]);
+            res.test.push_back(makeObservation(res, acceptedRow[k], opts.sensorSigma_nT));
             res.testRows.push_back(acceptedRow[k]);
         }
     }
+    part = {};
+    acceptedRow = {};
     const calib::ModelSpec spec{*kind, nHk};
     if (res.train.size() < static_cast<std::size_t>(calib::paramCount(spec)) + 1) {
         return fail(ErrorCode::INVALID_ARGUMENT,
@@ -766,6 +910,37 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     }
     if (res.test.empty()) {
         res.warnings.push_back("the test split is empty: Table 2 uses no data");
+    }
+
+    // ---- second screening pass with a fitted set (ROBUST_OUTLIER above uses the existing set,
+    // which is kilo-nT off on raw data, so its running scale is wide and spikes of a few µT
+    // pass). Fit NLLS on the training split, then reject |r - median r| > k * 1.4826 MAD of the
+    // residuals r = |B_C| - |B_ref| over every accepted sample (the scale floored at the
+    // sample's sqrt(σ_ref² + σ_s²)), then every method fits the cleaned split.
+    if (opts.residualScreen && opts.outlierK > 0.0) {
+        // A strided subsample of at most 100k training samples: enough to place the residuals
+        // (a spike is tens of sigmas out), at a fraction of a full fit's cost on 1M rows.
+        const std::size_t stride = std::max<std::size_t>(1, res.train.size() / 100000);
+        std::vector<calib::Observation> sub;
+        sub.reserve(res.train.size() / stride + 1);
+        for (std::size_t i = 0; i < res.train.size(); i += stride) {
+            sub.push_back(res.train[i]);
+        }
+        auto first = calib::fitNlls(calib::DataSplit{sub, {}, {}}, spec);
+        if (!first) {
+            res.warnings.push_back("residual screen skipped: the first NLLS fit failed: " +
+                                   first.error().message);
+        } else {
+            const auto removed =
+                residualScreen(res, first->params, opts.outlierK, opts.sensorSigma_nT);
+            res.residualOutliers = removed;
+            res.accepted -= removed;
+            if (res.train.size() < static_cast<std::size_t>(calib::paramCount(spec)) + 1) {
+                return fail(ErrorCode::INVALID_ARGUMENT, file + ": the residual screen leaves " +
+                                                             std::to_string(res.train.size()) +
+                                                             " training samples");
+            }
+        }
     }
 
     // ---- the compared sets
@@ -788,7 +963,7 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     }
 
     // ---- fits, spread over nThreads workers (each method has its own seeded generator)
-    t0 = Clock::now();
+    const auto t0 = Clock::now();
     std::vector<std::string> fitMethods;
     for (const auto& m : *methods) {
         if (m != "default") {
@@ -817,23 +992,24 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             const std::uint64_t seed = opts.seed ^ nameHash(m);
             std::mt19937_64 rng(seed);
             Result<calib::FitReport> rep = fail(ErrorCode::INTERNAL, "not run");
-            std::optional<calib::SgdConfig> traceCfg;
-            const calib::CalibrationParams* traceStart = nullptr;
+            // The loss per epoch comes from the fit itself (SgdConfig::recordLoss), for the
+            // loss plot only: it costs one extra pass over the training set per epoch.
+            const bool record = !opts.plots.empty();
+            auto preset = [&](calib::SgdConfig c) {
+                c.recordLoss = record;
+                return c;
+            };
             if (m == "sgd-b25s0") {
-                traceCfg = calib::sgdPresetB25S0();
-                rep = calib::fitSgd(dsplit, spec, *traceCfg, rng);
+                rep = calib::fitSgd(dsplit, spec, preset(calib::sgdPresetB25S0()), rng);
             } else if (m == "sgd-b1sb") {
-                traceCfg = calib::sgdPresetB1SB();
-                traceStart = warm != nullptr ? warm : &identity;
-                rep = calib::fitSgd(dsplit, spec, *traceCfg, rng, traceStart);
+                rep = calib::fitSgd(dsplit, spec, preset(calib::sgdPresetB1SB()), rng,
+                                    warm != nullptr ? warm : &identity);
             } else if (m == "sgd-pre") {
-                traceCfg = calib::sgdPresetPre();
-                rep = calib::fitSgd(dsplit, spec, *traceCfg, rng);
+                rep = calib::fitSgd(dsplit, spec, preset(calib::sgdPresetPre()), rng);
             } else if (m == "sgd") {
-                auto g = calib::gridSearchSgd(dsplit, spec, calib::sgdPresetB25S0(),
+                auto g = calib::gridSearchSgd(dsplit, spec, preset(calib::sgdPresetB25S0()),
                                               calib::SgdGrid{}, rng);
                 if (g) {
-                    traceCfg = g->best;
                     rep = std::move(g->report);
                     rep->method = "sgd";
                     char buf[160];
@@ -863,10 +1039,9 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                 rep->sigma *= sr.sigmaInflation;
                 rep->covariance *= sr.sigmaInflation * sr.sigmaInflation;
             }
+            sr.lossTrain = rep->lossTrain;
+            sr.lossVal = rep->lossVal;
             sr.fit = std::move(*rep);
-            if (traceCfg && !opts.plots.empty()) {
-                traceSgd(dsplit, spec, *traceCfg, seed, traceStart, sr);
-            }
         }
     };
     {

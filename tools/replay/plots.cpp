@@ -179,10 +179,7 @@ Result<std::vector<fs::path>> writePlots(const ReplayResult& r, const fs::path& 
             if (row.t_unix_s - tStart > window_s) {
                 break;
             }
-            calib::Observation o{};
-            o.field_S_nT = row.mag_nT;
-            o.hk = row.hk;
-            o.hkCount = static_cast<std::uint8_t>(r.hkNames.size());
+            const calib::Observation o = makeObservation(r, i, r.sensorSigma_nT);
             char buf[64];
             std::snprintf(buf, sizeof buf, "%.6f %.2f", (row.t_unix_s - t0) / 3600.0,
                           row.ref_nT / 1000.0);

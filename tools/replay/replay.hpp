@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "calib/screening.hpp"
 #include "calib/types.hpp"
 #include "core/result.hpp"
 
@@ -42,26 +43,34 @@ struct ReplayOptions {
     double sensorSigma_nT{15.0};                     ///< --sensor-sigma (RM3100: 15 nT RMS)
     double refSigma_nT{-1.0};                        ///< --ref-sigma; < 0: the model's figure
     double outlierK{5.0};                            ///< --outlier-k (0 = off)
-    unsigned threads{2};                             ///< --threads (reference and fits)
-    std::uint64_t seed{1};                           ///< --seed (SGD shuffling)
-    bool progress{false};                            ///< progress on stderr (TTY only)
+    /// Second screening pass with a first NLLS fit (k = outlierK); false: --no-residual-screen.
+    bool residualScreen{true};
+    /// --truth FILE: the simulator's truth JSON (magcal simulate --truth); its per-sample
+    /// truth field gives the empirical floor. Empty: FILE's sibling STEM.truth.json if present.
+    std::filesystem::path truth;
+    unsigned threads{2};    ///< --threads (reference and fits)
+    std::uint64_t seed{1};  ///< --seed (SGD shuffling)
+    bool progress{false};   ///< progress on stderr (TTY only)
     /// Inflate each fit's 1 sigma by sqrt(tau), tau the autocorrelation time of its training
     /// residuals (correlated reference error); false (--white-sigma) keeps the library sigma.
     bool correlatedSigma{true};
 };
 
-/// A reference-evaluated telemetry row (what screening and the plots need).
+/// Row::reason of a sample removed by the second, fitted-set screening pass (a replay code
+/// after the calib::RejectReason values; reported as RESIDUAL_OUTLIER).
+inline constexpr std::uint8_t RESIDUAL_OUTLIER_REASON =
+    static_cast<std::uint8_t>(calib::REJECT_REASON_COUNT);
+
+/// A reference-evaluated telemetry row (what screening and the plots need). Kept compact
+/// (64 bytes): 1M rows are 64 MB; the --hk values are in ReplayResult::hkValues.
 struct Row {
     double t_unix_s{0.0};
     std::array<double, 3> mag_nT{};  ///< raw (after --uncalibrate) field, sensor frame [nT]
     double ref_nT{0.0};              ///< |B_ref| [nT]; 0 when the reference failed
     double refSigma_nT{0.0};         ///< σ of |B_ref| [nT]
-    double payloadCurrent_A{0.0};    ///< 0 when absent
-    int eclipse{-1};
-    std::array<double, calib::MAX_HK> hk{};  ///< --hk regressors, in --hk order
-    std::uint8_t reason{0};                  ///< calib::RejectReason
-    std::uint8_t model{0};                   ///< index into ReplayResult::modelNames
-    std::uint64_t line{0};                   ///< CSV line number
+    std::uint64_t line{0};           ///< CSV line number
+    std::uint8_t reason{0};          ///< calib::RejectReason, or RESIDUAL_OUTLIER_REASON
+    std::uint8_t model{0};           ///< index into ReplayResult::modelNames
 };
 
 /// One compared parameter set and its figures.
@@ -95,11 +104,15 @@ struct ReplayResult {
     std::vector<std::string> modelNames;  ///< reference models used, oldest first
     std::vector<std::uint64_t> rejects;   ///< count per calib::RejectReason
     std::string splitKind;
-    std::vector<Row> data;                             ///< every row, in time order
+    std::vector<Row> data;         ///< every row, in time order
+    std::vector<double> hkValues;  ///< --hk values, hkNames.size() per row, row-major
     std::vector<calib::Observation> train, val, test;  ///< accepted, each in time order
     std::vector<std::size_t> testRows;                 ///< index into data of each test observation
     std::vector<std::size_t> trainValRows;             ///< index into data of train then val
-    double floor_nT{0.0};
+    std::uint64_t residualOutliers{0};  ///< rows removed by the second (fitted-set) pass
+    double residualLimit_nT{
+        0.0};  ///< k·1.4826·MAD of that pass [nT] (a sample's own k·σ_r may be wider)
+    double floor_nT{0.0};  ///< nominal floor sqrt(σ_s² + σ_ref²), σ_ref the model's figure
     double sensorSigma_nT{0.0};
     double refSigmaRms_nT{0.0};
     std::vector<std::string> hkNames;
@@ -109,6 +122,9 @@ struct ReplayResult {
     std::vector<std::string> warnings;  ///< observability and data warnings
     double readSeconds{0.0}, referenceSeconds{0.0}, fitSeconds{0.0};
 };
+
+/// The calib::Observation of row `row` (field, reference, sigmas, time, --hk values).
+calib::Observation makeObservation(const ReplayResult& r, std::size_t row, double sensorSigma_nT);
 
 /// Progress callback: stage name, items done, items total (0 = unknown).
 using Progress = std::function<void(const char* stage, std::uint64_t done, std::uint64_t total)>;

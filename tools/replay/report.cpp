@@ -91,6 +91,7 @@ std::string jsonReport(const ReplayResult& r) {
         rej[calib::toString(static_cast<calib::RejectReason>(i))] = r.rejects[i];
     }
     rej["MALFORMED_ROW"] = r.skippedRows;
+    rej["RESIDUAL_OUTLIER"] = r.residualOutliers;
     doc["rejects"] = rej;
     doc["split"] = json{{"kind", r.splitKind},
                         {"train", r.train.size()},
@@ -371,6 +372,11 @@ std::string markdownReport(const ReplayResult& r) {
     }
     if (r.skippedRows > 0) {
         line("| MALFORMED_ROW | " + std::to_string(r.skippedRows) + " |");
+    }
+    if (r.residualOutliers > 0) {
+        line("| RESIDUAL_OUTLIER (second pass after a first NLLS fit: |r − median| > " +
+             fix(1, r.residualLimit_nT) + " nT, or k·σ_r) | " + std::to_string(r.residualOutliers) +
+             " |");
     }
     line("| (accepted) | " + std::to_string(r.accepted) + " |");
     line("");

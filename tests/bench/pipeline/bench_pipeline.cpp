@@ -3,13 +3,16 @@
 // evaluation rate measured in the same program. The file is written on first use to
 // BUILD/bench/pipeline_1M.csv (not by ctest). Run: tools/bench.sh pipeline.
 //
-// Counters: rows_per_s (replay throughput), wmm_per_s (bare MagneticModel evaluations per
-// second, measured just before, over the file's own positions), vs_wmm = rows_per_s / wmm_per_s
-// (issue 4 target for one thread: >= 0.70).
+// Counters: vs_wmm_cpu / vs_wmm_wall = replay rows/s over bare GeographicLib::MagneticModel
+// evaluations/s, both measured in the same iteration over the same file's points (issue 4
+// target for one thread: >= 0.70); speedup = 2-thread over 1-thread wall rate. Run with
+//   build/DIR/bench/bench_pipeline --benchmark_repetitions=3 --benchmark_report_aggregates_only
+// and quote the medians.
 #include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -21,6 +24,7 @@
 #include "core/time.hpp"
 #include "geo/transformer.hpp"
 #include "replay/replay.hpp"
+#include "telemetry/telemetry_csv.hpp"
 
 namespace {
 
@@ -51,107 +55,141 @@ const fs::path& inputFile() {
     return p;
 }
 
-/// Bare GeographicLib WMM2025 evaluations per second at the file's first 200k positions
-/// (converted to geodetic beforehand, so only the model is timed).
-double wmmRate() {
-    static const double rate = [] {
-        const GeographicLib::MagneticModel wmm(
-            "wmm2025", (magcal::replay_test::sourceDir() / "data/wmm").string());
-        std::vector<std::array<double, 4>> pts;
-        // A LEO ground track: latitude/longitude/height sweep like the file's.
-        for (int i = 0; i < 200000; ++i) {
-            const double u = 0.0011 * i;
-            pts.push_back({80.0 * std::sin(u), std::fmod(0.07 * i, 360.0) - 180.0,
-                           520e3 + 5e3 * std::sin(3 * u), 2026.7 + 1e-7 * i});
+double cpuNow_s() {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+double wallNow_s() {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+}
+
+/// The file's own points as the bare model takes them: (decimal year, lat, lon, height), from
+/// its GCRS positions through the cached transformer. Computed once, never timed.
+const std::vector<std::array<double, 4>>& filePoints() {
+    static const std::vector<std::array<double, 4>> pts = [] {
+        std::vector<std::array<double, 4>> out;
+        auto reader = magcal::telemetry::CsvReader::open(inputFile(), {});
+        if (!reader) {
+            std::fprintf(stderr, "%s\n", reader.error().message.c_str());
+            std::abort();
         }
-        double bx = 0, by = 0, bz = 0, sum = 0;
-        const auto t0 = std::chrono::steady_clock::now();
-        for (int rep = 0; rep < 3; ++rep) {
-            for (const auto& p : pts) {
-                wmm(p[3], p[0], p[1], p[2], bx, by, bz);
-                sum += bx + by + bz;
+        magcal::geo::FrameTransformer ft;
+        magcal::telemetry::Sample s;
+        out.reserve(ROWS);
+        while (true) {
+            auto got = reader->next(s);
+            if (!got || !*got) {
+                break;
+            }
+            auto g = ft.toGeodetic(magcal::geo::PositionFrame::GCRS, s.t_unix_s,
+                                   Eigen::Vector3d(s.pos[0], s.pos[1], s.pos[2]));
+            auto y = magcal::time::decimalYear(s.t_unix_s);
+            if (g && y) {
+                out.push_back({*y, g->lat_deg, g->lon_deg, g->alt_m});
             }
         }
-        const double s =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        benchmark::DoNotOptimize(sum);
-        return 3.0 * static_cast<double>(pts.size()) / s;
+        return out;
     }();
-    return rate;
+    return pts;
 }
 
-void BM_WmmBareGeographicLib(benchmark::State& state) {
-    const GeographicLib::MagneticModel wmm(
+struct Rates {
+    double cpu_per_s{0.0}, wall_per_s{0.0};
+};
+
+/// One pass of the bare GeographicLib::MagneticModel (WMM2025, the model the replay picks for
+/// the file's dates) over every point of the file: the baseline of issue 4's 70 % target.
+Rates bareWmmPass() {
+    static const GeographicLib::MagneticModel wmm(
         "wmm2025", (magcal::replay_test::sourceDir() / "data/wmm").string());
-    std::size_t i = 0;
-    double bx = 0.0, by = 0.0, bz = 0.0;
-    for (auto _ : state) {
-        const double lat = -80.0 + 0.6 * static_cast<double>(i % 256);
-        const double lon = -180.0 + 1.4 * static_cast<double>(i % 256);
-        wmm(2026.7, lat, lon, 520e3, bx, by, bz);
-        benchmark::DoNotOptimize(bx);
-        benchmark::DoNotOptimize(by);
-        benchmark::DoNotOptimize(bz);
-        ++i;
+    const auto& pts = filePoints();
+    double bx = 0, by = 0, bz = 0, sum = 0;
+    const double c0 = cpuNow_s(), w0 = wallNow_s();
+    for (const auto& p : pts) {
+        wmm(p[0], p[1], p[2], p[3], bx, by, bz);
+        sum += bx + by + bz;
     }
-    state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
+    const double c = cpuNow_s() - c0, w = wallNow_s() - w0;
+    benchmark::DoNotOptimize(sum);
+    const auto n = static_cast<double>(pts.size());
+    return {n / c, n / w};
 }
-BENCHMARK(BM_WmmBareGeographicLib);
 
-void replayBench(benchmark::State& state, unsigned threads, const char* methods) {
-    const fs::path& f = inputFile();
-    const double wmm = wmmRate();
+/// One whole replay (read, reference, screen incl. the second pass, split, fit, figures).
+Rates replayPass(unsigned threads, const char* methods, std::uint64_t& rows) {
     magcal::replay::ReplayOptions o;
-    o.file = f;
+    o.file = inputFile();
     o.model = "sym";
     o.methods = methods;
     o.threads = threads;
-    std::uint64_t rows = 0;
-    double refS = 0, readS = 0, fitS = 0;
-    for (auto _ : state) {
-        auto r = magcal::replay::runPipeline(o);
-        if (!r) {
-            state.SkipWithError(r.error().message.c_str());
-            return;
-        }
-        rows += r->rows;
-        refS += r->referenceSeconds;
-        readS += r->readSeconds;
-        fitS += r->fitSeconds;
-        benchmark::DoNotOptimize(r->sets.size());
+    const double c0 = cpuNow_s(), w0 = wallNow_s();
+    auto r = magcal::replay::runPipeline(o);
+    const double c = cpuNow_s() - c0, w = wallNow_s() - w0;
+    if (!r) {
+        std::fprintf(stderr, "%s\n", r.error().message.c_str());
+        std::abort();
     }
-    const double it = static_cast<double>(state.iterations());
-    state.counters["rows_per_s"] =
-        benchmark::Counter(static_cast<double>(rows), benchmark::Counter::kIsRate);
-    state.counters["wmm_per_s"] = wmm;
-    state.counters["read_s"] = readS / it;
-    state.counters["reference_s"] = refS / it;
-    state.counters["fit_s"] = fitS / it;
-    state.SetItemsProcessed(static_cast<std::int64_t>(rows));
+    rows = r->rows;
+    const auto n = static_cast<double>(r->rows);
+    return {n / c, n / w};
 }
 
-void BM_ReplayOneThread_Nlls(benchmark::State& state) {
-    replayBench(state, 1, "nlls");
+/// Issue 4's single-thread target: replay rows/s over bare WMM evaluations/s, both measured
+/// in the same iteration on the same 1M-row file (so machine load hits both alike).
+/// vs_wmm_cpu uses process CPU time (the meaningful figure on a shared machine), vs_wmm_wall
+/// the wall time.
+void BM_ReplayVsBareWmm_OneThread_Nlls(benchmark::State& state) {
+    filePoints();
+    double bareC = 0, bareW = 0, repC = 0, repW = 0;
+    for (auto _ : state) {
+        const Rates bare = bareWmmPass();
+        std::uint64_t rows = 0;
+        const Rates rep = replayPass(1, "nlls", rows);
+        bareC += bare.cpu_per_s;
+        bareW += bare.wall_per_s;
+        repC += rep.cpu_per_s;
+        repW += rep.wall_per_s;
+    }
+    const double it = static_cast<double>(state.iterations());
+    state.counters["wmm_cpu_per_s"] = bareC / it;
+    state.counters["replay_cpu_per_s"] = repC / it;
+    state.counters["vs_wmm_cpu"] = repC / bareC;
+    state.counters["wmm_wall_per_s"] = bareW / it;
+    state.counters["replay_wall_per_s"] = repW / it;
+    state.counters["vs_wmm_wall"] = repW / bareW;
 }
-void BM_ReplayTwoThreads_Nlls(benchmark::State& state) {
-    replayBench(state, 2, "nlls");
-}
-void BM_ReplayTwoThreads_NllsTwostepRls(benchmark::State& state) {
-    replayBench(state, 2, "nlls,twostep,rls");
-}
-void BM_ReplayOneThread_NllsTwostepRls(benchmark::State& state) {
-    replayBench(state, 1, "nlls,twostep,rls");
-}
-BENCHMARK(BM_ReplayOneThread_Nlls)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
-BENCHMARK(BM_ReplayTwoThreads_Nlls)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
-BENCHMARK(BM_ReplayOneThread_NllsTwostepRls)
+BENCHMARK(BM_ReplayVsBareWmm_OneThread_Nlls)
     ->Unit(benchmark::kSecond)
     ->Iterations(1)
     ->UseRealTime();
-BENCHMARK(BM_ReplayTwoThreads_NllsTwostepRls)
-    ->Unit(benchmark::kSecond)
-    ->Iterations(1)
-    ->UseRealTime();
+
+/// "Both cores": the same replay with 1 and 2 threads in one iteration; speedup = wall(1) /
+/// wall(2). The reference evaluation runs on the threads, and so do the fits (one method per
+/// thread) when there are several.
+void twoThreadBench(benchmark::State& state, const char* methods) {
+    double w1 = 0, w2 = 0;
+    for (auto _ : state) {
+        std::uint64_t rows = 0;
+        const Rates one = replayPass(1, methods, rows);
+        const Rates two = replayPass(2, methods, rows);
+        w1 += one.wall_per_s;
+        w2 += two.wall_per_s;
+    }
+    const double it = static_cast<double>(state.iterations());
+    state.counters["rows_per_s_1thread"] = w1 / it;
+    state.counters["rows_per_s_2threads"] = w2 / it;
+    state.counters["speedup"] = w2 / w1;
+}
+void BM_ReplayThreads_Nlls(benchmark::State& state) {
+    twoThreadBench(state, "nlls");
+}
+void BM_ReplayThreads_NllsTwostepRls(benchmark::State& state) {
+    twoThreadBench(state, "nlls,twostep,rls");
+}
+BENCHMARK(BM_ReplayThreads_Nlls)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
+BENCHMARK(BM_ReplayThreads_NllsTwostepRls)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
 
 }  // namespace
 
