@@ -1,1 +1,11 @@
 magcal_add_benchmark(NAME bench_daemon SOURCES bench_daemon.cpp LIBS magcal_daemon_core)
+
+# The separate subscriber process of bench-magcald.sh's latency run (not a Google Benchmark:
+# it measures another process).
+if(MAGCAL_BUILD_BENCHMARKS)
+  add_executable(magcald_latency_subscriber latency_subscriber.cpp)
+  target_link_libraries(magcald_latency_subscriber PRIVATE magcal_dds)
+  set_target_properties(magcald_latency_subscriber PROPERTIES
+                        RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+  magcal_warnings(magcald_latency_subscriber)
+endif()

@@ -1,14 +1,14 @@
 #!/bin/sh
 # CPU and RSS of magcald (emulator + simulator, DDS over UDP, no RouDi) at a given sample rate.
 # tumbling-leo samples every 2 s of simulated time, so --speed 200 is 100 Hz and 2000 is 1 kHz.
-# Usage: tests/bench/daemon/bench-magcald.sh BUILD_DIR [SECONDS]
+# Usage: [RUNS=3] [RT=1] [CPU_RATES=""] tests/bench/daemon/bench-magcald.sh BUILD_DIR [SECONDS]
 # Not a test: it prints figures (user+sys CPU % of one core from /proc/PID/stat, VmRSS/VmHWM).
 set -eu
 build=${1:?build dir}
 secs=${2:-10}
 exe=$build/daemon/app/magcald
 tick=$(getconf CLK_TCK)
-for rate in 100 1000; do
+for rate in ${CPU_RATES-100 1000}; do
     speed=$((rate * 2))
     dir=$(mktemp -d)
     printf '[dds]\ndomain = 211\n' > "$dir/c.toml"
@@ -26,3 +26,72 @@ for rate in 100 1000; do
     echo "rate ${rate} Hz: cpu ${cpu}% of one core over ${secs} s, VmRSS ${rss} kB, VmHWM ${hwm} kB"
     rm -rf "$dir"
 done
+
+# --- Latency: emulated DRDY -> published calibrated sample -> a separate subscriber process ---
+# magcald runs at --speed 1 with sim.epoch = "now" (the simulation is dated at start-up wall
+# clock and the pacing is anchored to it), so a sample's sample_time_unix_ns is the wall-clock
+# instant of its emulated DRDY edge (the pacing due time); the scenario is tumbling-leo with
+# sample_interval_s = 1/rate. magcald_latency_subscriber (tests/bench/daemon/) takes each
+# magcal/calibrated sample on a waitset and records receive wall clock - sample time, over
+# SECONDS after skipping the first 2 s (start-up catch-up burst); it also counts seq gaps and
+# reads magcal/status samples_total. In the same run, Cyclone's ddsperf ping/pong (size 100,
+# same default UDP loopback transport, own domain) gives the transport's own one-way latency:
+# ddsperf reports (t_pong_received - t_ping_sent) / 2 (ddsperf.c process_pong). Set RUNS
+# (default 3); each run prints one line per rate, then the medians are printed.
+# RT=1 runs all four processes (magcald, subscriber, ddsperf ping and pong) under chrt -f 50
+# (SCHED_FIFO for every thread, DDS's included; needs root or CAP_SYS_NICE): on a loaded machine
+# the normal-priority tails are the scheduler's, not the code's.
+runs=${RUNS:-3}
+rt=""
+if [ "${RT:-0}" = 1 ]; then
+    rt="chrt -f 50"
+fi
+sub=$build/bench/magcald_latency_subscriber
+if [ ! -x "$sub" ]; then
+    echo "latency: $sub not built (cmake --build $build --target magcald_latency_subscriber)"
+    exit 0
+fi
+src=$(cd "$(dirname "$0")/../../.." && pwd)
+results=$(mktemp)
+for run in $(seq 1 "$runs"); do
+    for rate in 100 1000; do
+        dir=$(mktemp -d)
+        domain=$((214 + run % 4))
+        interval=$(echo "$rate" | awk '{printf "%.6f", 1 / $1}')
+        sed "s/^sample_interval_s = .*/sample_interval_s = $interval/" \
+            "$src/data/scenarios/tumbling-leo.toml" > "$dir/leo.toml"
+        printf '[dds]\ndomain = %s\n[sim]\nepoch = "now"\n' "$domain" > "$dir/c.toml"
+        $rt "$exe" --config "$dir/c.toml" --sim "$dir/leo.toml" --speed 1 --state-dir "$dir/s" \
+            --duration "$((secs + 5))" --no-summary > "$dir/out" 2> "$dir/err" &
+        pid=$!
+        lat=$($rt "$sub" "$domain" "$secs" 2 || true)
+        wait "$pid" || true
+        # ddsperf ping/pong at the same rate on another domain of the same transport.
+        $rt ddsperf -i $((domain + 4)) -D $((secs + 2)) pong > "$dir/pong" 2>&1 &
+        ppid=$!
+        ping=$($rt ddsperf -i $((domain + 4)) -D "$secs" ping "${rate}Hz" size 100 2>&1 |
+            awk '/ 50% / { for (i = 1; i <= NF; i++) { if ($i == "50%") p50 = $(i+1);
+                  if ($i == "99%") p99 = $(i+1) } } END { gsub("us", "", p50); gsub("us", "", p99);
+                  print p50, p99 }')
+        kill "$ppid" 2>/dev/null || true
+        wait "$ppid" 2>/dev/null || true
+        echo "run $run rate $rate: magcald $lat | ddsperf one-way p50_us p99_us $ping"
+        echo "$rate $lat DDSPERF $ping" >> "$results"
+        rm -rf "$dir"
+    done
+done
+# Medians over the runs (per rate) of p50/p99 and the differences to ddsperf's.
+for rate in 100 1000; do
+    awk -v r="$rate" -v pfx="${rt:+[$rt] }" '
+        function med(a, n,   i, j, t) { for (i = 1; i <= n; i++) for (j = i + 1; j <= n; j++)
+            if (a[j] < a[i]) { t = a[i]; a[i] = a[j]; a[j] = t }
+            return n % 2 ? a[(n + 1) / 2] : (a[n / 2] + a[n / 2 + 1]) / 2 }
+        $1 == r { n++; for (i = 2; i <= NF; i++) { if ($i == "p50_us") m50[n] = $(i+1);
+                  if ($i == "p99_us") m99[n] = $(i+1); if ($i == "seq_gaps") g[n] = $(i+1);
+                  if ($i == "received") rc[n] = $(i+1); if ($i == "daemon_samples") ds[n] = $(i+1);
+                  if ($i == "DDSPERF") { d50[n] = $(i+1); d99[n] = $(i+2) } } }
+        END { if (n == 0) exit; a = med(m50, n); b = med(m99, n); c = med(d50, n); d = med(d99, n);
+              printf "%srate %s Hz, median of %d runs: DRDY->subscriber p50 %.1f us p99 %.1f us; ddsperf one-way p50 %.1f us p99 %.1f us; difference p50 %.1f us p99 %.1f us; seq gaps (median) %s\n",
+                     pfx, r, n, a, b, c, d, a - c, b - d, med(g, n) }' "$results"
+done
+rm -f "$results"
