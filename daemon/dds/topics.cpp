@@ -28,6 +28,10 @@ const std::array<TopicSpec, 11> TOPICS{{
 /// Sample-stream liveliness: a finite AUTOMATIC lease keeps SHM (platform-notes §0.1) and lets
 /// subscribers see a hung publisher within half a second.
 constexpr dds_duration_t STREAM_LEASE = DDS_MSECS(500);
+/// Reader queue of the sample streams: iceoryx 2.0.3's maximum subscriber queue
+/// (MAX_SUBSCRIBER_QUEUE_CAPACITY = 256, iceoryx_posh_types.hpp), i.e. 256 ms at 1 kHz.
+/// systemd/roudi.toml sizes its mempools for this depth.
+constexpr int32_t STREAM_READER_DEPTH = 256;
 /// Deadline whose only purpose is to make a topic SHM-ineligible (platform-notes §0.2).
 constexpr dds_duration_t SHM_OFF_DEADLINE = DDS_SECS(3600);
 constexpr dds_duration_t RELIABLE_MAX_BLOCKING = DDS_MSECS(100);
@@ -40,10 +44,13 @@ Qos makeQos(TopicKind kind, bool reader) {
         case TopicKind::RAW:
         case TopicKind::CALIBRATED:
             dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
-            // Writer keeps the newest only (design.md); readers queue a few so a subscriber
-            // that is descheduled for up to ~60 ms at 1 kHz loses nothing (iceoryx queue =
-            // reader depth). 16 lost 1 of 2000 on a loaded 2-core machine over UDP.
-            dds_qset_history(q, DDS_HISTORY_KEEP_LAST, reader ? 64 : 1);
+            // Writer keeps the newest only (design.md). Readers queue STREAM_READER_DEPTH: a
+            // publisher that is descheduled catches up in a burst (absolute-time pacing, or
+            // DRDY samples queued by the driver), and a burst longer than the reader's queue is
+            // lost: over SHM the iceoryx subscriber queue is exactly history.depth, over UDP the
+            // reader cache is. 64 lost up to 190 of 10 000 at 1 kHz on a loaded 2-core machine
+            // (bursts of 36..101, every take 64 full); see daemon/dds/README.md.
+            dds_qset_history(q, DDS_HISTORY_KEEP_LAST, reader ? STREAM_READER_DEPTH : 1);
             dds_qset_liveliness(q, DDS_LIVELINESS_AUTOMATIC, STREAM_LEASE);
             break;
         case TopicKind::PARAMS:

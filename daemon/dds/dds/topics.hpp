@@ -5,7 +5,7 @@
 ///
 /// | topic | writer/reader QoS | SHM |
 /// |---|---|---|
-/// | magcal/raw, magcal/calibrated | best effort, volatile, keep last 1 (readers: keep last 64),
+/// | magcal/raw, magcal/calibrated | best effort, volatile, keep last 1 (readers: keep last 256),
 /// automatic liveliness 500 ms, no deadline | yes, loans | | magcal/params, magcal/compare_result |
 /// reliable (100 ms max blocking), transient local, keep last 1 per key, deadline 1 h | no
 /// (deadline) | | magcal/status | reliable, transient local, keep last 1, deadline 1 h | no

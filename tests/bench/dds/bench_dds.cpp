@@ -3,8 +3,8 @@
 /// - BM_PingPong/0 (loopback UDP) and /1 (iceoryx SHM): round trip to a pong process and back,
 ///   back to back, like `ddsperf ping` + `ddsperf pong`; counters p50/p99 round trip and
 ///   one-way (= round trip / 2), in µs.
-/// - BM_Throughput1kHz/0 and /1: 2000 samples at 1 kHz (absolute-time pacing) to a sink process
-///   with the production QoS; counter `lost` must be 0.
+/// - BM_Throughput1kHz/0/10000 and /1/10000: 10 000 samples at 1 kHz (absolute-time pacing) to
+///   a sink process with the production QoS; the sink counts seq gaps (`lost` must be 0).
 /// The SHM variants need a running RouDi (tools/dds/bench-dds.sh starts one); without it they
 /// report an error instead of blocking. The peer is this same binary run with --peer.
 
@@ -54,8 +54,47 @@ long long monoNs() {
     return ts.tv_sec * 1000000000LL + ts.tv_nsec;
 }
 
-/// Peer process: "pong" echoes every ping back; "sink" counts samples and, on the end
-/// marker, replies once with the count in seq.
+double percentile(std::vector<double> v, double p) {
+    if (v.empty()) {
+        return 0.0;
+    }
+    std::sort(v.begin(), v.end());
+    const auto idx = static_cast<std::size_t>(p * static_cast<double>(v.size() - 1) + 0.5);
+    return v[std::min(idx, v.size() - 1)];
+}
+
+/// Sequence-gap bookkeeping of the sink: which samples never arrived, and how bursty the
+/// deliveries were (samples per take; at 64 the reader queue was full).
+struct GapStats {
+    unsigned long long received{0};
+    unsigned long long expected{1};  // next seq
+    unsigned long long lost{0};
+    unsigned long long gaps{0};
+    unsigned long long firstLostSeq{0};
+    unsigned long long maxGap{0};
+    unsigned long long maxBatch{0};
+    std::vector<double> latency_us;  // publish -> take, CLOCK_MONOTONIC stamps (same host)
+    GapStats() { latency_us.reserve(1 << 16); }
+    void sample(unsigned long long seq, long long published_ns) {
+        if (latency_us.size() < latency_us.capacity()) {
+            latency_us.push_back(static_cast<double>(monoNs() - published_ns) * 1e-3);
+        }
+        ++received;
+        if (seq > expected) {
+            const unsigned long long n = seq - expected;
+            lost += n;
+            ++gaps;
+            maxGap = std::max(maxGap, n);
+            if (firstLostSeq == 0) {
+                firstLostSeq = expected;
+            }
+        }
+        expected = seq + 1;
+    }
+};
+
+/// Peer process: "pong" echoes every ping back; "sink" checks seq continuity and, on the end
+/// marker (which carries the last seq sent), replies once with its GapStats.
 int runPeer(const std::string& mode, std::uint32_t domain, bool shm) {
     auto pp = Participant::create(options(domain, shm));
     if (!pp) {
@@ -67,19 +106,31 @@ int runPeer(const std::string& mode, std::uint32_t domain, bool shm) {
     if (!in || !out) {
         return 2;
     }
-    unsigned long long count = 0;
+    GapStats g;
     bool replied = false;
     const auto deadline = std::chrono::steady_clock::now() + 60s;
     while (std::chrono::steady_clock::now() < deadline) {
         (void)in->waitForData(200ms);
         bool quit = false;
+        unsigned long long batch = 0;
         in->take(
             [&](const magcal_MagCalibrated& s, const dds_sample_info_t&) {
                 if (s.quality_flags == END_MARKER) {
                     if (mode == "sink" && !replied) {
+                        if (s.seq + 1 > g.expected) {  // lost at the tail
+                            g.lost += s.seq + 1 - g.expected;
+                            ++g.gaps;
+                        }
                         (void)out->publish([&](magcal_MagCalibrated& r) {
-                            r.seq = count;
                             r.quality_flags = END_MARKER;
+                            r.seq = g.received;
+                            r.param_version = g.lost;
+                            r.field_S_nT[0] = static_cast<double>(g.gaps);
+                            r.field_S_nT[1] = static_cast<double>(g.firstLostSeq);
+                            r.field_S_nT[2] = static_cast<double>(g.maxGap);
+                            r.ref_magnitude_nT = static_cast<double>(g.maxBatch);
+                            r.covariance_S_nT2[0] = percentile(g.latency_us, 0.50);
+                            r.covariance_S_nT2[1] = percentile(g.latency_us, 0.99);
                         });
                         replied = true;
                     }
@@ -89,10 +140,12 @@ int runPeer(const std::string& mode, std::uint32_t domain, bool shm) {
                 if (mode == "pong") {
                     (void)out->publish([&](magcal_MagCalibrated& r) { r = s; });
                 } else {
-                    ++count;
+                    ++batch;
+                    g.sample(s.seq, s.sample_time_unix_ns);
                 }
             },
             64);
+        g.maxBatch = std::max(g.maxBatch, batch);
         if (quit) {
             break;
         }
@@ -173,15 +226,6 @@ void sendEnd(Endpoints& e) {
     }
 }
 
-double percentile(std::vector<double> v, double p) {
-    if (v.empty()) {
-        return 0.0;
-    }
-    std::sort(v.begin(), v.end());
-    const auto idx = static_cast<std::size_t>(p * static_cast<double>(v.size() - 1) + 0.5);
-    return v[std::min(idx, v.size() - 1)];
-}
-
 void BM_PingPong(benchmark::State& state) {
     const bool shm = state.range(0) != 0;
     const std::uint32_t domain = shm ? 196 : 195;
@@ -234,10 +278,14 @@ BENCHMARK(BM_PingPong)
     ->UseManualTime()
     ->Unit(benchmark::kMicrosecond);
 
+/// Args: {shm, samples}. Counters: lost (seq gaps seen by the sink, incl. the tail), gaps
+/// (number of holes), first_lost_seq, max_gap, max_batch (samples in one take, capped at the
+/// take buffer of 64), rate_Hz, oneway_p50_us / oneway_p99_us (publish -> take in the sink, from
+/// CLOCK_MONOTONIC stamps: both processes are on this host).
 void BM_Throughput1kHz(benchmark::State& state) {
     const bool shm = state.range(0) != 0;
+    const auto samples = static_cast<unsigned long long>(state.range(1));
     const std::uint32_t domain = shm ? 198 : 197;
-    constexpr int SAMPLES = 2000;
     for (auto _ : state) {
         Peer sink("sink", domain, shm);
         Endpoints e;
@@ -247,38 +295,55 @@ void BM_Throughput1kHz(benchmark::State& state) {
         timespec next{};
         clock_gettime(CLOCK_MONOTONIC, &next);
         const long long t0 = monoNs();
-        for (int i = 1; i <= SAMPLES; ++i) {
+        for (unsigned long long i = 1; i <= samples; ++i) {
             next.tv_nsec += 1000000;
             if (next.tv_nsec >= 1000000000L) {
                 next.tv_nsec -= 1000000000L;
                 ++next.tv_sec;
             }
             clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
-            (void)e.out->publish(
-                [&](magcal_MagCalibrated& s) { s.seq = static_cast<unsigned long long>(i); });
+            (void)e.out->publish([&](magcal_MagCalibrated& s) {
+                s.seq = i;
+                s.sample_time_unix_ns = monoNs();
+            });
         }
         const double elapsed = static_cast<double>(monoNs() - t0) * 1e-9;
-        sendEnd(e);
-        unsigned long long received = 0;
+        for (int i = 0; i < 5; ++i) {  // end marker with the last seq, so tail losses count
+            (void)e.out->publish([&](magcal_MagCalibrated& s) {
+                s.quality_flags = END_MARKER;
+                s.seq = samples;
+            });
+            std::this_thread::sleep_for(20ms);
+        }
         bool have = false;
+        magcal_MagCalibrated reply{};
         const auto deadline = std::chrono::steady_clock::now() + 5s;
         while (!have && std::chrono::steady_clock::now() < deadline) {
             (void)e.in->waitForData(100ms);
             e.in->take([&](const magcal_MagCalibrated& s, const dds_sample_info_t&) {
                 if (s.quality_flags == END_MARKER) {
-                    received = s.seq;
+                    reply = s;
                     have = true;
                 }
             });
         }
-        state.counters["rate_Hz"] = SAMPLES / elapsed;
-        state.counters["received"] = static_cast<double>(received);
-        state.counters["lost"] =
-            have ? static_cast<double>(SAMPLES - static_cast<long long>(received)) : -1.0;
+        state.counters["rate_Hz"] = static_cast<double>(samples) / elapsed;
+        state.counters["received"] = static_cast<double>(reply.seq);
+        state.counters["lost"] = have ? static_cast<double>(reply.param_version) : -1.0;
+        state.counters["gaps"] = reply.field_S_nT[0];
+        state.counters["first_lost_seq"] = reply.field_S_nT[1];
+        state.counters["max_gap"] = reply.field_S_nT[2];
+        state.counters["max_batch"] = reply.ref_magnitude_nT;
+        state.counters["oneway_p50_us"] = reply.covariance_S_nT2[0];
+        state.counters["oneway_p99_us"] = reply.covariance_S_nT2[1];
     }
     state.SetLabel(shm ? "shm" : "udp-loopback");
 }
-BENCHMARK(BM_Throughput1kHz)->Arg(0)->Arg(1)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Throughput1kHz)
+    ->Args({0, 10000})
+    ->Args({1, 10000})
+    ->Iterations(1)
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
