@@ -10,12 +10,16 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <string>
+#include <system_error>
+#include <thread>
 
 namespace magcal::dds {
 
@@ -107,10 +111,26 @@ struct Participant::DomainRef {
 };
 
 namespace {
+/// Guards the domain registry only (short critical sections, never across a Cyclone call that
+/// can block), so destructors never wait for a creation stuck on RouDi.
 std::mutex& registryMutex() {
     static std::mutex m;
     return m;
 }
+/// Serialises domain creation (one creator per domain id); held across dds_create_domain,
+/// which can block on RouDi, so it is only ever taken with a deadline.
+std::timed_mutex& creationMutex() {
+    static std::timed_mutex m;
+    return m;
+}
+
+/// Hand-over between Participant::create (waits with a deadline) and its helper thread.
+struct PendingCreate {
+    std::mutex mutex;
+    std::condition_variable done;
+    std::optional<Result<Participant>> result;
+    bool abandoned{false};  // create() timed out; the helper disposes of a late result
+};
 }  // namespace
 
 Participant::Participant(Participant&&) noexcept = default;
@@ -145,39 +165,85 @@ Result<Participant> Participant::create(const ParticipantOptions& options) {
         }
     }
 
+    // The check above and creation are not atomic: if RouDi dies in between, iceoryx's runtime
+    // waits for it inside dds_create_domain/dds_create_participant, uncancellably. So creation
+    // runs on a helper thread and we wait for it with a deadline. (Network-only creation goes
+    // the same way: Cyclone's global lock is held by a stuck creator, so it could block too.)
+    auto pending = std::make_shared<PendingCreate>();
+    try {
+        std::thread([pending, options, shm] {
+            auto r = createNow(options, shm);
+            std::lock_guard<std::mutex> lock(pending->mutex);
+            if (!pending->abandoned) {
+                pending->result.emplace(std::move(r));
+                pending->done.notify_one();
+            }
+            // else: r (a late participant, or an error) is destroyed here, on this thread.
+        }).detach();
+    } catch (const std::system_error& e) {
+        return fail(ErrorCode::IO_ERROR,
+                    std::string("cannot start the participant-creation thread: ") + e.what());
+    }
+    std::unique_lock<std::mutex> lock(pending->mutex);
+    if (!pending->done.wait_for(lock, options.createTimeout,
+                                [&] { return pending->result.has_value(); })) {
+        pending->abandoned = true;
+        const bool roudiNow = roudiRunning();
+        return fail(ErrorCode::TIMEOUT,
+                    "DDS participant creation on domain " + std::to_string(options.domainId) +
+                        " did not finish within " + std::to_string(options.createTimeout.count()) +
+                        " ms" +
+                        (shm ? std::string(" with shared memory on: RouDi (") + ROUDI_SOCKET_PATH +
+                                   ") answered the check but " +
+                                   (roudiNow ? "does not serve clients (hung?)"
+                                             : "is gone now (it vanished after the check)") +
+                                   "; restart iox-roudi.service, then this process"
+                             : std::string(" (network only; another creation is blocked in "
+                                           "Cyclone/iceoryx)")));
+    }
+    return std::move(*pending->result);
+}
+
+Result<Participant> Participant::createNow(const ParticipantOptions& options, bool shm) {
+    const auto warn = options.onWarning ? options.onWarning : defaultWarning;
+    const std::string config = effectiveConfig(options, shm);
+    static std::map<std::uint32_t, std::weak_ptr<DomainRef>> registry;  // registryMutex()
     Participant p;
     p.m_domainId = options.domainId;
-    {
-        static std::map<std::uint32_t, std::weak_ptr<DomainRef>> registry;
-        std::lock_guard<std::mutex> lock(registryMutex());
-        auto& slot = registry[options.domainId];
-        p.m_domain = slot.lock();
-        const std::string config = effectiveConfig(options, shm);
-        if (p.m_domain) {
-            if (p.m_domain->config != config) {
-                warn("domain " + std::to_string(options.domainId) +
-                     " already exists in this process; the new configuration is ignored");
-            }
-        } else {
-            auto ref = std::make_shared<DomainRef>();
-            const dds_entity_t d = dds_create_domain(options.domainId, config.c_str());
-            if (d < 0 && d != DDS_RETCODE_PRECONDITION_NOT_MET) {
-                return tl::unexpected(toError(
-                    d,
-                    "dds_create_domain(" + std::to_string(options.domainId) + ", " +
-                        (options.config.empty() ? std::string("$CYCLONEDDS_URI") : options.config) +
-                        ")"));
-            }
-            if (d > 0) {
-                ref->domain = Entity(d);
-            }
-            ref->config = config;
-            ref->shm = shm;
-            ref->secured = options.security.enabled();
-            p.m_domain = ref;
-            slot = ref;
-        }
+    // The creator's deadline also bounds the wait for another, possibly stuck, creator.
+    std::unique_lock<std::timed_mutex> creating(creationMutex(), std::defer_lock);
+    if (!creating.try_lock_for(options.createTimeout)) {
+        return fail(ErrorCode::TIMEOUT, "another DDS participant creation is still blocked");
     }
+    {
+        std::lock_guard<std::mutex> lock(registryMutex());
+        p.m_domain = registry[options.domainId].lock();
+    }
+    if (p.m_domain) {
+        if (p.m_domain->config != config) {
+            warn("domain " + std::to_string(options.domainId) +
+                 " already exists in this process; the new configuration is ignored");
+        }
+    } else {
+        auto ref = std::make_shared<DomainRef>();
+        const dds_entity_t d = dds_create_domain(options.domainId, config.c_str());
+        if (d < 0 && d != DDS_RETCODE_PRECONDITION_NOT_MET) {
+            return tl::unexpected(toError(
+                d, "dds_create_domain(" + std::to_string(options.domainId) + ", " +
+                       (options.config.empty() ? std::string("$CYCLONEDDS_URI") : options.config) +
+                       ")"));
+        }
+        if (d > 0) {
+            ref->domain = Entity(d);
+        }
+        ref->config = config;
+        ref->shm = shm;
+        ref->secured = options.security.enabled();
+        p.m_domain = ref;
+        std::lock_guard<std::mutex> lock(registryMutex());
+        registry[options.domainId] = ref;
+    }
+    creating.unlock();
     const dds_entity_t pp = dds_create_participant(options.domainId, nullptr, nullptr);
     if (pp < 0) {
         return tl::unexpected(toError(pp, "dds_create_participant(domain " +

@@ -6,6 +6,7 @@
 
 #include <dds/dds.h>
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -47,6 +48,10 @@ struct ParticipantOptions {
     /// Receives warnings (e.g. the SHM fallback). Empty: printed to stderr with the sd-daemon
     /// warning prefix "<4>", so journald keeps the level.
     std::function<void(std::string_view)> onWarning;
+    /// Upper bound on domain + participant creation [ms]. If RouDi vanishes (or hangs) between
+    /// the liveness check and creation, iceoryx waits for it inside Cyclone with no way to
+    /// cancel; create() then returns ErrorCode::TIMEOUT after this long instead of hanging.
+    std::chrono::milliseconds createTimeout{10000};
 };
 
 /// True when a RouDi daemon answers on its UNIX socket (iceoryx 2.0: /tmp/roudi). A stale socket
@@ -64,7 +69,14 @@ std::string effectiveConfig(const ParticipantOptions& options, bool shmEnabled);
 /// with its last participant. Thread-safe creation; the object itself is not shared.
 class Participant {
 public:
-    /// Create a participant; never blocks on RouDi (see ShmMode).
+    /// Create a participant; never blocks on RouDi (see ShmMode), and never for longer than
+    /// `options.createTimeout`: creation runs on a helper thread, and when it does not finish
+    /// in time (RouDi vanished after the check, platform-notes §0.3) this returns
+    /// ErrorCode::TIMEOUT naming the domain and the RouDi state. The helper stays blocked
+    /// inside Cyclone/iceoryx (nothing can cancel it) and deletes what it made if it ever
+    /// finishes; the process should treat the error as fatal and exit with _exit() or
+    /// quick_exit() (a blocked Cyclone thread can make normal exit handlers wait), so systemd
+    /// restarts it once iox-roudi.service is back.
     static Result<Participant> create(const ParticipantOptions& options);
 
     Participant(Participant&&) noexcept;
@@ -79,6 +91,7 @@ public:
 
 private:
     Participant() = default;
+    static Result<Participant> createNow(const ParticipantOptions& options, bool shm);
     struct DomainRef;  // reference-counted domain handle, shared per domain id
     std::shared_ptr<DomainRef> m_domain;
     Entity m_participant;

@@ -194,6 +194,39 @@ TEST_F(DdsTypes, CommandAndAckRoundTrip) {
     roundTrip(*m_pp, a);
 }
 
+TEST_F(DdsTypes, CompareResultRoundTrips) {
+    auto r = zeroed<magcal_CompareResult>();
+    r.sensor_id = 2;
+    r.command_id = 0xFEEDFACE12345ULL;
+    r.completed = true;
+    fillSet(r.a.set, 1.0);
+    fillSet(r.b.set, 3.0);
+    r.a.param_version = 11;
+    r.b.param_version = 0;  // not stored
+    r.a.start_time_unix_ns = 1797206400000000000LL;
+    r.a.end_time_unix_ns = r.a.start_time_unix_ns + 5'400'000'000'000LL;
+    r.b.start_time_unix_ns = r.a.end_time_unix_ns;
+    r.b.end_time_unix_ns = r.b.start_time_unix_ns + 5'400'000'000'000LL;
+    r.a.orbits = 1;
+    r.b.orbits = 1;
+    r.a.magnitude_error = {5400, 35.5, 44.25, 180.0};
+    r.b.magnitude_error = {5300, 30.125, 40.0, 150.5};
+    r.a.sun_samples = 3000;
+    r.a.sun_mag_angle_error_mean_deg = 1.5;
+    r.a.sun_mag_angle_error_rms_deg = 2.25;
+    r.b.sun_samples = 0;
+    r.b.sun_mag_angle_error_mean_deg = std::nan("");  // none: NaN, bit-exact on the wire
+    r.b.sun_mag_angle_error_rms_deg = std::nan("");
+    r.angle_samples = 10700;
+    r.angle_change_mean_deg = 0.75;
+    r.angle_change_rms_deg = 0.875;
+    r.angle_change_max_deg = 4.5;
+    r.time_unix_ns = r.b.end_time_unix_ns + 1;
+    copyText(r.message, "compare done: B better by 4.25 nT rms");
+    roundTrip(*m_pp, r);
+    EXPECT_STREQ(TopicOf<magcal_CompareResult>::spec().name, "magcal/compare_result");
+}
+
 TEST_F(DdsTypes, InputsRoundTrip) {
     auto o = zeroed<magcal_OrbitState>();
     o.seq = 1;
