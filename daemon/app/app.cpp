@@ -502,8 +502,11 @@ int runMagcald(const RunOptions& opt) {
                   magcal_ESTIMATOR_NONE, t0);
 
     // Evaluation window: the accepted samples of the last orbit (preallocated ring).
-    const std::size_t evalCap =
+    // Capped at 65536 samples (2.6 MB): a 1 kHz scenario's orbit would be 5.7 M samples, 228 MB
+    // of RSS; the summary then covers the last 65536 accepted samples instead.
+    const std::size_t evalOrbit =
         static_cast<std::size_t>(std::ceil(period_s / sc.sampleInterval_s)) + 1;
+    const std::size_t evalCap = std::min<std::size_t>(evalOrbit, 65536);
     std::vector<EvalSample> eval(evalCap);
     std::size_t evalHead = 0;
     std::size_t evalCount = 0;
@@ -926,9 +929,9 @@ int runMagcald(const RunOptions& opt) {
         std::printf("%s; sensor faults %llu\n", anyReject ? "" : " none",
                     static_cast<unsigned long long>(sensorFaults));
         std::printf(
-            "\n| |B_C| - |B_ref|, last orbit (%zu accepted samples) | mean abs [nT] | rms [nT] "
+            "\n| |B_C| - |B_ref|, %s (%zu accepted samples) | mean abs [nT] | rms [nT] "
             "| max abs [nT] |\n|---|---|---|---|\n",
-            evalCount);
+            evalOrbit > evalCap ? "last 65536 samples" : "last orbit", evalCount);
         const auto row = [](const char* name, const Stats& s) {
             std::printf("| %-28s | %8.1f | %8.1f | %8.1f |\n", name, s.mean(), s.rms(), s.maxAbs);
         };
