@@ -30,7 +30,7 @@ namespace {
 using namespace std::chrono_literals;
 using interop::Line;
 
-constexpr std::uint32_t INTEROP_DOMAIN = test::DOMAIN_BASE + 45;
+constexpr std::uint32_t INTEROP_DOMAIN = test::DOMAIN_BASE + 37;  // 193..198: bench_dds
 constexpr long SAMPLES = 300;                // the subscriber's quota of calibrated samples
 constexpr std::uint64_t PARAM_LATEST_1 = 3;  // sensor 1 gets versions 1, 2, 3
 constexpr std::uint64_t PARAM_LATEST_2 = 7;  // sensor 2 gets version 7 only
