@@ -76,7 +76,10 @@ for run in $(seq 1 "$runs"); do
         kill "$ppid" 2>/dev/null || true
         wait "$ppid" 2>/dev/null || true
         echo "run $run rate $rate: magcald $lat | ddsperf one-way p50_us p99_us $ping"
-        echo "$rate $lat DDSPERF $ping" >> "$results"
+        case "$lat" in
+            n\ *) echo "$rate $lat DDSPERF $ping" >> "$results" ;;
+            *) echo "  (run left out of the medians; magcald stderr tail:)"; tail -n 3 "$dir/err" ;;
+        esac
         rm -rf "$dir"
     done
 done
