@@ -3,6 +3,7 @@
 /// @brief `magcal simulate SCENARIO|FILE.toml --out telemetry.csv [--truth truth.json]
 /// [--seed N] [--orbits K]`: synthetic telemetry (design.md CSV format) with known truth.
 
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -181,6 +182,12 @@ ExitCode runSimulate(const SimulateOptions& o) {
     std::uint64_t saturated = 0;
     double extSq = 0.0;
     double dstMin = 1e300;
+    // With --truth, the true |B| at the sensor per sample (TRUTH.field.csv): the replay's
+    // empirical floor compares it with its own |B_ref| (tools/replay/README.md).
+    std::string fieldCsv;
+    if (!o.truth.empty()) {
+        fieldCsv = "t_unix_s,true_F_nT\n";
+    }
     for (;;) {
         const sim::SimStatus st = simulator->next(s);
         if (st == sim::SimStatus::END) {
@@ -215,6 +222,14 @@ ExitCode runSimulate(const SimulateOptions& o) {
         row.extra = extra;
         if (auto w = writer->write(row); !w) {
             return bad(w.error().message);
+        }
+        if (!o.truth.empty()) {
+            char buf[64];
+            auto r1 = std::to_chars(buf, buf + 30, s.t_unix_s);
+            *r1.ptr = ',';
+            auto r2 = std::to_chars(r1.ptr + 1, buf + 62, s.fieldTrue_S_nT.norm());
+            *r2.ptr = '\n';
+            fieldCsv.append(buf, static_cast<std::size_t>(r2.ptr + 1 - buf));
         }
         ++n;
         eclipse += s.eclipse ? 1 : 0;
@@ -306,6 +321,14 @@ ExitCode runSimulate(const SimulateOptions& o) {
                       {"saturated", saturated},
                       {"external_F_rms_nT", std::sqrt(extSq / dn)},
                       {"dst_min_nT", n > 0 ? dstMin : 0.0}};
+        const std::string fieldName = fs::path(o.truth).filename().string() + ".field.csv";
+        j["field_csv"] = fieldName;
+        j["field_csv_note"] =
+            "per sample: t_unix_s and |B_true| at the sensor [nT] (main + external + crustal "
+            "field, before spacecraft fields and sensor errors), relative to this file";
+        if (auto w = writeAtomically(fs::path(o.truth).parent_path() / fieldName, fieldCsv); !w) {
+            return bad(w.error().message);
+        }
         if (auto w = writeAtomically(o.truth, j.dump(2) + "\n"); !w) {
             return bad(w.error().message);
         }

@@ -1116,6 +1116,11 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
         res.angles.push_back(
             AnglePair{base->name, sr.name, st.mean_deg, st.max_deg, st.std_deg, st.n});
     }
+    if (const auto truth = truthFileFor(opts); !truth.empty()) {
+        if (auto t = applyTruth(res, truth); !t) {
+            return tl::unexpected(t.error());
+        }
+    }
     if (res.skippedRows > 0) {
         res.warnings.push_back(std::to_string(res.skippedRows) +
                                " malformed rows skipped (use --strict to make them fatal)");

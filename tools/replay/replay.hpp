@@ -113,6 +113,14 @@ struct ReplayResult {
     double residualLimit_nT{
         0.0};  ///< k·1.4826·MAD of that pass [nT] (a sample's own k·σ_r may be wider)
     double floor_nT{0.0};  ///< nominal floor sqrt(σ_s² + σ_ref²), σ_ref the model's figure
+    /// Empirical floor from a simulation's truth (0: no truth file): sqrt(σ_sensor² +
+    /// RMS(|B_true| − |B_ref|)²) over the test samples (training when there is no test),
+    /// σ_sensor² = σ_noise² + quantum²/12, B_ref as this replay evaluated it.
+    double floorEmpirical_nT{0.0};
+    double truthRefErrorRms_nT{0.0};  ///< RMS(|B_true| − |B_ref|) [nT]
+    double truthSensor_nT{0.0};       ///< sensor part [nT]
+    std::size_t truthSamples{0};      ///< samples matched in the truth file
+    std::string truthFile;            ///< the truth JSON used
     double sensorSigma_nT{0.0};
     double refSigmaRms_nT{0.0};
     std::vector<std::string> hkNames;
@@ -135,6 +143,13 @@ Result<void> checkOptions(const ReplayOptions& opts);
 
 /// Runs the pipeline (no output files). Errors name the bad value, file and line.
 Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& progress = {});
+
+/// The truth JSON for `opts`: --truth, else FILE's sibling STEM.truth.json when it exists,
+/// else empty.
+std::filesystem::path truthFileFor(const ReplayOptions& opts);
+
+/// Reads a truth JSON of magcal simulate (and its field_csv) and fills r's empirical floor.
+Result<void> applyTruth(ReplayResult& r, const std::filesystem::path& truthJson);
 
 /// The Markdown report (stdout of `magcal replay`).
 std::string markdownReport(const ReplayResult& r);

@@ -99,6 +99,13 @@ std::string jsonReport(const ReplayResult& r) {
                         {"test", r.test.size()},
                         {"spec", r.options.split}};
     doc["floor_nT"] = r.floor_nT;
+    if (r.floorEmpirical_nT > 0.0) {
+        doc["floor_empirical_nT"] = r.floorEmpirical_nT;
+        doc["truth"] = json{{"file", r.truthFile},
+                            {"samples", r.truthSamples},
+                            {"ref_error_rms_nT", r.truthRefErrorRms_nT},
+                            {"sensor_nT", r.truthSensor_nT}};
+    }
     doc["sensor_sigma_nT"] = r.sensorSigma_nT;
     doc["ref_sigma_nT"] = r.refSigmaRms_nT;
     json sets = json::array();
@@ -244,7 +251,19 @@ std::string markdownReport(const ReplayResult& r) {
     }
     line("| floor sqrt(σ_s² + σ_ref²) | | " + fix(1, r.floor_nT * std::sqrt(2.0 / M_PI)) + " | " +
          fix(1, r.floor_nT) + " | | |");
+    if (r.floorEmpirical_nT > 0.0) {
+        line("| empirical floor (simulated truth) | | " +
+             fix(1, r.floorEmpirical_nT * std::sqrt(2.0 / M_PI)) + " | " +
+             fix(1, r.floorEmpirical_nT) + " | | |");
+    }
     line("");
+    if (r.floorEmpirical_nT > 0.0) {
+        line("Empirical floor from " + r.truthFile + " (" + std::to_string(r.truthSamples) +
+             " samples): RMS(|B_true| − |B_ref|) = " + fix(1, r.truthRefErrorRms_nT) +
+             " nT, sensor noise and quantisation " + fix(1, r.truthSensor_nT) +
+             " nT. The nominal floor below uses the model's global error figure instead.");
+        line("");
+    }
     line("Floor: σ_s = " + fix(1, r.sensorSigma_nT) +
          " nT (sensor), σ_ref = " + fix(1, r.refSigmaRms_nT) +
          " nT (reference-model RMS); the average-error floor is the Gaussian mean |error| "

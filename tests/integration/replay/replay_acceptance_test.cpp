@@ -45,6 +45,7 @@ bool haveModels() {
 /// A scenario shortened to a few thousand rows, written once per test program.
 struct SimFile {
     fs::path csv;
+    fs::path truthJson;  ///< STEM.truth.json next to csv (found by the replay itself)
     sim::TruthParams truth;
     sim::Scenario sc;
 };
@@ -65,8 +66,10 @@ const SimFile& simFile(const std::string& name, double orbits, double interval_s
     // One file per test case: ctest runs the cases of this binary as parallel processes, which
     // would otherwise write and rename the same file at the same time.
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    f.csv = workDir() / (name + "." + (info ? info->name() : "shared") + ".csv");
-    auto r = replay_test::writeSimCsv(f.sc, f.csv);
+    const std::string stem = name + "." + (info ? info->name() : "shared");
+    f.csv = workDir() / (stem + ".csv");
+    f.truthJson = workDir() / (stem + ".truth.json");
+    auto r = replay_test::writeSimCsv(f.sc, f.csv, 0, f.truthJson);
     EXPECT_TRUE(r) << (r ? "" : r.error().message);
     if (r) {
         f.truth = r->truth;
@@ -128,6 +131,20 @@ TEST(ReplayBrmmLike, SgdAndNllsCutTheTestErrorAgainstTheExistingSet) {
     ASSERT_GT(r->test.size(), 300U);
     // The paper's screen: payload-current samples and outliers are dropped with their reason.
     EXPECT_GT(r->rejects[static_cast<std::size_t>(calib::RejectReason::PAYLOAD_CURRENT_ON)], 0U);
+    // The brmm-like spikes (15 µT on one axis, 0.3 % of samples) that pass the first screen
+    // are caught by the second pass on the residuals of a first fit; none is left in the
+    // test split afterwards (each would be > 3 µT off).
+    EXPECT_GT(r->residualOutliers, 0U);
+    {
+        const auto* nllsSet = findSet(*r, "nlls");
+        ASSERT_NE(nllsSet, nullptr);
+        EXPECT_LT(nllsSet->test.max_nT, 2000.0);
+        std::size_t marked = 0;
+        for (const auto& row : r->data) {
+            marked += row.reason == replay::RESIDUAL_OUTLIER_REASON ? 1 : 0;
+        }
+        EXPECT_EQ(marked, r->residualOutliers);
+    }
     for (const char* m : {"sgd-b25s0", "sgd-b1sb", "nlls"}) {
         const auto* s = findSet(*r, m);
         ASSERT_NE(s, nullptr) << m;
@@ -197,8 +214,17 @@ TEST(ReplayTumblingLeo, BestEstimatorAtTheFloorAndTruthWithinThreeSigma) {
         "reported floor %.1f nT (ratio %.3f)\n",
         best->name.c_str(), best->test.rms_nT, trueFloor, best->test.rms_nT / trueFloor,
         r->floor_nT, best->test.rms_nT / r->floor_nT);
+    // The replay's own empirical floor (from the truth file it found next to the CSV) is this
+    // figure plus quantisation; the acceptance holds against it, not the nominal WMM floor.
+    ASSERT_GT(r->floorEmpirical_nT, 0.0) << "the truth file was not picked up";
+    EXPECT_EQ(r->truthSamples, r->testRows.size());
+    EXPECT_NEAR(r->truthRefErrorRms_nT, refErr, 1e-6 * refErr);
+    EXPECT_NEAR(r->floorEmpirical_nT, trueFloor, 0.02 * trueFloor);
+    EXPECT_GT(r->floor_nT, 2.0 * r->floorEmpirical_nT);  // the nominal one is far above
+    std::printf("tumbling-leo: empirical floor %.1f nT, best/empirical %.3f\n",
+                r->floorEmpirical_nT, best->test.rms_nT / r->floorEmpirical_nT);
     EXPECT_LE(best->test.rms_nT, 1.10 * trueFloor);
-    EXPECT_LE(best->test.rms_nT, 1.10 * r->floor_nT);
+    EXPECT_LE(best->test.rms_nT, 1.10 * r->floorEmpirical_nT);
     // Truth within the reported 3 sigma, for every estimated parameter of the best fit.
     ASSERT_TRUE(best->fit && best->hasSigma);
     const auto& names = best->fit->names;

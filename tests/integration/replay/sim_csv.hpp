@@ -38,9 +38,12 @@ struct SimOutput {
     std::uint64_t rows{0};
 };
 
-/// Simulate `sc` into `csv`; `maxRows` > 0 stops early.
+/// Simulate `sc` into `csv`; `maxRows` > 0 stops early. With `truthJson`, also the truth files
+/// the replay's empirical floor reads, as magcal simulate --truth writes them (the JSON's
+/// sensor figures and field_csv, and TRUTH.field.csv with t_unix_s,true_F_nT per sample).
 inline Result<SimOutput> writeSimCsv(const sim::Scenario& sc, const std::filesystem::path& csv,
-                                     std::uint64_t maxRows = 0) {
+                                     std::uint64_t maxRows = 0,
+                                     const std::filesystem::path& truthJson = {}) {
     const std::vector<std::filesystem::path> dirs{sourceDir() / "data/wmm"};
     auto fields = sim::loadTruthFields(sc.field, dirs);
     if (!fields) {
@@ -81,7 +84,13 @@ inline Result<SimOutput> writeSimCsv(const sim::Scenario& sc, const std::filesys
     std::array<double, 1> hk{};
     SimOutput out;
     out.truth = simr->truth();
+    std::ostringstream field;
+    field.precision(17);
+    field << "t_unix_s,true_F_nT\n";
     while (simr->next(s) == sim::SimStatus::OK) {
+        if (!truthJson.empty()) {
+            field << s.t_unix_s << ',' << s.fieldTrue_S_nT.norm() << '\n';
+        }
         row.t_unix_s = s.t_unix_s;
         row.pos = {s.pos_out.x(), s.pos_out.y(), s.pos_out.z()};
         row.mag_nT = {s.fieldDownlink_S_nT.x(), s.fieldDownlink_S_nT.y(), s.fieldDownlink_S_nT.z()};
@@ -101,6 +110,13 @@ inline Result<SimOutput> writeSimCsv(const sim::Scenario& sc, const std::filesys
     }
     if (auto r = w->commit(); !r) {
         return tl::unexpected(r.error());
+    }
+    if (!truthJson.empty()) {
+        const std::string name = truthJson.filename().string() + ".field.csv";
+        std::ofstream(truthJson.parent_path() / name) << field.str();
+        std::ofstream(truthJson) << "{\"field_csv\": \"" << name
+                                 << "\", \"sensor\": {\"sigma_nT\": " << out.truth.sensorSigma_nT
+                                 << ", \"quantum_nT\": " << out.truth.quantum_nT << "}}\n";
     }
     return out;
 }
