@@ -197,6 +197,27 @@ TEST(PolicyRunnerIdl, ConfigKeysReachThePolicy) {
     EXPECT_DOUBLE_EQ(p.dcmBodySensor(1, 0), -1.0);
 }
 
+TEST(PolicyRunnerIdl, GateJudgesWeakDirectionsWithThePolicysConditionLimit) {
+    calib::Observability o;
+    o.conditionNumber = 2.0e3;
+    o.sigma_nT = {0.5, 1.0, 22.0};  // direction ratios (σ/σ_min)²: 1, 4, 1936
+    calib::WeakDirection w;
+    w.sigma_nT = 22.0;
+    w.description = "M33 (0.91) + o_z (0.40)";
+    o.weak.push_back(w);
+    o.weakParameters = {"M33", "o_z"};
+    // calib flagged it (ratio 1936 > 1e3); the policy's limit 1e4 does not.
+    const calib::Observability lax = d::gateObservability(o, 1e4, 50.0);
+    EXPECT_TRUE(lax.weakParameters.empty());
+    EXPECT_DOUBLE_EQ(lax.conditionNumber, 2.0e3);
+    const calib::Observability strict = d::gateObservability(o, 1e3, 50.0);
+    EXPECT_EQ(strict.weakParameters, (std::vector<std::string>{"M33", "o_z"}));
+    // An absolute σ above the limit is weak whatever the ratio.
+    const calib::Observability sigma = d::gateObservability(o, 1e4, 20.0);
+    EXPECT_EQ(sigma.weakParameters.size(), 2U);
+    EXPECT_EQ(pol::summarise(sigma).weakCount, 2U);
+}
+
 TEST(PolicyRunner, HeldOutSamplesAreNotTrainedOnAndFrozenTrainsNothing) {
     TempDir dir;
     Harness h(dir.str(), pol::Mode::AUTO, wrongSet());
