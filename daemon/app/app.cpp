@@ -564,6 +564,11 @@ int runMagcald(const RunOptions& opt) {
         learnedDirty = false;
     };
 
+    // calibration.estimators: the first one feeds the policy (sgd/sgd-pre: the SGD set; rls: the
+    // shadow RLS set, solved on the samples that do not train, where the policy reads it).
+    const bool rlsFeedsPolicy =
+        !cfg.calibration.estimators.empty() && cfg.calibration.estimators.front() == "rls";
+    calib::CalibrationParams rlsForPolicy = activeSet;
     PolicyRunner::Sinks policySinks;
     policySinks.publishActive = [&](const policy::VersionedSet& v, magcal_ParamOrigin origin) {
         magcal_CalibrationParams m;
@@ -726,8 +731,11 @@ int runMagcald(const RunOptions& opt) {
             commands->takeSun(*policyRunner);
             in.learn = policyRunner->learnNext();
             SampleOutput out = loop->process(in);
-            const PolicyRunner::Step pstep =
-                policyRunner->onSample(in, out, *orbit, loop->learned());
+            if (rlsFeedsPolicy && !in.learn) {
+                (void)loop->shadowRls().estimate(rlsForPolicy);  // unchanged while too few
+            }
+            const PolicyRunner::Step pstep = policyRunner->onSample(
+                in, out, *orbit, rlsFeedsPolicy ? rlsForPolicy : loop->learned());
             lastOrbitStatus = out.orbit;
             ++seq;
             const double residual = std::sqrt(out.calibrated_S_nT[0] * out.calibrated_S_nT[0] +
