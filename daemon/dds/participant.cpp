@@ -129,6 +129,7 @@ struct PendingCreate {
     std::mutex mutex;
     std::condition_variable done;
     std::optional<Result<Participant>> result;
+    std::string warning;    // from the helper; emitted by create() on the caller's thread
     bool abandoned{false};  // create() timed out; the helper disposes of a late result
 };
 }  // namespace
@@ -171,11 +172,17 @@ Result<Participant> Participant::create(const ParticipantOptions& options) {
     // the same way: Cyclone's global lock is held by a stuck creator, so it could block too.)
     auto pending = std::make_shared<PendingCreate>();
     try {
-        std::thread([pending, options, shm] {
-            auto r = createNow(options, shm);
+        // The helper gets a copy of the options without onWarning: after a timeout the caller's
+        // callback (and whatever it captured) may be gone, so warnings travel back as text.
+        ParticipantOptions copy = options;
+        copy.onWarning = nullptr;
+        std::thread([pending, copy = std::move(copy), shm] {
+            std::string warning;
+            auto r = createNow(copy, shm, warning);
             std::lock_guard<std::mutex> lock(pending->mutex);
             if (!pending->abandoned) {
                 pending->result.emplace(std::move(r));
+                pending->warning = std::move(warning);
                 pending->done.notify_one();
             }
             // else: r (a late participant, or an error) is destroyed here, on this thread.
@@ -201,11 +208,14 @@ Result<Participant> Participant::create(const ParticipantOptions& options) {
                              : std::string(" (network only; another creation is blocked in "
                                            "Cyclone/iceoryx)")));
     }
+    if (!pending->warning.empty()) {
+        warn(pending->warning);
+    }
     return std::move(*pending->result);
 }
 
-Result<Participant> Participant::createNow(const ParticipantOptions& options, bool shm) {
-    const auto warn = options.onWarning ? options.onWarning : defaultWarning;
+Result<Participant> Participant::createNow(const ParticipantOptions& options, bool shm,
+                                           std::string& warning) {
     const std::string config = effectiveConfig(options, shm);
     static std::map<std::uint32_t, std::weak_ptr<DomainRef>> registry;  // registryMutex()
     Participant p;
@@ -221,8 +231,8 @@ Result<Participant> Participant::createNow(const ParticipantOptions& options, bo
     }
     if (p.m_domain) {
         if (p.m_domain->config != config) {
-            warn("domain " + std::to_string(options.domainId) +
-                 " already exists in this process; the new configuration is ignored");
+            warning = ("domain " + std::to_string(options.domainId) +
+                       " already exists in this process; the new configuration is ignored");
         }
     } else {
         auto ref = std::make_shared<DomainRef>();

@@ -91,7 +91,8 @@ public:
 
 private:
     Participant() = default;
-    static Result<Participant> createNow(const ParticipantOptions& options, bool shm);
+    static Result<Participant> createNow(const ParticipantOptions& options, bool shm,
+                                         std::string& warning);
     struct DomainRef;  // reference-counted domain handle, shared per domain id
     std::shared_ptr<DomainRef> m_domain;
     Entity m_participant;
