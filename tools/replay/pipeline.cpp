@@ -850,6 +850,20 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                 }
                 orbit[k] = cur;
             }
+            // A leading partial orbit of under half an orbit (a file that starts just south
+            // of an ascending crossing: one sample, say) joins the first whole one.
+            if (cur >= 2) {
+                const auto first = static_cast<std::size_t>(
+                    std::count(orbit.begin(), orbit.end(), std::uint32_t{0}));
+                const auto second = static_cast<std::size_t>(
+                    std::count(orbit.begin(), orbit.end(), std::uint32_t{1}));
+                if (2 * first < second) {
+                    for (auto& o : orbit) {
+                        o = o == 0 ? 0 : o - 1;
+                    }
+                    --cur;
+                }
+            }
             const double total = static_cast<double>(cur) + 1.0;
             double nA = split->a, nB = split->b;
             if (!split->orbitCounts) {

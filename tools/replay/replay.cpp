@@ -16,7 +16,7 @@ int runReplay(const ReplayOptions& opts, std::FILE* out, std::FILE* err) {
         return 2;
     }
     const auto start = Clock::now();
-    auto last = start;
+    auto last = start - std::chrono::seconds(1);  // the first call prints at once
     Progress progress;
     if (opts.progress) {
         progress = [&](const char* stage, std::uint64_t done, std::uint64_t total) {

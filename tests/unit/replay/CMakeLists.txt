@@ -1,0 +1,8 @@
+# Unit tests of the replay pipeline on small simulated files (split, screen counts by reason,
+# report schema, atomic output) and of its progress line on a pseudo-terminal (runs the magcal
+# binary under forkpty, so it depends on it).
+magcal_add_gtest(NAME replay_unit_test SOURCES replay_unit_test.cpp
+  LIBS magcal_replay magcal_sim magcal_telemetry nlohmann_json::nlohmann_json util
+  LABELS unit TIMEOUT 120)
+add_dependencies(replay_unit_test magcal)
+target_compile_definitions(replay_unit_test PRIVATE MAGCAL_CLI="$<TARGET_FILE:magcal>")
