@@ -1,1 +1,1 @@
-magcal_add_subdirectories(dds daemon replay tools)
+magcal_add_subdirectories(dds daemon replay tools policy)
