@@ -393,9 +393,11 @@ std::string markdownReport(const ReplayResult& r) {
         line("| MALFORMED_ROW | " + std::to_string(r.skippedRows) + " |");
     }
     if (r.residualOutliers > 0) {
-        line("| RESIDUAL_OUTLIER (second pass after a first NLLS fit: |r − median| > " +
-             fix(1, r.residualLimit_nT) + " nT, or k·σ_r) | " + std::to_string(r.residualOutliers) +
-             " |");
+        line(
+            "| RESIDUAL_OUTLIER (second pass after a first NLLS fit: deviation from the median "
+            "residual > " +
+            fix(1, r.residualLimit_nT) + " nT, or k·σ_r) | " + std::to_string(r.residualOutliers) +
+            " |");
     }
     line("| (accepted) | " + std::to_string(r.accepted) + " |");
     line("");

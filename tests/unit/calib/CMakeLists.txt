@@ -5,3 +5,5 @@ magcal_add_gtest(NAME calib_test
           params_test.cpp screening_metrics_test.cpp extras_test.cpp
   LIBS magcal_calib LABELS unit)
 magcal_add_gtest(NAME calib_no_alloc_test SOURCES no_alloc_test.cpp LIBS magcal_calib LABELS unit)
+# SgdConfig::recordLoss (per-epoch loss for the replay's plot); own target: builds in seconds.
+magcal_add_gtest(NAME calib_sgd_loss_test SOURCES sgd_loss_test.cpp LIBS magcal_calib LABELS unit)
