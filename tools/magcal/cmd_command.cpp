@@ -219,7 +219,11 @@ Result<magcal_ParamSet> resolveWord(const DaemonSets& d, const std::string& word
     if (want == 0) {
         return fail(ErrorCode::NOT_FOUND, "the daemon has no " + word + " set");
     }
-    if (p.version != want) {
+    // magcal/params carries the active set and is written on every activation, while
+    // magcal/status is periodic: a newer params version is the active set status has not
+    // reported yet.
+    const bool ok = word == "active" ? p.version >= want : p.version == want;
+    if (!ok) {
         return fail(ErrorCode::NOT_FOUND,
                     "the " + word + " set is v" + std::to_string(want) + " but " + have);
     }
