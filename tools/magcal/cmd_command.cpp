@@ -379,7 +379,8 @@ cli::ExitCode waitForCompare(const CommandOptions& o, const magcal_Command& c,
             }
         });
         status.take([&](const magcal_Status& s, const dds_sample_info_t&) {
-            if (s.sensor_id != o.sensor || s.last_command_id == 0) {
+            // A status from before the comparison was armed (idle, 0 orbits) is no progress.
+            if (s.sensor_id != o.sensor || s.compare_orbits_total == 0) {
                 return;
             }
             const std::string p = "compare: " + std::string(mdds::toString(s.compare_state)) +
