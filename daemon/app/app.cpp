@@ -477,12 +477,12 @@ int runMagcald(const RunOptions& opt) {
             m.activated_time_unix_ns = toNs(t_s);
             m.origin = origin;
             m.estimator = est;
-            m.set.model = toIdl(spec.kind);
+            m.param_set.model = toIdl(spec.kind);
             for (int r = 0; r < 3; ++r) {
                 for (int c = 0; c < 3; ++c) {
-                    m.set.matrix[3 * r + c] = p.matrix(r, c);
+                    m.param_set.matrix[3 * r + c] = p.matrix(r, c);
                 }
-                m.set.offset_S_nT[r] = p.offset_nT[r];
+                m.param_set.offset_S_nT[r] = p.offset_nT[r];
             }
             for (double& s : m.sigma.matrix) {
                 s = std::nan("");
@@ -869,7 +869,7 @@ int runMagcald(const RunOptions& opt) {
                           store->storageFailing() ? "storage failing" : "storage ok");
             (void)statusWriter->publish([&](magcal_Status& s) {
                 s.sensor_id = sensorId;
-                s.idl_version = magcal_IDL_VERSION;
+                s.idl_version = magcal_IDL_CONTRACT_VERSION;
                 s.time_unix_ns = toNs(wallclock_s());
                 s.uptime_s = now - wallStart;
                 s.health = store->storageFailing() || sensorFaults > 0 ? magcal_HEALTH_DEGRADED

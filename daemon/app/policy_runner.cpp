@@ -175,7 +175,7 @@ void toIdl(const policy::CompareResult& r, std::uint32_t sensorId, magcal_ModelK
     out.completed = !r.aborted && r.state == policy::CompareState::DONE;
     const auto leg = [&](const calib::CalibrationParams& set, const policy::CompareFigures& f,
                          double start_s, double end_s, std::uint32_t orbits, magcal_CompareLeg& l) {
-        toIdl(set, model, l.set);
+        toIdl(set, model, l.param_set);
         l.param_version = 0;  // the sets under test are not stored versions
         l.start_time_unix_ns = static_cast<std::int64_t>(std::llround(start_s * 1e9));
         l.end_time_unix_ns = static_cast<std::int64_t>(std::llround(end_s * 1e9));
@@ -221,7 +221,7 @@ void toIdl(const policy::VersionedSet& v, std::uint32_t sensorId, magcal_ModelKi
     m.origin = origin;
     m.estimator =
         v.origin == policy::Origin::LEARNED ? magcal_ESTIMATOR_SGD : magcal_ESTIMATOR_NONE;
-    toIdl(v.params, model, m.set);
+    toIdl(v.params, model, m.param_set);
     for (double& s : m.sigma.matrix) {
         s = std::nan("");
     }

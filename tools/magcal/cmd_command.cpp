@@ -206,7 +206,7 @@ Result<magcal_ParamSet> resolveWord(const DaemonSets& d, const std::string& word
                              std::string(mdds::toString(p.origin)) + ")";
     if (word == "factory") {
         if (p.origin == magcal_ORIGIN_FACTORY) {
-            return p.set;
+            return p.param_set;
         }
         return fail(ErrorCode::NOT_FOUND, "the factory set is not published (" + have +
                                               "); 'revert factory' restores it");
@@ -227,7 +227,7 @@ Result<magcal_ParamSet> resolveWord(const DaemonSets& d, const std::string& word
         return fail(ErrorCode::NOT_FOUND,
                     "the " + word + " set is v" + std::to_string(want) + " but " + have);
     }
-    return p.set;
+    return p.param_set;
 }
 
 /// Fill the word-named SET arguments of `c` from the daemon's publications.

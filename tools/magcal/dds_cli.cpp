@@ -129,7 +129,7 @@ json toJson(const magcal_CalibrationParams& s) {
             {"activated_time_unix_ns", s.activated_time_unix_ns},
             {"origin", toString(s.origin)},
             {"estimator", toString(s.estimator)},
-            {"set", toJson(s.set)},
+            {"set", toJson(s.param_set)},
             {"sigma", s.sigma_valid
                           ? json{{"matrix", arr(s.sigma.matrix)},
                                  {"offset_S_nT", arr(s.sigma.offset_S_nT)},
@@ -261,12 +261,12 @@ std::string toText(const magcal_CalibrationParams& s) {
     std::ostringstream o;
     o.precision(9);
     o << "sensor " << s.sensor_id << " version " << s.version << " (" << toString(s.origin) << ", "
-      << toString(s.set.model) << ", " << toString(s.estimator) << ")\n  M = [";
+      << toString(s.param_set.model) << ", " << toString(s.estimator) << ")\n  M = [";
     for (int i = 0; i < 9; ++i) {
-        o << s.set.matrix[i] << (i == 8 ? "]" : (i % 3 == 2 ? "; " : ", "));
+        o << s.param_set.matrix[i] << (i == 8 ? "]" : (i % 3 == 2 ? "; " : ", "));
     }
-    o << "\n  o_S_nT = [" << s.set.offset_S_nT[0] << ", " << s.set.offset_S_nT[1] << ", "
-      << s.set.offset_S_nT[2] << "]";
+    o << "\n  o_S_nT = [" << s.param_set.offset_S_nT[0] << ", " << s.param_set.offset_S_nT[1]
+      << ", " << s.param_set.offset_S_nT[2] << "]";
     if (s.sigma_valid) {
         o << "  1σ [" << s.sigma.offset_S_nT[0] << ", " << s.sigma.offset_S_nT[1] << ", "
           << s.sigma.offset_S_nT[2] << "]";
@@ -311,7 +311,7 @@ std::string toText(const magcal_SunVector& s) {
            (s.valid ? "" : " INVALID");
 }
 json toJson(const magcal_CompareLeg& s) {
-    return {{"set", toJson(s.set)},
+    return {{"set", toJson(s.param_set)},
             {"param_version", s.param_version},
             {"start_time_unix_ns", s.start_time_unix_ns},
             {"end_time_unix_ns", s.end_time_unix_ns},

@@ -114,11 +114,11 @@ int fakeDaemon(std::chrono::milliseconds lifetime) {
         p.sensor_id = sensor;
         p.version = 40 + sensor;
         p.origin = magcal_ORIGIN_GROUND;
-        p.set.model = magcal_MODEL_DIAG;
-        p.set.matrix[0] = 0.84;
-        p.set.matrix[4] = 0.79;
-        p.set.matrix[8] = 0.81;
-        p.set.offset_S_nT[0] = -35766.7;
+        p.param_set.model = magcal_MODEL_DIAG;
+        p.param_set.matrix[0] = 0.84;
+        p.param_set.matrix[4] = 0.79;
+        p.param_set.matrix[8] = 0.81;
+        p.param_set.offset_S_nT[0] = -35766.7;
         (void)params->write(p);
     }
     magcal_Status s{};

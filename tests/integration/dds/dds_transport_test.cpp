@@ -34,8 +34,9 @@ magcal_CalibrationParams params(unsigned sensor, unsigned long long version) {
     p.sensor_id = sensor;
     p.version = version;
     p.origin = magcal_ORIGIN_LEARNED;
-    p.set.model = magcal_MODEL_DIAG;
-    p.set.matrix[0] = p.set.matrix[4] = p.set.matrix[8] = 1.0 + 0.01 * static_cast<double>(version);
+    p.param_set.model = magcal_MODEL_DIAG;
+    p.param_set.matrix[0] = p.param_set.matrix[4] = p.param_set.matrix[8] =
+        1.0 + 0.01 * static_cast<double>(version);
     return p;
 }
 

@@ -127,7 +127,7 @@ TEST_F(DdsTypes, CalibrationParamsRoundTrips) {
     s.activated_time_unix_ns = 2;
     s.origin = magcal_ORIGIN_RESTORED;
     s.estimator = magcal_ESTIMATOR_EKF;
-    fillSet(s.set, 1.0);
+    fillSet(s.param_set, 1.0);
     for (int i = 0; i < 9; ++i) {
         s.sigma.matrix[i] = 1e-4 * i;
     }
@@ -146,7 +146,7 @@ TEST_F(DdsTypes, CalibrationParamsRoundTrips) {
 TEST_F(DdsTypes, StatusRoundTrips) {
     auto s = zeroed<magcal_Status>();
     s.sensor_id = 1;
-    s.idl_version = magcal_IDL_VERSION;
+    s.idl_version = magcal_IDL_CONTRACT_VERSION;
     s.time_unix_ns = 99;
     s.uptime_s = 3600.5;
     s.health = magcal_HEALTH_DEGRADED;
@@ -199,8 +199,8 @@ TEST_F(DdsTypes, CompareResultRoundTrips) {
     r.sensor_id = 2;
     r.command_id = 0xFEEDFACE12345ULL;
     r.completed = true;
-    fillSet(r.a.set, 1.0);
-    fillSet(r.b.set, 3.0);
+    fillSet(r.a.param_set, 1.0);
+    fillSet(r.b.param_set, 3.0);
     r.a.param_version = 11;
     r.b.param_version = 0;  // not stored
     r.a.start_time_unix_ns = 1797206400000000000LL;

@@ -60,7 +60,7 @@ std::string format(const magcal::CalibrationParams& p) {
     l.u(p.sensor_id()).u(p.version()).u(p.parent_version());
     l.i(p.created_time_unix_ns()).i(p.activated_time_unix_ns());
     l.u(static_cast<std::uint64_t>(p.origin())).u(static_cast<std::uint64_t>(p.estimator()));
-    const auto& set = p.set_();
+    const auto& set = p.param_set();
     l.u(static_cast<std::uint64_t>(set.model())).ds(set.matrix(), 9).ds(set.offset_S_nT(), 3);
     for (auto c : set.hk_channel()) {
         l.u(static_cast<std::uint64_t>(c));

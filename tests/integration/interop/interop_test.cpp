@@ -72,14 +72,14 @@ magcal_CalibrationParams expectedParams(std::uint32_t sensor, std::uint64_t vers
     p.activated_time_unix_ns = 1'700'000'000'123'456'789LL + static_cast<long long>(version);
     p.origin = magcal_ORIGIN_LEARNED;
     p.estimator = magcal_ESTIMATOR_SGD_PRECONDITIONED;
-    p.set.model = magcal_MODEL_SYM;
-    for (auto& v : p.set.matrix)
+    p.param_set.model = magcal_MODEL_SYM;
+    for (auto& v : p.param_set.matrix)
         v = next();
-    for (auto& v : p.set.offset_S_nT)
+    for (auto& v : p.param_set.offset_S_nT)
         v = -next();
-    p.set.hk_channel[0] = magcal_HK_CHANNEL_PAYLOAD_CURRENT_A;
-    p.set.hk_channel[1] = magcal_HK_CHANNEL_AUX_3;
-    for (auto& v : p.set.hk_coeff_S_nT_per_unit)
+    p.param_set.hk_channel[0] = magcal_HK_CHANNEL_PAYLOAD_CURRENT_A;
+    p.param_set.hk_channel[1] = magcal_HK_CHANNEL_AUX_3;
+    for (auto& v : p.param_set.hk_coeff_S_nT_per_unit)
         v = next();
     for (auto& v : p.sigma.matrix)
         v = next();
@@ -118,11 +118,13 @@ std::string format(const magcal_CalibrationParams& p) {
     l.u(p.sensor_id).u(p.version).u(p.parent_version);
     l.i(p.created_time_unix_ns).i(p.activated_time_unix_ns);
     l.u(static_cast<std::uint64_t>(p.origin)).u(static_cast<std::uint64_t>(p.estimator));
-    l.u(static_cast<std::uint64_t>(p.set.model)).ds(p.set.matrix, 9).ds(p.set.offset_S_nT, 3);
-    for (auto c : p.set.hk_channel) {
+    l.u(static_cast<std::uint64_t>(p.param_set.model))
+        .ds(p.param_set.matrix, 9)
+        .ds(p.param_set.offset_S_nT, 3);
+    for (auto c : p.param_set.hk_channel) {
         l.u(static_cast<std::uint64_t>(c));
     }
-    l.ds(p.set.hk_coeff_S_nT_per_unit, 12);
+    l.ds(p.param_set.hk_coeff_S_nT_per_unit, 12);
     l.ds(p.sigma.matrix, 9).ds(p.sigma.offset_S_nT, 3).ds(p.sigma.hk_coeff_S_nT_per_unit, 12);
     l.u(p.sigma_valid ? 1 : 0).d(p.condition_number).ds(p.weakest_direction, 24);
     formatFit(l, p.train);

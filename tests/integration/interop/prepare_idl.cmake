@@ -1,12 +1,9 @@
-# Copies idl/magcal.idl to the build dir for fastddsgen 2.3, renaming two identifiers that its
-# parser rejects (the wire is unchanged: @final XCDR1 carries no member names):
-# - `set` (CalibrationParams.set, CompareLeg.set) is a keyword in fastddsgen's grammar
-#   ("mismatched input 'set' expecting ID");
-# - `idl_version` (Status) collides case-insensitively with the constant IDL_VERSION, which
-#   OMG IDL 4.2 §7.2.3 forbids ("magcal::idl_version is already defined").
+# Copies idl/magcal.idl to the build dir for fastddsgen 2.3, unmodified: the interop test proves
+# that another vendor's generator accepts our IDL as it ships. (IDL contract v2 renamed the two
+# identifiers fastddsgen 2.3 rejected: the member `set`, a keyword in its grammar, is now
+# `param_set`; the constant IDL_VERSION, which collided case-insensitively with Status.idl_version
+# (OMG IDL 4.2 §7.2.3), is now IDL_CONTRACT_VERSION.)
 # Run with -DIN=... -DOUT=...
 file(READ ${IN} idl)
-string(REGEX REPLACE "ParamSet set;" "ParamSet set_;" idl "${idl}")
-string(REGEX REPLACE "([ \t])idl_version;" "\\1idl_version_;" idl "${idl}")
 file(WRITE ${OUT}.tmp "${idl}")
 file(COPY_FILE ${OUT}.tmp ${OUT} ONLY_IF_DIFFERENT)

@@ -82,7 +82,7 @@ TEST(PolicyE2E, ManualCandidateWaitsActivateThenRevertSurvivesRestart) {
     ASSERT_TRUE(obs.ok());
     waitUp(obs, d);
     const auto v0 = obs.status->active_param_version;
-    const magcal_ParamSet set0 = obs.params->set;
+    const magcal_ParamSet set0 = obs.params->param_set;
 
     // A learned set becomes a candidate and waits: the active version does not move.
     ASSERT_TRUE(obs.waitUntil([&] { return obs.status->candidate_param_version != 0; }, 20s, &d))
@@ -107,7 +107,7 @@ TEST(PolicyE2E, ManualCandidateWaitsActivateThenRevertSurvivesRestart) {
         [&] { return obs.params->version == v1 && obs.status->active_param_version == v1; }, 10s,
         &d))
         << "active v" << obs.status->active_param_version << ", params v" << obs.params->version;
-    const magcal_ParamSet set1 = obs.params->set;
+    const magcal_ParamSet set1 = obs.params->param_set;
     EXPECT_GT(maxDiff(set1, set0), 1e-4) << "the activated set equals the old one";
     // The calibrated output uses it.
     ASSERT_TRUE(
@@ -119,8 +119,8 @@ TEST(PolicyE2E, ManualCandidateWaitsActivateThenRevertSurvivesRestart) {
     const auto v2 = ackOf(r).value("param_version", 0ULL);
     EXPECT_GT(v2, v1);
     ASSERT_TRUE(obs.waitUntil([&] { return obs.params->version == v2; }, 10s, &d));
-    EXPECT_LT(maxDiff(obs.params->set, set0), 1e-9)
-        << dumpSet(obs.params->set) << " vs " << dumpSet(set0);
+    EXPECT_LT(maxDiff(obs.params->param_set, set0), 1e-9)
+        << dumpSet(obs.params->param_set) << " vs " << dumpSet(set0);
     EXPECT_EQ(obs.params->parent_version, v0) << "reverted set should name the set it restores";
     r = runCli(dir, with({"command", "save"}, domain));
     EXPECT_EQ(r.code, 0) << r.out << r.err;
@@ -134,7 +134,7 @@ TEST(PolicyE2E, ManualCandidateWaitsActivateThenRevertSurvivesRestart) {
     waitUp(obs2, d2);
     ASSERT_TRUE(obs2.waitUntil([&] { return obs2.params->version >= v2; }, 10s, &d2));
     EXPECT_EQ(obs2.status->active_param_version, v2);
-    EXPECT_LT(maxDiff(obs2.params->set, set0), 1e-9) << dumpSet(obs2.params->set);
+    EXPECT_LT(maxDiff(obs2.params->param_set, set0), 1e-9) << dumpSet(obs2.params->param_set);
     // Versions go on increasing after the restart.
     r = runCli(dir, with({"command", "load", "g=1.01,0.99,1.0;b=10,-20,30", "--json"}, domain));
     EXPECT_EQ(r.code, 0) << r.out << r.err;
@@ -183,7 +183,7 @@ TEST(PolicyE2E, OutOfBoundsUploadIsRejectedWithAReasonAndChangesNothing) {
     EXPECT_EQ(obs.status->active_param_version, active0);
     EXPECT_EQ(obs.status->candidate_param_version, cand0);
     EXPECT_EQ(obs.params->version, params0.version);
-    EXPECT_LT(maxDiff(obs.params->set, params0.set), 1e-12);
+    EXPECT_LT(maxDiff(obs.params->param_set, params0.param_set), 1e-12);
     EXPECT_EQ(stop(d), 0) << slurp(d.err);
 }
 
@@ -198,7 +198,7 @@ TEST(PolicyE2E, BadUploadWithinBoundsIsRolledBackAutomatically) {
     ASSERT_TRUE(obs.ok());
     waitUp(obs, d);
     const auto v0 = obs.status->active_param_version;
-    const magcal_ParamSet set0 = obs.params->set;
+    const magcal_ParamSet set0 = obs.params->param_set;
 
     // Wrong offsets (5, -4, 3 µT): inside offset_max (200 µT) and the change bound (20 µT).
     const char* bad = "g=1,1,1;b=5000,-4000,3000";
@@ -219,7 +219,7 @@ TEST(PolicyE2E, BadUploadWithinBoundsIsRolledBackAutomatically) {
         << "no rollback of v" << vActive << " (active v" << obs.status->active_param_version
         << "):\n"
         << slurp(d.err);
-    EXPECT_LT(maxDiff(obs.params->set, set0), 1e-9) << dumpSet(obs.params->set);
+    EXPECT_LT(maxDiff(obs.params->param_set, set0), 1e-9) << dumpSet(obs.params->param_set);
     const auto vBack = obs.params->version;
 
     // Bounded: the bad set calibrated at most 3·k·W samples (k = 5, W = 40; the policy's bound
@@ -251,7 +251,7 @@ TEST(PolicyE2E, BadUploadWithinBoundsIsRolledBackAutomatically) {
     Observer obs2(domain, false);
     waitUp(obs2, d2);
     EXPECT_GE(obs2.status->active_param_version, vBack);
-    EXPECT_LT(maxDiff(obs2.params->set, set0), 1e-9) << dumpSet(obs2.params->set);
+    EXPECT_LT(maxDiff(obs2.params->param_set, set0), 1e-9) << dumpSet(obs2.params->param_set);
     EXPECT_EQ(stop(d2), 0);
 }
 
@@ -358,7 +358,7 @@ TEST(PolicyE2E, AutoOnBrmmLikeLearnsFromExistingSetThenCompareMatchesOfflineRepl
             existing.matrix[4 * i] = g[i];
             existing.offset_S_nT[i] = -b[i];
         }
-        ASSERT_LT(maxDiff(obs.params->set, existing), 1e-9) << dumpSet(obs.params->set);
+        ASSERT_LT(maxDiff(obs.params->param_set, existing), 1e-9) << dumpSet(obs.params->param_set);
     }
 
     // Baseline: one orbit of output calibrated with the existing set (manual: nothing else
@@ -478,7 +478,7 @@ TEST(PolicyE2E, AutoOnBrmmLikeLearnsFromExistingSetThenCompareMatchesOfflineRepl
     bool published = false;
     for (const auto& p : obs.paramsHistory) {
         published = published || (p.version >= vLearned && p.origin == magcal_ORIGIN_LEARNED &&
-                                  maxDiff(p.set, setB) < 1e-9);
+                                  maxDiff(p.param_set, setB) < 1e-9);
     }
     EXPECT_TRUE(published) << "set B " << dumpSet(setB) << " was never the active learned set";
     EXPECT_EQ(doc["compare"]["sets"][1]["set"], "active");
