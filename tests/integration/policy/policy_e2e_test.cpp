@@ -338,16 +338,11 @@ TEST(PolicyE2E, AutoOnBrmmLikeLearnsFromExistingSetThenCompareMatchesOfflineRepl
     ASSERT_TRUE(obs.ok());
     waitUp(obs, d);
 
-    if (slurp(d.err).find("(shm)") != std::string::npos) {
-        // Known daemon fault (reported): with a live RouDi, magcald's own simulated adcs/*
-        // readers fail over shared memory at this rate (iceoryx TOO_MANY_CHUNKS_HELD_IN_PARALLEL
-        // on adcs/orbit, housekeeping, sun_vector), so positions go stale and nothing is learned.
-        GTEST_SKIP() << "a RouDi is live and magcald uses SHM: its simulated adcs/* inputs are "
-                        "lost at 300 samples/s (TOO_MANY_CHUNKS_HELD_IN_PARALLEL), see the "
-                        "report of issue 8";
-    }
-    // In simulation the factory set is the scenario's on-board set: for brmm-like the existing
-    // analytical set of the paper (M = diag(g), o = -b).
+    // Runs over UDP or, when a RouDi is up, over shared memory: both pass (measured with
+    // systemd/roudi.toml's 320 B pool; with the old 256 B pool the simulated adcs/* inputs were
+    // lost at this rate with TOO_MANY_CHUNKS_HELD_IN_PARALLEL). In simulation the factory set is
+    // the scenario's on-board set: for brmm-like the existing analytical set of the paper (M =
+    // diag(g), o = -b).
     const auto vExisting = obs.status->active_param_version;
     {
         magcal_ParamSet existing{};
