@@ -1,5 +1,5 @@
 if(MAGCAL_BUILD_TESTS)
-  magcal_add_subdirectories(unit integration fuzz)
+  magcal_add_subdirectories(support unit integration fuzz)
   add_test(NAME format_check COMMAND ${PROJECT_SOURCE_DIR}/tools/check-format.sh)
   set_tests_properties(format_check PROPERTIES LABELS "lint")
   add_test(NAME purity_check COMMAND ${PROJECT_SOURCE_DIR}/tools/check-purity.sh)

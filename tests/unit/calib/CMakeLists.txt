@@ -4,6 +4,7 @@ magcal_add_gtest(NAME calib_test
   SOURCES estimators_test.cpp montecarlo_test.cpp sgd_paper_test.cpp robustness_test.cpp
           params_test.cpp screening_metrics_test.cpp extras_test.cpp
   LIBS magcal_calib LABELS unit)
-magcal_add_gtest(NAME calib_no_alloc_test SOURCES no_alloc_test.cpp LIBS magcal_calib LABELS unit)
+magcal_add_gtest(NAME calib_no_alloc_test SOURCES no_alloc_test.cpp
+                 LIBS magcal_calib magcal_test_counting_allocator LABELS unit)
 # SgdConfig::recordLoss (per-epoch loss for the replay's plot); own target: builds in seconds.
 magcal_add_gtest(NAME calib_sgd_loss_test SOURCES sgd_loss_test.cpp LIBS magcal_calib LABELS unit)

@@ -8,42 +8,18 @@
 
 #include <gtest/gtest.h>
 
+#include "counting_allocator.hpp"
+
 #include "calib/calib.hpp"
 #include "synthetic.hpp"
 
-// The replacement operators pair malloc with free; GCC cannot see that across inlining.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
 namespace {
-std::atomic<long> g_allocations{0};
+// Counting on for the whole run: the tests compare readings taken before and after.
+const magcal::test::AllocationScope g_countingScope;
+long allocationsSoFar() {
+    return static_cast<long>(magcal::test::allocationCount());
+}
 }  // namespace
-
-void* operator new(std::size_t n) {
-    ++g_allocations;
-    if (void* p = std::malloc(n == 0 ? 1 : n)) {
-        return p;
-    }
-    throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-    ++g_allocations;
-    if (void* p = std::malloc(n == 0 ? 1 : n)) {
-        return p;
-    }
-    throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-    std::free(p);
-}
-void operator delete[](void* p) noexcept {
-    std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-    std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-    std::free(p);
-}
 
 namespace magcal::calib {
 namespace {
@@ -66,7 +42,7 @@ TEST(NoAlloc, StreamingUpdatesDoNotAllocate) {
     CalibrationParams est;
     Linearisation lin;
     double sink = 0.0;
-    const long before = g_allocations.load();
+    const long before = allocationsSoFar();
     for (const Observation& o : data) {
         sgd.update(o);
         sgdPre.update(o);
@@ -79,16 +55,16 @@ TEST(NoAlloc, StreamingUpdatesDoNotAllocate) {
     }
     sgd.flush();
     const bool ok = rls.estimate(est);
-    const long after = g_allocations.load();
+    const long after = allocationsSoFar();
     EXPECT_EQ(after - before, 0) << "allocations on the streaming path";
     EXPECT_TRUE(ok);
     EXPECT_TRUE(std::isfinite(sink));
     EXPECT_EQ(sgd.samples(), data.size());
     // Sanity: the counter works.
-    const long b2 = g_allocations.load();
+    const long b2 = allocationsSoFar();
     std::vector<int>* v = new std::vector<int>(10);
     delete v;
-    EXPECT_GE(g_allocations.load() - b2, 2);
+    EXPECT_GE(allocationsSoFar() - b2, 2);
 }
 
 }  // namespace

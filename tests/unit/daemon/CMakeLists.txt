@@ -1,11 +1,6 @@
 # Unit tests of daemon/app (magcal_daemon_core).
 
-# Counting allocator: replaces global operator new/delete in the test executable that links it,
-# so a test can prove a code path allocates nothing. Reusable by later sample-loop tests:
-#   magcal_add_gtest(NAME ... LIBS magcal_test_counting_allocator ...)
-add_library(magcal_test_counting_allocator OBJECT counting_allocator.cpp)
-target_include_directories(magcal_test_counting_allocator PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-magcal_warnings(magcal_test_counting_allocator)
+# The counting allocator (magcal_test_counting_allocator) is in tests/support.
 
 magcal_add_gtest(NAME daemon_config_test SOURCES config_test.cpp
                  LIBS magcal_daemon_core LABELS unit)

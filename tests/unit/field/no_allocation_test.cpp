@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "counting_allocator.hpp"
+
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -12,48 +14,23 @@
 #include "field/model_catalogue.hpp"
 #include "field_test_support.hpp"
 
-// The replacement pairs malloc with free by design; GCC cannot see that across inlining.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
 namespace {
-std::atomic<long> g_allocations{0};
+// Counting on for the whole run: the tests compare readings taken before and after.
+const magcal::test::AllocationScope g_countingScope;
+long allocationsSoFar() {
+    return static_cast<long>(magcal::test::allocationCount());
+}
 }  // namespace
-
-void* operator new(std::size_t n) {
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-    if (void* p = std::malloc(n == 0 ? 1 : n)) {
-        return p;
-    }
-    throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-    if (void* p = std::malloc(n == 0 ? 1 : n)) {
-        return p;
-    }
-    throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-    std::free(p);
-}
-void operator delete[](void* p) noexcept {
-    std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-    std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-    std::free(p);
-}
 
 namespace magcal::field {
 namespace {
 
 TEST(NoAllocation, CountingOperatorNewSeesAllocations) {
-    const long before = g_allocations.load();
+    const long before = allocationsSoFar();
     auto* v = new std::vector<int>(10);
     delete v;
-    EXPECT_GE(g_allocations.load() - before, 2) << "the counter must work for the proof to hold";
+    // >= 1: GCC may elide the new-expression of the vector object itself, never its buffer.
+    EXPECT_GE(allocationsSoFar() - before, 1) << "the counter must work for the proof to hold";
 }
 
 TEST(NoAllocation, EvaluationAllocatesNothing) {
@@ -64,7 +41,7 @@ TEST(NoAllocation, EvaluationAllocatesNothing) {
     ASSERT_TRUE(autoSet && hr && igrf);
     FieldSample s;
     long ok = 0;
-    const long before = g_allocations.load();
+    const long before = allocationsSoFar();
     for (int i = 0; i < 300; ++i) {
         const double lat = -89.0 + 0.59 * i;
         const double lon = -180.0 + 1.2 * i;
@@ -78,7 +55,7 @@ TEST(NoAllocation, EvaluationAllocatesNothing) {
         (void)autoSet->at({2040.0, {lat, lon, alt}}, s);
         (void)autoSet->at({2026.0, {lat, lon, 1.0e7}}, s, {true, true});
     }
-    const long allocations = g_allocations.load() - before;
+    const long allocations = allocationsSoFar() - before;
     EXPECT_EQ(ok, 630);
     EXPECT_EQ(allocations, 0);
 }

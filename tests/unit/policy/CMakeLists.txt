@@ -3,8 +3,8 @@
 magcal_add_gtest(NAME policy_test SOURCES policy_test.cpp LIBS magcal_policy magcal_calib
                  LABELS unit TIMEOUT 120)
 # The counting operator new lives in its own executable.
-magcal_add_gtest(NAME policy_no_alloc_test SOURCES no_alloc_test.cpp LIBS magcal_policy magcal_calib
-                 LABELS unit)
+magcal_add_gtest(NAME policy_no_alloc_test SOURCES no_alloc_test.cpp
+                 LIBS magcal_policy magcal_calib magcal_test_counting_allocator LABELS unit)
 # magcald's policy wiring (daemon/app/policy_runner.*): IDL conversions, commands with acks and
 # the command history, persistence across a restart, bounds, status, compare result.
 magcal_add_gtest(NAME policy_runner_test SOURCES policy_runner_test.cpp

@@ -9,41 +9,17 @@
 
 #include <gtest/gtest.h>
 
+#include "counting_allocator.hpp"
+
 #include "synthetic.hpp"
 
-// The replacement operators pair malloc with free; GCC cannot see that across inlining.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
 namespace {
-std::atomic<long> g_allocations{0};
+// Counting on for the whole run: the tests compare readings taken before and after.
+const magcal::test::AllocationScope g_countingScope;
+long allocationsSoFar() {
+    return static_cast<long>(magcal::test::allocationCount());
+}
 }  // namespace
-
-void* operator new(std::size_t n) {
-    ++g_allocations;
-    if (void* p = std::malloc(n == 0 ? 1 : n)) {
-        return p;
-    }
-    throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-    ++g_allocations;
-    if (void* p = std::malloc(n == 0 ? 1 : n)) {
-        return p;
-    }
-    throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-    std::free(p);
-}
-void operator delete[](void* p) noexcept {
-    std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-    std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-    std::free(p);
-}
 
 namespace {
 using namespace policy_test;
@@ -71,7 +47,7 @@ std::vector<pol::SampleInput> stream(std::uint64_t seed, std::size_t n, bool deg
 long run(pol::Policy& p, const std::vector<pol::SampleInput>& samples,
          const CalibrationParams* learned, std::array<int, 16>& kinds) {
     pol::Event e;
-    const long before = g_allocations.load();
+    const long before = allocationsSoFar();
     for (const pol::SampleInput& s : samples) {
         pol::SampleInput in = s;
         in.learned = learned;
@@ -83,7 +59,7 @@ long run(pol::Policy& p, const std::vector<pol::SampleInput>& samples,
             ++kinds[static_cast<std::size_t>(e.kind)];
         }
     }
-    return g_allocations.load() - before;
+    return allocationsSoFar() - before;
 }
 
 TEST(PolicyNoAlloc, OnSampleAllocatesNothingOnAnyPath) {

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 // The per-sample part of magcald's policy wiring (PolicyRunner::learnNext + onSample, with the
 // sun input and the set switches of a comparison) allocates nothing: counting operator new
-// (tests/unit/daemon/counting_allocator.hpp), in its own executable.
+// (tests/support/counting_allocator.hpp), in its own executable.
 #include <cstring>
 #include <vector>
 

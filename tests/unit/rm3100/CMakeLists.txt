@@ -1,5 +1,5 @@
 magcal_add_gtest(NAME rm3100_test SOURCES emulator_test.cpp rm3100_test.cpp no_alloc_test.cpp
-                 alloc_counter.cpp LIBS magcal_rm3100
+                 LIBS magcal_rm3100 magcal_test_counting_allocator
                  LABELS unit TIMEOUT 120)
 
 # `magcal probe` end to end: the output format against the emulator, and the clear failure

@@ -1,10 +1,10 @@
 // SPDX-License-Identifier: Apache-2.0
 // Proves the per-sample path allocates nothing: a counting global operator new
-// (alloc_counter.cpp, this test binary only) is armed around Rm3100::read() under normal
+// (tests/support/counting_allocator.hpp) is armed around Rm3100::read() under normal
 // operation and under faults.
 #include <vector>
 
-#include "alloc_counter.hpp"
+#include "counting_allocator.hpp"
 #include "rm3100/rm3100.hpp"
 #include "test_helpers.hpp"
 
@@ -12,12 +12,15 @@ namespace magcal::rm3100 {
 namespace {
 
 TEST(Rm3100NoAlloc, CounterSeesAllocations) {
-    test::resetAllocationCount();
-    test::armAllocationCounter(true);
-    auto* p = new std::vector<int>(100);
-    test::armAllocationCounter(false);
+    std::vector<int>* p = nullptr;
+    std::size_t n = 0;
+    {
+        const ::magcal::test::AllocationScope scope;
+        p = new std::vector<int>(100);
+        n = scope.allocations();
+    }
     delete p;
-    EXPECT_GE(test::allocationCount(), 1u);  // at least the buffer (new-expressions may be elided)
+    EXPECT_GE(n, 1u);  // at least the buffer (new-expressions may be elided)
 }
 
 TEST(Rm3100NoAlloc, ReadAllocatesNothingInAnyModeOrFault) {
@@ -37,17 +40,19 @@ TEST(Rm3100NoAlloc, ReadAllocatesNothingInAnyModeOrFault) {
         flips.misoBitFlipProbability = 1e-3;
         EmulatorFaults dead;
         dead.bus = EmulatorFaults::Bus::DEAD_ONES;
-        test::resetAllocationCount();
-        test::armAllocationCounter(true);
-        for (EmulatorFaults* f : {&none, &stuck, &flips, &dead, &none}) {
-            emu->setFaults(*f);
-            emu->upsetRegister(addr(Reg::TMRC), 0x01);
-            for (int i = 0; i < 100; ++i) {
-                (void)dev.read();
+        std::size_t n = 0;
+        {
+            const ::magcal::test::AllocationScope scope;
+            for (EmulatorFaults* f : {&none, &stuck, &flips, &dead, &none}) {
+                emu->setFaults(*f);
+                emu->upsetRegister(addr(Reg::TMRC), 0x01);
+                for (int i = 0; i < 100; ++i) {
+                    (void)dev.read();
+                }
             }
+            n = scope.allocations();
         }
-        test::armAllocationCounter(false);
-        EXPECT_EQ(test::allocationCount(), 0u);
+        EXPECT_EQ(n, 0u);
         EXPECT_GT(dev.health().samples, 200u);       // the loop really read samples
         EXPECT_GT(dev.health().readFailures, 0u);    // and really went through the faults
         EXPECT_GE(dev.health().registerUpsets, 1u);  // and the repair path
