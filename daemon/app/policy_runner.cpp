@@ -325,7 +325,6 @@ void PolicyRunner::restore() {
 }
 
 PolicyRunner::Step PolicyRunner::onSample(const SampleInput& in, SampleOutput& out,
-                                          const OrbitBuffer& orbit,
                                           const calib::CalibrationParams& learned) noexcept {
     policy::SampleInput pin;
     pin.obs.field_S_nT = in.field_S_nT;
@@ -335,10 +334,9 @@ PolicyRunner::Step PolicyRunner::onSample(const SampleInput& in, SampleOutput& o
     pin.obs.t_unix_s = in.t_unix_s;
     pin.accepted = out.reason == calib::RejectReason::ACCEPTED;
     pin.learned = &learned;
-    OrbitState os;
-    const OrbitStatus ost = orbit.at(in.t_unix_s, os);
+    const OrbitState& os = out.orbitState;  // as the sample loop interpolated it
     Eigen::Vector3d pos_gcrs = Eigen::Vector3d::Zero();
-    if (usable(ost)) {
+    if (usable(out.orbit)) {
         pin.orbit.valid = true;
         pin.orbit.pos_m = os.pos_m;
         if (os.frame == OrbitFrame::GCRS) {

@@ -126,8 +126,9 @@ public:
 
     /// Hot path, after SampleLoop::process. Runs Policy::onSample and overwrites
     /// `out.calibrated_S_nT` with the set in use (the set under test during a comparison).
-    /// `orbit` gives the position for node counting; `learned` is the online estimator's set.
-    Step onSample(const SampleInput& in, SampleOutput& out, const OrbitBuffer& orbit,
+    /// `out.orbit`/`out.orbitState` (the position the loop used) give the node counting;
+    /// `learned` is the online estimator's set.
+    Step onSample(const SampleInput& in, SampleOutput& out,
                   const calib::CalibrationParams& learned) noexcept;
 
     /// The latest adcs/sun_vector (hot path, no allocation).

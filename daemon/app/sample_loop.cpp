@@ -79,8 +79,8 @@ SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
     si.saturated = in.saturated;
     si.payloadCurrent_A = in.payloadCurrent_A;
 
-    OrbitState st;
-    out.orbit = m_orbit.at(in.t_unix_s, st);
+    const OrbitState& st = out.orbitState;
+    out.orbit = m_orbit.at(in.t_unix_s, out.orbitState);
     if (!usable(out.orbit)) {
         // STALE is "position stale"; every other failure is "position missing".
         si.positionValid = out.orbit == OrbitStatus::STALE;

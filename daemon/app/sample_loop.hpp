@@ -46,6 +46,7 @@ struct SampleOutput {
     std::array<double, 3> refField_itrs_nT{};  ///< [nT] B_ref in ITRS axes (sun–mag angle)
     calib::RejectReason reason{calib::RejectReason::ACCEPTED};
     OrbitStatus orbit{OrbitStatus::MISSING};
+    OrbitState orbitState{};  ///< the position the reference used (valid when usable(orbit))
     std::uint8_t flags{0};
     bool learnedChanged{false};  ///< an SGD step was applied on this sample
 };

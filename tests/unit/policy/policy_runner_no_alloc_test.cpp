@@ -67,7 +67,8 @@ TEST(PolicyRunnerNoAlloc, PerSamplePathAllocatesNothingAcrossActivationAndCompar
             (void)orbit.push(os);
             runner.onSunVector(sun);
             in.learn = runner.learnNext();
-            const d::PolicyRunner::Step st = runner.onSample(in, out, orbit, learned);
+            out.orbit = orbit.at(in.t_unix_s, out.orbitState);  // as SampleLoop::process
+            const d::PolicyRunner::Step st = runner.onSample(in, out, learned);
             compareB += (st.qualityFlags & magcal_QUALITY_COMPARE_B) ? 1 : 0;
             allocations += scope.allocations();
         }

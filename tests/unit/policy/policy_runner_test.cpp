@@ -106,7 +106,8 @@ struct Harness {
             out.refMagnitude_nT = s.obs.refMagnitude_nT;
             out.refSigma_nT = s.obs.refSigma_nT;
             out.reason = calib::RejectReason::ACCEPTED;
-            lastStep = runner.onSample(in, out, orbit, learned);
+            out.orbit = orbit.at(in.t_unix_s, out.orbitState);  // as SampleLoop::process
+            lastStep = runner.onSample(in, out, learned);
             trained += in.learn ? 1 : 0;
             lastCalibrated = out.calibrated_S_nT;
             lastRaw = in.field_S_nT;
