@@ -467,39 +467,17 @@ int runMagcald(const RunOptions& opt) {
     const double period_s = source->orbitPeriod_s();
     const double t0 = sc.epoch_unix_s;
 
-    auto publishParams = [&](const calib::CalibrationParams& p, std::uint64_t version,
-                             magcal_ParamOrigin origin, magcal_EstimatorKind est, double t_s) {
-        (void)paramsWriter->publish([&](magcal_CalibrationParams& m) {
-            m.sensor_id = sensorId;
-            m.version = version;
-            m.parent_version = version == activeVersion ? 0 : activeVersion;
-            m.created_time_unix_ns = toNs(t_s);
-            m.activated_time_unix_ns = toNs(t_s);
-            m.origin = origin;
-            m.estimator = est;
-            m.param_set.model = toIdl(spec.kind);
-            for (int r = 0; r < 3; ++r) {
-                for (int c = 0; c < 3; ++c) {
-                    m.param_set.matrix[3 * r + c] = p.matrix(r, c);
-                }
-                m.param_set.offset_S_nT[r] = p.offset_nT[r];
-            }
-            for (double& s : m.sigma.matrix) {
-                s = std::nan("");
-            }
-            for (double& s : m.sigma.offset_S_nT) {
-                s = std::nan("");
-            }
-            for (double& s : m.sigma.hk_coeff_S_nT_per_unit) {
-                s = std::nan("");
-            }
-            m.sigma_valid = false;
-            m.condition_number = std::nan("");
-        });
-    };
-    publishParams(activeSet, activeVersion,
-                  resumed || store->active() ? magcal_ORIGIN_RESTORED : magcal_ORIGIN_FACTORY,
-                  magcal_ESTIMATOR_NONE, t0);
+    // The set in use at start-up on magcal/params, with the mapping every activation uses
+    // (policy_runner.hpp toIdl); a start-up set is published without a parent, stamped t0.
+    {
+        magcal_CalibrationParams m;
+        toIdl(policyRunner->policy().active(), sensorId, toIdl(spec.kind),
+              resumed || store->active() ? magcal_ORIGIN_RESTORED : magcal_ORIGIN_FACTORY, m);
+        m.parent_version = 0;
+        m.created_time_unix_ns = m.activated_time_unix_ns = toNs(t0);
+        m.estimator = magcal_ESTIMATOR_NONE;
+        (void)paramsWriter->write(m);
+    }
 
     // Evaluation window: the accepted samples of the last orbit (preallocated ring).
     // Capped at 65536 samples (2.6 MB): a 1 kHz scenario's orbit would be 5.7 M samples, 228 MB
@@ -734,8 +712,8 @@ int runMagcald(const RunOptions& opt) {
             if (rlsFeedsPolicy && !in.learn) {
                 (void)loop->shadowRls().estimate(rlsForPolicy);  // unchanged while too few
             }
-            const PolicyRunner::Step pstep = policyRunner->onSample(
-                in, out, *orbit, rlsFeedsPolicy ? rlsForPolicy : loop->learned());
+            const PolicyRunner::Step pstep =
+                policyRunner->onSample(in, out, rlsFeedsPolicy ? rlsForPolicy : loop->learned());
             lastOrbitStatus = out.orbit;
             ++seq;
             const double residual = std::sqrt(out.calibrated_S_nT[0] * out.calibrated_S_nT[0] +
