@@ -21,6 +21,7 @@
 #include "command_registry.hpp"
 #include "core/time.hpp"
 #include "field/model_catalogue.hpp"
+#include "replay/sim_frames.hpp"
 #include "sim/scenario.hpp"
 #include "sim/simulator.hpp"
 #include "sim/truth_field.hpp"
@@ -141,20 +142,7 @@ ExitCode runSimulate(const SimulateOptions& o) {
     // Columns.
     telemetry::Columns cols;
     cols.time = sc.output.isoTime ? telemetry::TimeColumn::ISO_UTC : telemetry::TimeColumn::UNIX_S;
-    switch (sc.output.frame) {
-        case sim::OutputFrame::ECI:
-            cols.frame = telemetry::PositionFrame::GCRS;
-            break;
-        case sim::OutputFrame::ECEF:
-            cols.frame = telemetry::PositionFrame::ITRS;
-            break;
-        case sim::OutputFrame::TEME:
-            cols.frame = telemetry::PositionFrame::TEME;
-            break;
-        case sim::OutputFrame::GEODETIC:
-            cols.frame = telemetry::PositionFrame::GEODETIC;
-            break;
-    }
+    cols.frame = replay::csvFrameOf(sc.output.frame);
     cols.magUnit = *telemetry::parseMagUnit(sc.output.magUnit);
     cols.hasPayloadCurrent = sc.output.payloadCurrent;
     cols.hasEclipse = sc.output.eclipse;

@@ -2,6 +2,7 @@
 # program that writes a simulated CSV for manual runs and the pipeline benchmark.
 add_executable(replay_make_sim_csv make_sim_csv.cpp)
 target_link_libraries(replay_make_sim_csv PRIVATE magcal_sim magcal_telemetry)
+target_include_directories(replay_make_sim_csv PRIVATE ${PROJECT_SOURCE_DIR}/tools)  # replay/sim_frames.hpp
 target_compile_definitions(replay_make_sim_csv PRIVATE MAGCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 magcal_warnings(replay_make_sim_csv)
 

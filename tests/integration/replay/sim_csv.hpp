@@ -11,6 +11,7 @@
 #include <string>
 
 #include "core/result.hpp"
+#include "replay/sim_frames.hpp"
 #include "sim/scenario.hpp"
 #include "sim/simulator.hpp"
 #include "sim/truth_field.hpp"
@@ -55,20 +56,7 @@ inline Result<SimOutput> writeSimCsv(const sim::Scenario& sc, const std::filesys
         return tl::unexpected(simr.error());
     }
     telemetry::Columns cols;
-    switch (sc.output.frame) {
-        case sim::OutputFrame::ECI:
-            cols.frame = telemetry::PositionFrame::GCRS;
-            break;
-        case sim::OutputFrame::ECEF:
-            cols.frame = telemetry::PositionFrame::ITRS;
-            break;
-        case sim::OutputFrame::TEME:
-            cols.frame = telemetry::PositionFrame::TEME;
-            break;
-        case sim::OutputFrame::GEODETIC:
-            cols.frame = telemetry::PositionFrame::GEODETIC;
-            break;
-    }
+    cols.frame = replay::csvFrameOf(sc.output.frame);
     cols.hasPayloadCurrent = sc.output.payloadCurrent;
     cols.hasEclipse = sc.output.eclipse;
     cols.hasTemp = sc.output.temp;
