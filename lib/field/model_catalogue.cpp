@@ -193,6 +193,31 @@ FieldStatus ModelSet::at(const FieldQuery& q, FieldSample& out,
     return model->at(q, out, policy);
 }
 
+FieldStatus ModelSet::magnitudeAt(const FieldQuery& q, FieldMagnitude& out,
+                                  const ExtrapolationPolicy& policy) const noexcept {
+    if (!std::isfinite(q.t_year)) {
+        return FieldStatus::NON_FINITE_INPUT;
+    }
+    const ReferenceField* model = select(q.t_year, policy.allowTime);
+    if (model == nullptr) {
+        return FieldStatus::NO_MODEL_FOR_TIME;
+    }
+    return model->magnitudeAt(q, out, policy);
+}
+
+FieldStatus ModelSet::magnitudeAtItrs(double t_year, const Eigen::Vector3d& pos_itrs_m,
+                                      FieldMagnitude& out,
+                                      const ExtrapolationPolicy& policy) const noexcept {
+    if (!std::isfinite(t_year)) {
+        return FieldStatus::NON_FINITE_INPUT;
+    }
+    const ReferenceField* model = select(t_year, policy.allowTime);
+    if (model == nullptr) {
+        return FieldStatus::NO_MODEL_FOR_TIME;
+    }
+    return model->magnitudeAtItrs(t_year, pos_itrs_m, out, policy);
+}
+
 Error ModelSet::describe(FieldStatus status, const FieldQuery& q) const {
     const ReferenceField* model = select(q.t_year, true);
     return field::describe(status, q, model != nullptr ? &model->info() : nullptr);

@@ -97,6 +97,15 @@ public:
     FieldStatus at(const FieldQuery& q, FieldSample& out,
                    const ExtrapolationPolicy& policy = {}) const noexcept;
 
+    /// `ReferenceField::magnitudeAt` with the selected model (F bit-identical to `at()`).
+    FieldStatus magnitudeAt(const FieldQuery& q, FieldMagnitude& out,
+                            const ExtrapolationPolicy& policy = {}) const noexcept;
+
+    /// `ReferenceField::magnitudeAtItrs` with the model selected for `t_year`.
+    FieldStatus magnitudeAtItrs(double t_year, const Eigen::Vector3d& pos_itrs_m,
+                                FieldMagnitude& out,
+                                const ExtrapolationPolicy& policy = {}) const noexcept;
+
     /// The message for a status returned by `at(q, ...)`.
     [[nodiscard]] Error describe(FieldStatus status, const FieldQuery& q) const;
 

@@ -10,6 +10,7 @@
 #include <system_error>
 #include <utility>
 
+#include <GeographicLib/Constants.hpp>
 #include <GeographicLib/MagneticModel.hpp>
 
 #include "core/units.hpp"
@@ -223,6 +224,71 @@ FieldStatus ReferenceField::at(const FieldQuery& q, FieldSample& out,
     out.sigmaF_nT = m_impl->info.sigmaF_nT;
     out.warnings = warnings;
     out.model = &m_impl->info;
+    return FieldStatus::OK;
+}
+
+FieldStatus ReferenceField::magnitudeAt(const FieldQuery& q, FieldMagnitude& out,
+                                        const ExtrapolationPolicy& policy) const noexcept {
+    std::uint8_t warnings = WARN_NONE;
+    const FieldStatus status = check(q, policy, warnings);
+    if (status != FieldStatus::OK) {
+        return status;
+    }
+    const auto& p = q.point;
+    // GeographicLib's field-only overload runs the same sums as the field + rate one (the rate
+    // is only left un-rotated), and F is FieldComponents' hypot(hypot(east, north), up).
+    double bx = 0.0, by = 0.0, bz = 0.0;  // east, north, up
+    m_impl->model(q.t_year, p.lat_deg, p.lon_deg, p.alt_m, bx, by, bz);
+    out.F_nT = std::hypot(std::hypot(bx, by), bz);
+    out.sigmaF_nT = m_impl->info.sigmaF_nT;
+    out.warnings = warnings;
+    out.model = &m_impl->info;
+    return FieldStatus::OK;
+}
+
+FieldStatus ReferenceField::magnitudeAtItrs(double t_year, const Eigen::Vector3d& pos_itrs_m,
+                                            FieldMagnitude& out,
+                                            const ExtrapolationPolicy& policy) const noexcept {
+    if (!std::isfinite(t_year) || !pos_itrs_m.allFinite()) {
+        return FieldStatus::NON_FINITE_INPUT;
+    }
+    const double r = pos_itrs_m.norm();
+    if (r < geo::MIN_GEODETIC_RADIUS_M) {
+        return FieldStatus::NON_FINITE_INPUT;  // no geodetic point: at() could not be asked
+    }
+    const ModelInfo& info = m_impl->info;
+    std::uint8_t warnings = WARN_NONE;
+    // Every point of the ellipsoid lies between b and a from the centre, so the height (the
+    // signed distance to the nearest such point) is within [r - a, r - b]. When that interval
+    // is inside the model's height range (1 m margin for rounding) the exact height cannot
+    // fail the check; otherwise ask at()'s check with the exact geodetic point.
+    const double a = GeographicLib::Constants::WGS84_a();
+    const double b = a * (1.0 - GeographicLib::Constants::WGS84_f());
+    if (r - a >= info.minHeight_m + 1.0 && r - b <= info.maxHeight_m - 1.0) {
+        if (t_year < info.minTime_year || t_year > info.maxTime_year) {
+            if (!policy.allowTime) {
+                return t_year < info.minTime_year ? FieldStatus::TIME_BEFORE_MODEL
+                                                  : FieldStatus::TIME_AFTER_MODEL;
+            }
+            warnings |= WARN_TIME_EXTRAPOLATED;
+        }
+    } else {
+        auto g = geo::itrsToGeodetic(pos_itrs_m);
+        if (!g) {
+            return FieldStatus::NON_FINITE_INPUT;
+        }
+        const FieldStatus status = check(FieldQuery{t_year, *g}, policy, warnings);
+        if (status != FieldStatus::OK) {
+            return status;
+        }
+    }
+    double bx = 0.0, by = 0.0, bz = 0.0, bxt = 0.0, byt = 0.0, bzt = 0.0;  // geocentric X, Y, Z
+    m_impl->model.FieldGeocentric(t_year, pos_itrs_m.x(), pos_itrs_m.y(), pos_itrs_m.z(), bx, by,
+                                  bz, bxt, byt, bzt);
+    out.F_nT = std::sqrt(bx * bx + by * by + bz * bz);
+    out.sigmaF_nT = info.sigmaF_nT;
+    out.warnings = warnings;
+    out.model = &info;
     return FieldStatus::OK;
 }
 

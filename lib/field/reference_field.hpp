@@ -86,6 +86,15 @@ struct FieldSample {
     const ModelInfo* model{nullptr};            ///< the model that produced the sample
 };
 
+/// The result of a magnitude-only evaluation (`magnitudeAt`, `magnitudeAtItrs`): what a
+/// magnitude calibration needs and nothing else (no H, D, I, rates or frame rotations).
+struct FieldMagnitude {
+    double F_nT{0.0};                  ///< [nT] total intensity |B|
+    double sigmaF_nT{0.0};             ///< [nT] 1σ error of F_nT (reference_error.hpp)
+    std::uint8_t warnings{WARN_NONE};  ///< FieldWarning bits
+    const ModelInfo* model{nullptr};   ///< the model that produced the sample
+};
+
 /// What was loaded: names, file and validity from the `.wmm` metadata.
 struct ModelInfo {
     std::string name;            ///< e.g. "wmm2025"
@@ -126,6 +135,31 @@ public:
     /// @return OK or the first failed check; `describe()` gives the message
     FieldStatus at(const FieldQuery& q, FieldSample& out,
                    const ExtrapolationPolicy& policy = {}) const noexcept;
+
+    /// |B| only, at a geodetic point: the same checks and the same GeographicLib evaluation as
+    /// `at()`, so `F_nT` is bit-identical to `at()`'s (tested); it skips H, D, I, the secular
+    /// variation outputs and the NED→ITRS rotations. noexcept, allocation-free.
+    /// @param[in] q decimal year [yr] and WGS84 point [deg, deg, m]
+    /// @param[out] out written completely when the status is OK, untouched otherwise
+    /// @param[in] policy what may be extrapolated (default: nothing)
+    FieldStatus magnitudeAt(const FieldQuery& q, FieldMagnitude& out,
+                            const ExtrapolationPolicy& policy = {}) const noexcept;
+
+    /// |B| only, at an ITRS (Earth-fixed) position, without the geodetic conversion: the model
+    /// is evaluated in geocentric Cartesian axes (GeographicLib `FieldGeocentric`, the sum that
+    /// `at()` runs after converting the point back to Cartesian) and |B| does not depend on the
+    /// axes. F agrees with `at()` at `geo::itrsToGeodetic(pos)` to rounding (< 1e-9 nT,
+    /// tested). The checks are `at()`'s: the height test uses the bounds r − a ≤ h ≤ r − b
+    /// (WGS84 semi-axes, r = |pos|) and converts to geodetic only when they straddle a limit,
+    /// so the status is the same as `at()`'s at that point.
+    /// @param[in] t_year decimal year [yr]
+    /// @param[in] pos_itrs_m ITRS position [m]; |pos| below geo::MIN_GEODETIC_RADIUS_M or a
+    ///            non-finite component is NON_FINITE_INPUT
+    /// @param[out] out written completely when the status is OK, untouched otherwise
+    /// @param[in] policy what may be extrapolated (default: nothing)
+    FieldStatus magnitudeAtItrs(double t_year, const Eigen::Vector3d& pos_itrs_m,
+                                FieldMagnitude& out,
+                                const ExtrapolationPolicy& policy = {}) const noexcept;
 
     /// The checks of `at()` alone (no evaluation). Sets WARN_* bits in `warnings` when allowed.
     FieldStatus check(const FieldQuery& q, const ExtrapolationPolicy& policy,

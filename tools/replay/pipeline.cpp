@@ -20,6 +20,7 @@
 #include "core/number_text.hpp"
 #include "core/time.hpp"
 #include "field/model_catalogue.hpp"
+#include "geo/geodetic.hpp"
 #include "geo/transformer.hpp"
 #include "replay/replay.hpp"
 #include "telemetry/telemetry_csv.hpp"
@@ -622,7 +623,8 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     res.data.reserve(guessRows);
     adviseHugePages(res.data);
     res.hkValues.reserve(guessRows * nHk);
-    std::vector<double> lat;  // geodetic latitude per row (the orbit split)
+    std::vector<double>
+        lat;  // sign of the geodetic latitude per row (the orbit split): z_itrs or lat
     lat.reserve(guessRows);
     adviseHugePages(lat);
     std::vector<std::size_t> acceptedRow;
@@ -645,25 +647,51 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     double readS = 0.0, refS = 0.0;
 
     // |B_ref| of rows [first + b, first + e) of the block, with transformer `w`.
+    // Cartesian input (GCRS, TEME, ITRS) goes to ITRS and straight into the field sum in
+    // geocentric axes (field::ModelSet::magnitudeAtItrs): no ITRS -> geodetic -> ITRS round
+    // trip and no H, D, I, rates or NED rotation, which the replay does not use. The orbit
+    // split only needs the sign of the geodetic latitude, which is the sign of z_itrs (the
+    // ellipsoid is symmetric about the equator), so `lat` holds z_itrs for those frames.
+    const bool cartesian = frame != geo::PositionFrame::GEODETIC;
     auto refWork = [&](unsigned w, std::size_t first, std::size_t b, std::size_t e) {
         geo::FrameTransformer& ft = transformers[w];
-        field::FieldSample fs;
+        field::FieldMagnitude fs;
         YearCache years;
         for (std::size_t k = b; k < e; ++k) {
             Row& row = res.data[first + k];
             const Eigen::Vector3d p(pos[k][0], pos[k][1], pos[k][2]);
-            auto g = ft.toGeodetic(frame, row.t_unix_s, p);
-            if (!g) {
-                row.reason = static_cast<std::uint8_t>(reasonOf(g.error()));
-                continue;
+            Eigen::Vector3d itrs;
+            geo::GeodeticPoint point{};
+            if (cartesian) {
+                auto x = ft.toItrs(frame, row.t_unix_s, p);
+                if (!x) {
+                    row.reason = static_cast<std::uint8_t>(reasonOf(x.error()));
+                    continue;
+                }
+                // The faults toGeodetic would add (same reason codes as before).
+                if (!x->allFinite() || x->norm() < geo::MIN_GEODETIC_RADIUS_M) {
+                    row.reason = static_cast<std::uint8_t>(calib::RejectReason::POSITION_MISSING);
+                    continue;
+                }
+                itrs = *x;
+                lat[first + k] = itrs.z();
+            } else {
+                auto g = ft.toGeodetic(frame, row.t_unix_s, p);
+                if (!g) {
+                    row.reason = static_cast<std::uint8_t>(reasonOf(g.error()));
+                    continue;
+                }
+                point = *g;
+                lat[first + k] = g->lat_deg;
             }
-            lat[first + k] = g->lat_deg;
             double year = 0.0;
             if (!years.at(row.t_unix_s, year)) {
                 row.reason = static_cast<std::uint8_t>(calib::RejectReason::TIME_OUTSIDE_MODEL);
                 continue;
             }
-            const field::FieldStatus st = models->at(field::FieldQuery{year, *g}, fs);
+            const field::FieldStatus st =
+                cartesian ? models->magnitudeAtItrs(year, itrs, fs)
+                          : models->magnitudeAt(field::FieldQuery{year, point}, fs);
             if (st != field::FieldStatus::OK) {
                 row.reason = static_cast<std::uint8_t>(reasonOf(st));
                 continue;

@@ -165,6 +165,43 @@ BENCHMARK(BM_ReplayVsBareWmm_OneThread_Nlls)
     ->Iterations(1)
     ->UseRealTime();
 
+/// The single-thread replay alone (no bare pass, no point conversion): the profile target,
+/// e.g. `perf record -g build/DIR/bench/bench_pipeline --benchmark_filter=ReplayOnly`.
+void BM_ReplayOnly_OneThread_Nlls(benchmark::State& state) {
+    double repC = 0, readS = 0, refS = 0, fitS = 0, iters = 0;
+    for (auto _ : state) {
+        magcal::replay::ReplayOptions o;
+        o.file = inputFile();
+        o.model = "sym";
+        o.methods = "nlls";
+        o.threads = 1;
+        const double c0 = cpuNow_s();
+        auto r = magcal::replay::runPipeline(o);
+        const double c = cpuNow_s() - c0;
+        if (!r) {
+            std::fprintf(stderr, "%s\n", r.error().message.c_str());
+            std::abort();
+        }
+        repC += static_cast<double>(r->rows) / c;
+        readS += r->readSeconds;
+        refS += r->referenceSeconds;
+        fitS += r->fitSeconds;
+        for (const auto& set : r->sets) {
+            if (set.fit) {
+                iters += set.fit->iterations;
+            }
+        }
+    }
+    const double it = static_cast<double>(state.iterations());
+    state.counters["replay_cpu_per_s"] = repC / it;
+    // wall seconds of the stages (ReplayResult): read+screen, reference, fits
+    state.counters["read_screen_s"] = readS / it;
+    state.counters["reference_s"] = refS / it;
+    state.counters["fit_s"] = fitS / it;
+    state.counters["nlls_iterations"] = iters / it;
+}
+BENCHMARK(BM_ReplayOnly_OneThread_Nlls)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
+
 /// "Both cores": the same replay with 1 and 2 threads in one iteration; speedup = wall(1) /
 /// wall(2). The reference evaluation runs on the threads, and so do the fits (one method per
 /// thread) when there are several.

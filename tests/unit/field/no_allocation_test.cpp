@@ -13,6 +13,7 @@
 
 #include "field/model_catalogue.hpp"
 #include "field_test_support.hpp"
+#include "geo/geodetic.hpp"
 
 namespace {
 // Counting on for the whole run: the tests compare readings taken before and after.
@@ -54,9 +55,16 @@ TEST(NoAllocation, EvaluationAllocatesNothing) {
         // Error paths and extrapolation must not allocate either.
         (void)autoSet->at({2040.0, {lat, lon, alt}}, s);
         (void)autoSet->at({2026.0, {lat, lon, 1.0e7}}, s, {true, true});
+        // The magnitude-only entry points, also on their exact-height fallback path.
+        FieldMagnitude m;
+        ok += autoSet->magnitudeAt({2016.0 + 0.045 * i, {lat, lon, alt}}, m) == FieldStatus::OK;
+        const Eigen::Vector3d pos = *geo::geodeticToItrs({lat, lon, alt});
+        ok += autoSet->magnitudeAtItrs(2016.0 + 0.045 * i, pos, m) == FieldStatus::OK;
+        const Eigen::Vector3d high = *geo::geodeticToItrs({lat, lon, 850000.0});
+        (void)autoSet->magnitudeAtItrs(2026.0, high, m);
     }
     const long allocations = allocationsSoFar() - before;
-    EXPECT_EQ(ok, 630);
+    EXPECT_EQ(ok, 1230);
     EXPECT_EQ(allocations, 0);
 }
 
