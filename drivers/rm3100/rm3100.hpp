@@ -155,6 +155,9 @@ public:
 
     const Rm3100Health& health() const noexcept { return m_health; }
     DeviceState state() const noexcept { return m_state; }
+    /// True while the line is silent and read() finds samples by polling STATUS at the sample
+    /// rate (it then paces itself; a caller's own poll on the line fd would see no edge).
+    bool statusFallback() const noexcept { return m_statusFallback; }
     const Rm3100Config& config() const noexcept { return m_cfg; }
     /// [LSB/uT] gain for the configured cycle count (gainLsbPerUt).
     double gain_lsb_per_uT() const noexcept { return m_gain; }

@@ -110,6 +110,10 @@ std::int64_t Rm3100Emulator::now_ns() const noexcept {
     return m_now_ns;
 }
 
+std::int64_t Rm3100Emulator::nextConversionEnd_ns() const noexcept {
+    return m_conv != Conv::NONE ? m_convEnd_ns : NEVER;
+}
+
 void Rm3100Emulator::syncRealTime() noexcept {
     if (m_cfg.timeMode == TimeMode::REAL_TIME) {
         advanceInternal(now_ns());

@@ -112,6 +112,16 @@ public:
     bool drdyHigh() const noexcept { return m_drdy; }
     bool continuousRunning() const noexcept { return m_cmmActive; }
     const EmulatorStats& stats() const noexcept { return m_stats; }
+    /// [ns, emulator time] when the running conversion ends (its DRDY edge is due), or INT64_MAX
+    /// when none runs. For a line that must wake a poll() at the edge (EmulatorMonotonicLine).
+    std::int64_t nextConversionEnd_ns() const noexcept;
+    /// [ns, CLOCK_MONOTONIC] the instant emulator time 0 corresponds to (REAL_TIME mode).
+    std::int64_t realStart_ns() const noexcept { return m_realStart_ns; }
+    /// [-] REAL_TIME emulated seconds per real second.
+    double speed() const noexcept { return m_cfg.speed; }
+    TimeMode timeMode() const noexcept { return m_cfg.timeMode; }
+    /// Edges queued on the line and not yet taken by waitEdge().
+    std::size_t pendingEdges() const noexcept { return m_edgeCount; }
     /// [LSB/uT] gain the chip applies on an axis (from that axis's CC register).
     double axisGain(int axis) const noexcept;
 
