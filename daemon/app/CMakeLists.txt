@@ -1,10 +1,11 @@
 # magcal_daemon_core: the daemon parts that do not depend on the other modules (configuration,
-# state store, health/sd_notify, orbit input buffer, signals, lifecycle).
+# state store and its I/O thread, health/sd_notify, orbit input buffer, signals, lifecycle).
 add_library(magcal_daemon_core STATIC
   config.cpp
   crc32.cpp
   file_system.cpp
   state_store.cpp
+  state_writer.cpp
   health.cpp
   orbit_buffer.cpp
   signals.cpp
@@ -12,9 +13,12 @@ add_library(magcal_daemon_core STATIC
   log.cpp
   realtime.cpp)
 target_include_directories(magcal_daemon_core PUBLIC ${PROJECT_SOURCE_DIR}/daemon)
-target_link_libraries(magcal_daemon_core PUBLIC magcal_core
+target_link_libraries(magcal_daemon_core PUBLIC magcal_core Threads::Threads
                       PRIVATE tomlplusplus::tomlplusplus PkgConfig::Systemd)
 magcal_warnings(magcal_daemon_core)
+# The checkpoint cost to the calling thread, inline vs hand-over to the state store's I/O thread
+# (daemon/app/README.md "State files").
+magcal_add_benchmark(NAME bench_state_store SOURCES state_store_bench.cpp LIBS magcal_daemon_core)
 
 # magcal_daemon_loop: the sample loop (hot path) and the emulator+simulator sample source.
 add_library(magcal_daemon_loop STATIC sample_loop.cpp sim_source.cpp shadow_estimators.cpp

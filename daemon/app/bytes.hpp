@@ -12,6 +12,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace magcal::daemon {
@@ -19,6 +20,13 @@ namespace magcal::daemon {
 /// Appends encoded values to a byte vector (allocates as it grows: not for the hot path).
 class ByteWriter {
 public:
+    ByteWriter() = default;
+    /// Write into `reuse` (cleared): its capacity is kept, so re-encoding a record of the same
+    /// size into the buffer it came back in allocates nothing (the state store's hand-over).
+    explicit ByteWriter(std::vector<std::uint8_t>&& reuse) noexcept : m_bytes(std::move(reuse)) {
+        m_bytes.clear();
+    }
+
     void u8(std::uint8_t v) { m_bytes.push_back(v); }
     void u16(std::uint16_t v) { putLe(v, 2); }
     void u32(std::uint32_t v) { putLe(v, 4); }

@@ -202,7 +202,16 @@ StateStore::StateStore(FileSystem& fs, StoreOptions options)
     : m_fs(fs), m_options(std::move(options)) {
     m_options.historyLen = std::max<std::size_t>(m_options.historyLen, 1);
     m_options.commandHistoryLen = std::max<std::size_t>(m_options.commandHistoryLen, 1);
+    std::vector<WriteTarget> targets;
+    for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
+        const auto id = static_cast<RecordId>(i);
+        targets.push_back({path(id, ""), kindOf(id), 0, false});
+    }
+    m_writer = std::make_unique<StateWriter>(m_fs, m_options.dir, std::move(targets),
+                                             m_options.backgroundWrites);
 }
+
+StateStore::~StateStore() = default;
 
 std::string_view StateStore::fileName(RecordId id) noexcept {
     switch (id) {
@@ -221,6 +230,9 @@ std::string StateStore::path(RecordId id, std::string_view suffix) const {
 }
 
 bool StateStore::open() {
+    // Reads are synchronous; nothing may be in flight while the files are read (open() is
+    // called once, before any write, but a second call must not race the I/O thread).
+    (void)m_writer->waitIdle(m_options.flushTimeout_s);
     bool clean = true;
     if (auto made = m_fs.makeDirs(m_options.dir); !made) {
         clean = false;
@@ -233,7 +245,10 @@ bool StateStore::open() {
         clean = clean && (s.outcome == LoadOutcome::PRIMARY || s.outcome == LoadOutcome::FRESH) &&
                 s.primaryFault != FileFault::READ_ERROR;
         (void)m_fs.remove(path(id, ".tmp"));  // a stale temp file from an interrupted write
+        m_writer->setTarget(
+            i, {path(id, ""), kindOf(id), s.generation, s.primaryFault == FileFault::NONE});
     }
+    m_writer->start();  // now, from the normal-priority start-up thread (see StateWriter::start)
     return clean;
 }
 
@@ -263,7 +278,6 @@ void StateStore::load(RecordId id) {
     };
     std::uint64_t gen = 0;
     st.primaryFault = tryCopy("", gen);
-    m_primaryGood[idx(id)] = st.primaryFault == FileFault::NONE;
     if (st.primaryFault == FileFault::NONE) {
         st.outcome = LoadOutcome::PRIMARY;
         st.prevFault = FileFault::NONE;  // not checked: not needed
@@ -300,8 +314,8 @@ void StateStore::clear(RecordId id) {
     }
 }
 
-std::vector<std::uint8_t> StateStore::encode(RecordId id) const {
-    ByteWriter w;
+void StateStore::encode(RecordId id, std::vector<std::uint8_t>& out) const {
+    ByteWriter w(std::move(out));
     switch (id) {
         case RecordId::PARAMS:
             w.boolean(m_active.has_value());
@@ -343,7 +357,7 @@ std::vector<std::uint8_t> StateStore::encode(RecordId id) const {
             }
             break;
     }
-    return w.take();
+    out = w.take();
 }
 
 bool StateStore::decode(RecordId id, std::span<const std::uint8_t> payload,
@@ -418,57 +432,71 @@ bool StateStore::decode(RecordId id, std::span<const std::uint8_t> payload,
 }
 
 Result<void> StateStore::persist(RecordId id, double now_s, bool ignoreBackoff) {
-    auto& st = m_status[idx(id)];
+    const std::size_t i = idx(id);
+    absorb(i);
+    auto& st = m_status[i];
     if (st.dirty && !ignoreBackoff && now_s < st.nextRetry_s) {
+        m_unsubmitted[i] = true;  // service() hands it over when the backoff expires
         return fail(ErrorCode::IO_ERROR,
                     std::string(fileName(id)) + " not written: storage failing (" + st.lastError +
                         "); next retry in " + std::to_string(st.nextRetry_s - now_s) + " s");
     }
-    const auto failed = [&](const Error& e) -> Result<void> {
-        st.dirty = true;
-        ++st.failedWrites;
-        double delay = m_options.retryInitial_s;
-        for (std::uint32_t i = 1; i < st.failedWrites && delay < m_options.retryMax_s; ++i) {
-            delay *= 2.0;
+    // The caller's whole cost: encode into the reused buffer, swap it into the writer's slot.
+    encode(id, m_encoded[i]);
+    (void)m_writer->submit(i, m_encoded[i], now_s);
+    m_unsubmitted[i] = false;
+    absorb(i);
+    if (!m_options.backgroundWrites) {
+        if (st.failedWrites > 0) {  // the inline write's own error, as before
+            return fail(m_lastErrorCode[i], st.lastError);
         }
-        st.nextRetry_s = now_s + std::min(delay, m_options.retryMax_s);
-        st.lastError = e.message;
-        return tl::unexpected<Error>(e);
-    };
-    if (auto r = m_fs.makeDirs(m_options.dir); !r) {
-        return failed(r.error());
+        return {};
     }
-    const auto payload = encode(id);
-    const auto file = encodeStateFile(FORMAT_VERSION, kindOf(id), st.generation + 1, payload);
-    const std::string cur = path(id, "");
-    const std::string tmp = path(id, ".tmp");
-    if (auto r = m_fs.writeFileSynced(tmp, file); !r) {
-        (void)m_fs.remove(tmp);
-        return failed(r.error());
+    if (st.failedWrites > 0 || !m_dirError.empty()) {
+        // Handed over, but the last write of this record (or the directory) failed: say so now
+        // rather than when the I/O thread reports this write.
+        return fail(ErrorCode::IO_ERROR,
+                    std::string(fileName(id)) + " not persisted yet: storage failing (" +
+                        (st.failedWrites > 0 ? st.lastError : "directory unusable: " + m_dirError) +
+                        ")");
     }
-    if (m_primaryGood[idx(id)]) {
-        // Keep the last good generation; a known-bad primary is simply overwritten so that it
-        // never replaces a good .prev.
-        if (auto r = m_fs.rename(cur, path(id, ".prev"));
-            !r && r.error().code != ErrorCode::NOT_FOUND) {
-            return failed(r.error());
-        }
-    }
-    if (auto r = m_fs.rename(tmp, cur); !r) {
-        m_primaryGood[idx(id)] = false;
-        return failed(r.error());
-    }
-    m_primaryGood[idx(id)] = true;
-    if (auto r = m_fs.syncDir(m_options.dir); !r) {
-        return failed(r.error());
-    }
-    st.generation += 1;
-    m_dirError.clear();
-    st.dirty = false;
-    st.failedWrites = 0;
-    st.nextRetry_s = 0.0;
-    st.lastError.clear();
     return {};
+}
+
+void StateStore::absorb(std::size_t i) const {
+    auto& st = m_status[i];
+    WriteResult r;
+    if (m_writer->poll(i, m_seenSeq[i], r)) {
+        m_seenSeq[i] = r.seq;
+        st.generation = r.generation;
+        st.failedWrites = r.consecutiveFailures;
+        if (r.ok) {
+            m_dirError.clear();
+            st.lastError.clear();
+            st.nextRetry_s = 0.0;
+            // Still dirty if memory changed in backoff after this write was handed over.
+            st.dirty = m_unsubmitted[i];
+        } else {
+            st.dirty = true;
+            st.lastError = r.error.message;
+            m_lastErrorCode[i] = r.error.code;
+            double delay = m_options.retryInitial_s;
+            for (std::uint32_t k = 1; k < r.consecutiveFailures && delay < m_options.retryMax_s;
+                 ++k) {
+                delay *= 2.0;
+            }
+            // From the hand-over that failed, as the inline write scheduled it.
+            st.nextRetry_s = r.submitted_s + std::min(delay, m_options.retryMax_s);
+        }
+    }
+    st.coalescedWrites = m_writer->coalesced(i);
+    st.writePending = m_writer->busy(i);
+}
+
+void StateStore::absorbAll() const {
+    for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
+        absorb(i);
+    }
 }
 
 Result<void> StateStore::activate(StoredParameterSet set, double now_s) {
@@ -540,26 +568,42 @@ Result<void> StateStore::recordCommand(CommandRecord record, double now_s) {
 bool StateStore::service(double now_s) {
     bool clean = true;
     for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
-        if (m_status[i].dirty && now_s >= m_status[i].nextRetry_s) {
+        absorb(i);
+        const auto& st = m_status[i];
+        // A retry waits for a write of the same record still in flight (its result decides),
+        // unless memory changed since that write was handed over.
+        if (st.dirty && now_s >= st.nextRetry_s && (m_unsubmitted[i] || !st.writePending)) {
             (void)persist(static_cast<RecordId>(i), now_s, false);
         }
-        clean = clean && !m_status[i].dirty;
+        clean = clean && !st.dirty;
     }
     return clean;
 }
 
 bool StateStore::flush(double now_s) {
-    bool clean = true;
     for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
-        if (m_status[i].dirty) {
+        absorb(i);
+        const auto& st = m_status[i];
+        if (st.dirty && (m_unsubmitted[i] || !st.writePending)) {
             (void)persist(static_cast<RecordId>(i), now_s, true);
         }
-        clean = clean && !m_status[i].dirty;
     }
-    return clean;
+    const bool drained = m_writer->waitIdle(m_options.flushTimeout_s);
+    m_flushTimedOut = !drained;
+    absorbAll();
+    return drained && std::none_of(m_status.begin(), m_status.end(),
+                                   [](const RecordStatus& s) { return s.dirty; });
 }
 
-const RecordStatus& StateStore::status(RecordId id) const noexcept {
+bool StateStore::waitForWrites(double timeout_s) {
+    const bool idle = m_writer->waitIdle(timeout_s);
+    m_flushTimedOut = m_flushTimedOut && !idle;
+    absorbAll();
+    return idle;
+}
+
+const RecordStatus& StateStore::status(RecordId id) const {
+    absorb(idx(id));
     return m_status[idx(id)];
 }
 
@@ -569,12 +613,15 @@ bool StateStore::corruptionDetected() const noexcept {
     });
 }
 
-bool StateStore::storageFailing() const noexcept {
-    return !m_dirError.empty() || std::any_of(m_status.begin(), m_status.end(),
-                                              [](const RecordStatus& s) { return s.dirty; });
+bool StateStore::storageFailing() const {
+    absorbAll();
+    return !m_dirError.empty() ||
+           std::any_of(m_status.begin(), m_status.end(),
+                       [](const RecordStatus& s) { return s.failedWrites > 0; });
 }
 
 std::string StateStore::summary() const {
+    absorbAll();
     std::string out = m_dirError.empty() ? "" : "directory unusable (" + m_dirError + ")";
     for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
         const auto& s = m_status[i];
@@ -585,9 +632,13 @@ std::string StateStore::summary() const {
                    ")";
         }
         if (s.dirty) {
-            out +=
-                (out.empty() ? "" : "; ") + std::string(name) + " not saved (" + s.lastError + ")";
+            out += (out.empty() ? "" : "; ") + std::string(name) + " not saved (" +
+                   (s.lastError.empty() ? std::string("write pending") : s.lastError) + ")";
         }
+    }
+    if (m_flushTimedOut) {
+        out += (out.empty() ? "" : "; ") + std::string("writes still in flight after ") +
+               std::to_string(m_options.flushTimeout_s) + " s";
     }
     return out.empty() ? "state ok" : "state: " + out;
 }

@@ -16,19 +16,30 @@
 /// neither copy is good the record is empty and `outcome == NO_GOOD_COPY`: the composition root
 /// then uses the configured (factory) set, never nothing.
 ///
+/// Writes run on one background I/O thread (`StateWriter`, app/state_writer.hpp): a mutator
+/// changes the record in memory, serialises it into a reused buffer and hands it over; it never
+/// waits for I/O. A newer hand-over of a record whose write is still pending replaces the pending
+/// one (coalesced, counted in `RecordStatus::coalescedWrites`). Results come back as values:
+/// `service(now)`, `status()`, `storageFailing()` and `summary()` take them in. Reads (`open()`)
+/// stay synchronous. `StoreOptions::backgroundWrites = false` writes inline instead (the former
+/// behaviour; the benchmark's baseline).
+///
 /// Storage failures are values: a failed write keeps the new state in memory, marks the record
-/// dirty and schedules a retry with exponential backoff (`service(now)`); the daemon keeps
-/// running. Not real-time (allocates, does I/O): call it from the control path, not per sample.
+/// dirty and schedules a retry with exponential backoff (`service(now)` hands the retry to the
+/// I/O thread); the daemon keeps running. Not for the per-sample path (the hand-over encodes the
+/// record and takes a mutex): call it from the control work, on the thread that owns the store.
 
 #include <array>
 #include <cstdint>
 #include <deque>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "app/file_system.hpp"
+#include "app/state_writer.hpp"
 #include "core/result.hpp"
 
 namespace magcal::daemon {
@@ -114,11 +125,13 @@ struct RecordStatus {
     LoadOutcome outcome{LoadOutcome::FRESH};
     FileFault primaryFault{FileFault::MISSING};
     FileFault prevFault{FileFault::MISSING};
-    std::uint64_t generation{0};    ///< of the last good write or load
-    bool dirty{false};              ///< memory is newer than disk (a write failed)
-    std::uint32_t failedWrites{0};  ///< consecutive failures
-    double nextRetry_s{0.0};        ///< [s] monotonic time of the next retry when dirty
-    std::string lastError;          ///< message of the last failure; empty when healthy
+    std::uint64_t generation{0};       ///< of the last good write or load
+    bool dirty{false};                 ///< memory is newer than disk (a write failed)
+    std::uint32_t failedWrites{0};     ///< consecutive failures
+    double nextRetry_s{0.0};           ///< [s] monotonic time of the next retry when dirty
+    std::string lastError;             ///< message of the last failure; empty when healthy
+    std::uint64_t coalescedWrites{0};  ///< hand-overs replaced by a newer one before written
+    bool writePending{false};          ///< a hand-over is queued or being written
 };
 
 /// Limits and retry policy.
@@ -128,17 +141,27 @@ struct StoreOptions {
     std::size_t commandHistoryLen{256};  ///< commands remembered
     double retryInitial_s{1.0};          ///< [s] first retry delay after a failed write
     double retryMax_s{60.0};             ///< [s] cap of the doubling delay
+    bool backgroundWrites{true};         ///< writes on the I/O thread (false: inline, blocking)
+    double flushTimeout_s{5.0};          ///< [s] longest wait of flush() for the writes to drain
 };
 
-/// The state store. Single-threaded: own it from the control thread.
+/// The state store. Its API is single-threaded: own it from one thread (the control work); the
+/// I/O thread behind it is private.
 class StateStore {
 public:
-    /// No I/O here. `fs` must outlive the store.
+    /// No I/O and no thread here. `fs` must outlive the store; with background writes it is
+    /// called from the I/O thread (never from two threads at once).
     StateStore(FileSystem& fs, StoreOptions options);
+    /// Writes what was handed over, then stops the I/O thread (unbounded: call flush() first for
+    /// the bounded wait).
+    ~StateStore();
+    StateStore(const StateStore&) = delete;
+    StateStore& operator=(const StateStore&) = delete;
 
-    /// Create the directory and load every record (with fallback). Never fails: what went wrong
-    /// is in `status()`. Returns true when every record was loaded from its primary file or was
-    /// fresh (no corruption, no I/O error).
+    /// Create the directory and load every record (with fallback), synchronously, then start
+    /// the I/O thread (before the caller raises itself to SCHED_FIFO). Never fails: what went
+    /// wrong is in `status()`. Returns true when every record was loaded from its primary file
+    /// or was fresh (no corruption, no I/O error).
     bool open();
 
     // --- parameter sets
@@ -146,8 +169,11 @@ public:
     const std::optional<StoredParameterSet>& candidate() const noexcept { return m_candidate; }
     /// Previously active sets, newest first, at most historyLen.
     const std::deque<StoredParameterSet>& history() const noexcept { return m_history; }
-    /// Make `set` active; the previous active set goes to the front of the history. Persisted
-    /// at once (unless in backoff); the in-memory state changes even if the write fails.
+    /// Make `set` active; the previous active set goes to the front of the history. Handed to
+    /// the writer at once (unless in backoff); the in-memory state changes even if the write
+    /// fails. Every mutator returns an error when storage is known to be failing (in backoff:
+    /// not handed over; else handed over but the last write failed); inline writes return the
+    /// write's own error.
     /// @param[in] now_s [s] monotonic time, for the retry schedule
     Result<void> activate(StoredParameterSet set, double now_s);
     /// Make history()[index] active again (revert); the current one goes to the history.
@@ -186,16 +212,23 @@ public:
     const std::deque<CommandRecord>& commands() const noexcept { return m_commands; }
 
     // --- persistence health
-    /// Retry dirty records whose backoff has expired. Returns true when nothing is dirty after.
+    /// Take in write results; hand dirty records whose backoff has expired to the writer again
+    /// (the retry runs on the I/O thread). Returns true when nothing is dirty (a retry just
+    /// handed over counts as dirty until it succeeds).
     bool service(double now_s);
-    /// Write every dirty record now, ignoring the backoff (at shutdown). True if all clean.
+    /// At shutdown: hand every dirty record over now, ignoring the backoff, and wait until every
+    /// write has completed, at most `flushTimeout_s` (then `summary()` says so). True if all
+    /// writes completed and succeeded.
     bool flush(double now_s);
-    const RecordStatus& status(RecordId id) const noexcept;
+    /// Wait until every handed-over write has completed (at most `timeout_s`) and take in the
+    /// results. True when idle. For tests and tools; flush() is the shutdown path.
+    bool waitForWrites(double timeout_s);
+    const RecordStatus& status(RecordId id) const;
     /// Any record fell back or has no good copy (the status flag for magcal/status).
     bool corruptionDetected() const noexcept;
     /// Storage failing: a record is dirty, or the directory could not be created at open()
     /// (cleared by the next successful write).
-    bool storageFailing() const noexcept;
+    bool storageFailing() const;
     /// One line for STATUS= / logs, e.g. "state ok" or "state: params fell back to .prev (...)".
     std::string summary() const;
 
@@ -210,12 +243,17 @@ public:
     static constexpr std::uint16_t MIN_FORMAT_VERSION = 1;
 
 private:
-    std::vector<std::uint8_t> encode(RecordId id) const;
+    /// Serialise a record's payload into `out` (cleared; its capacity is reused).
+    void encode(RecordId id, std::vector<std::uint8_t>& out) const;
     bool decode(RecordId id, std::span<const std::uint8_t> payload, std::uint16_t formatVersion);
     void clear(RecordId id);
     Result<void> persist(RecordId id, double now_s, bool ignoreBackoff);
     std::string path(RecordId id, std::string_view suffix) const;
     void load(RecordId id);
+    /// Take in the writer's newest result of a record (owner thread; const accessors call it,
+    /// hence the mutable status).
+    void absorb(std::size_t i) const;
+    void absorbAll() const;
 
     FileSystem& m_fs;
     StoreOptions m_options;
@@ -227,9 +265,15 @@ private:
     std::optional<std::uint8_t> m_policyMode;
     std::vector<EstimatorBlob> m_estimators;
     std::deque<CommandRecord> m_commands;
-    std::array<RecordStatus, RECORD_COUNT> m_status{};
-    std::array<bool, RECORD_COUNT> m_primaryGood{};  ///< the on-disk primary is a good copy
-    std::string m_dirError;  ///< why the directory could not be created at open(), if so
+    mutable std::array<RecordStatus, RECORD_COUNT> m_status{};
+    mutable std::array<ErrorCode, RECORD_COUNT> m_lastErrorCode{};
+    mutable std::array<std::uint64_t, RECORD_COUNT> m_seenSeq{};  ///< writer results taken in
+    /// Memory changed while in backoff and was not handed over: still to write.
+    std::array<bool, RECORD_COUNT> m_unsubmitted{};
+    std::array<std::vector<std::uint8_t>, RECORD_COUNT> m_encoded;  ///< reused encode buffers
+    mutable std::string m_dirError;  ///< why the directory could not be created at open(), if so
+    bool m_flushTimedOut{false};     ///< the last flush() ran out of time
+    std::unique_ptr<StateWriter> m_writer;  ///< last: destroyed (drained, joined) first
 };
 
 /// Encode a whole state file (header + payload + CRC). Exposed for tests and tools.

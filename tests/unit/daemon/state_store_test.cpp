@@ -1,10 +1,16 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "app/state_store.hpp"
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <mutex>
 #include <random>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -43,12 +49,18 @@ public:
     enum class Op { WRITE, RENAME, SYNC_DIR, MKDIR };
 
     void failNext(Op op, int times, ErrorCode code, std::string why) {
+        const std::lock_guard lock(m_mutex);
         m_op = op;
         m_times = times;
         m_code = code;
         m_why = std::move(why);
     }
     int writes() const { return m_writes; }
+    /// The thread of the last writeFileSynced call (the I/O thread with background writes).
+    std::thread::id lastWriter() const {
+        const std::lock_guard lock(m_mutex);
+        return m_lastWriter;
+    }
 
     Result<std::vector<std::uint8_t>> readFile(const std::string& path) override {
         return m_real.readFile(path);
@@ -56,6 +68,10 @@ public:
     Result<void> writeFileSynced(const std::string& path,
                                  std::span<const std::uint8_t> bytes) override {
         ++m_writes;
+        {
+            const std::lock_guard lock(m_mutex);
+            m_lastWriter = std::this_thread::get_id();
+        }
         if (auto e = injected(Op::WRITE, path)) {
             // A real ENOSPC leaves a partial file behind: model that too.
             (void)m_real.writeFileSynced(path, bytes.first(bytes.size() / 2));
@@ -85,6 +101,7 @@ public:
 
 private:
     std::optional<tl::unexpected<Error>> injected(Op op, const std::string& path) {
+        const std::lock_guard lock(m_mutex);
         if (op != m_op || m_times == 0) {
             return std::nullopt;
         }
@@ -95,11 +112,13 @@ private:
     }
 
     PosixFileSystem m_real;
+    mutable std::mutex m_mutex;  // the I/O thread calls in while the test configures
     Op m_op{Op::WRITE};
     int m_times{0};  // -1: forever
     ErrorCode m_code{ErrorCode::IO_ERROR};
     std::string m_why;
-    int m_writes{0};
+    std::atomic<int> m_writes{0};
+    std::thread::id m_lastWriter{};
 };
 
 StoredParameterSet makeSet(std::uint64_t version, double gain, double offset_nT) {
@@ -139,12 +158,14 @@ void writeAll(const fs::path& p, const std::vector<std::uint8_t>& bytes) {
               static_cast<std::streamsize>(bytes.size()));
 }
 
-/// Write two generations of params so that params.bin and params.bin.prev both exist.
+/// Write two generations of params so that params.bin and params.bin.prev both exist (waiting
+/// for the first write: a second hand-over while it is pending would coalesce with it).
 void writeTwoGenerations(const std::string& dir) {
     PosixFileSystem posix;
     StateStore store(posix, {.dir = dir});
     store.open();
     ASSERT_TRUE(store.activate(makeSet(1, 1.0, 100.0), 0.0).has_value());
+    ASSERT_TRUE(store.waitForWrites(10.0));
     ASSERT_TRUE(store.activate(makeSet(2, 1.2, 200.0), 0.0).has_value());
 }
 
@@ -253,7 +274,10 @@ TEST(StateStore, RoundTripsEveryRecordAcrossARestart) {
     EXPECT_EQ(again.findCommand(105)->message, "ok 105");
     EXPECT_EQ(again.findCommand(104)->paramVersion, 1040U);
     EXPECT_TRUE(again.findCommand(104)->accepted);
-    EXPECT_GT(again.status(RecordId::PARAMS).generation, 5U);
+    // Six hand-overs, but a pending one replaced by a newer one is not written (coalesced):
+    // between 1 and 6 generations on disk, the newest content in any case.
+    EXPECT_GE(again.status(RecordId::PARAMS).generation, 1U);
+    EXPECT_LE(again.status(RecordId::PARAMS).generation, 6U);
 }
 
 TEST(StateStore, RevertRestoresAHistoricSetAndKeepsTheCurrentOne) {
@@ -317,6 +341,7 @@ TEST_P(StateStoreCorruption, FallsBackToThePreviousGenerationAndFlagsIt) {
 
     // The next write must not rotate the corrupt primary over the good .prev.
     ASSERT_TRUE(store.activate(makeSet(3, 1.3, 300.0), 0.0).has_value());
+    ASSERT_TRUE(store.waitForWrites(10.0));
     std::span<const std::uint8_t> payload;
     std::uint64_t gen = 0;
     EXPECT_EQ(checkStateFile(readAll(dir.path() / "params.bin.prev"), 1, payload, gen),
@@ -385,6 +410,7 @@ TEST(StateStore, BothCopiesCorruptGivesNoGoodCopyAndAFlag) {
     EXPECT_FALSE(store.active().has_value());  // the caller uses the configured set
     // Saving recovers; neither corrupt file is kept as .prev over a good one.
     ASSERT_TRUE(store.activate(makeSet(9, 1.0, 0.0), 0.0).has_value());
+    ASSERT_TRUE(store.waitForWrites(10.0));
     StateStore after(posix, {.dir = dir.str()});
     EXPECT_TRUE(after.open());
     EXPECT_EQ(after.active()->version, 9U);
@@ -411,8 +437,9 @@ TEST(StateStore, EstimatorAndCommandRecordsAlsoFallBack) {
         StateStore store(posix, {.dir = dir.str()});
         store.open();
         ASSERT_TRUE(store.saveEstimators({{"sgd", 1, {1, 2, 3}}}, 0).has_value());
-        ASSERT_TRUE(store.saveEstimators({{"sgd", 1, {4, 5, 6}}}, 0).has_value());
         ASSERT_TRUE(store.recordCommand({1, "save", true, 0, "", 0, 0}, 0).has_value());
+        ASSERT_TRUE(store.waitForWrites(10.0));  // two generations each, not one coalesced
+        ASSERT_TRUE(store.saveEstimators({{"sgd", 1, {4, 5, 6}}}, 0).has_value());
         ASSERT_TRUE(store.recordCommand({2, "save", true, 0, "", 0, 0}, 0).has_value());
     }
     for (const char* name : {"estimators.bin", "commands.bin"}) {
@@ -430,13 +457,16 @@ TEST(StateStore, EstimatorAndCommandRecordsAlsoFallBack) {
     EXPECT_EQ(store.status(RecordId::PARAMS).outcome, LoadOutcome::FRESH);
 }
 
+// The next three tests pin the inline (synchronous) mode's failure semantics, which the
+// background mode keeps (same backoff, same retry schedule; StateStoreBackground below).
 TEST(StateStore, RealFailureParentIsAFileIsReportedAndTheStoreKeepsWorking) {
     // Root ignores permission bits, so make an honestly unwritable directory: its parent is a
     // regular file (mkdir gives ENOTDIR).
     TempDir dir;
     writeAll(dir.path() / "blocker", {1});
     PosixFileSystem posix;
-    StateStore store(posix, {.dir = (dir.path() / "blocker" / "state").string()});
+    StateStore store(
+        posix, {.dir = (dir.path() / "blocker" / "state").string(), .backgroundWrites = false});
     EXPECT_FALSE(store.open());
     EXPECT_TRUE(store.storageFailing());
     EXPECT_NE(store.summary().find("directory unusable"), std::string::npos) << store.summary();
@@ -461,7 +491,9 @@ TEST(StateStore, RealFailureParentIsAFileIsReportedAndTheStoreKeepsWorking) {
 TEST(StateStore, DiskFullRetriesWithExponentialBackoffAndKeepsTheGoodFile) {
     TempDir dir;
     FaultyFileSystem faulty;
-    StateStore store(faulty, {.dir = dir.str(), .retryInitial_s = 1.0, .retryMax_s = 8.0});
+    StateStore store(
+        faulty,
+        {.dir = dir.str(), .retryInitial_s = 1.0, .retryMax_s = 8.0, .backgroundWrites = false});
     store.open();
     ASSERT_TRUE(store.activate(makeSet(1, 1.0, 0.0), 0.0).has_value());
 
@@ -507,7 +539,7 @@ TEST(StateStore, DiskFullRetriesWithExponentialBackoffAndKeepsTheGoodFile) {
 TEST(StateStore, FailedRenameOrDirSyncIsReportedAndFlushIgnoresBackoff) {
     TempDir dir;
     FaultyFileSystem faulty;
-    StateStore store(faulty, {.dir = dir.str(), .retryInitial_s = 60.0});
+    StateStore store(faulty, {.dir = dir.str(), .retryInitial_s = 60.0, .backgroundWrites = false});
     store.open();
     faulty.failNext(FaultyFileSystem::Op::RENAME, 1, ErrorCode::IO_ERROR, "Input/output error");
     EXPECT_FALSE(store.activate(makeSet(1, 1.0, 0.0), 0.0).has_value());
@@ -541,6 +573,7 @@ TEST(StateStore, RestartResumesAfterManyWritesWithoutLosingGenerations) {
                 store.activate(makeSet(static_cast<std::uint64_t>(restart * 3 + k), 1.0, 0.0), 0)
                     .has_value());
         }
+        ASSERT_TRUE(store.waitForWrites(10.0));
         lastGen = store.status(RecordId::PARAMS).generation;
     }
 }
@@ -674,6 +707,330 @@ TEST(StateStoreFormat2, AFutureFormatIsRefusedNotMisread) {
     EXPECT_FALSE(store.open());
     EXPECT_EQ(store.status(RecordId::PARAMS).primaryFault, FileFault::WRONG_VERSION);
     EXPECT_EQ(store.status(RecordId::PARAMS).outcome, LoadOutcome::NO_GOOD_COPY);
+}
+
+}  // namespace
+}  // namespace magcal::daemon
+
+// --- background writes (the default): the I/O thread behind the store
+
+namespace magcal::daemon {
+namespace {
+
+/// Real file operations, but writes of one chosen file (e.g. "params.bin.tmp") wait at a gate
+/// until the test opens it, so a test can hold the I/O thread inside a write. The gate gives up
+/// after 10 s and records that (a hand-over that waited for I/O would run into that bound).
+class GatedFileSystem final : public FileSystem {
+public:
+    explicit GatedFileSystem(std::string gatedName) : m_gated(std::move(gatedName)) {}
+
+    void release() {
+        {
+            const std::lock_guard lock(m_mutex);
+            m_open = true;
+        }
+        m_cv.notify_all();
+    }
+    /// Wait (at most timeout_s) until a write is held at the gate.
+    bool waitUntilBlocked(double timeout_s) {
+        std::unique_lock lock(m_mutex);
+        return m_cv.wait_for(lock, std::chrono::duration<double>(timeout_s),
+                             [&] { return m_blocked > 0; });
+    }
+    int blocked() const {
+        const std::lock_guard lock(m_mutex);
+        return m_blocked;
+    }
+    bool gaveUp() const {
+        const std::lock_guard lock(m_mutex);
+        return m_gaveUp;
+    }
+    /// writeFileSynced calls for a file name (the temp file: "params.bin.tmp").
+    int writes(const std::string& name) const {
+        const std::lock_guard lock(m_mutex);
+        const auto it = m_writes.find(name);
+        return it == m_writes.end() ? 0 : it->second;
+    }
+
+    Result<std::vector<std::uint8_t>> readFile(const std::string& path) override {
+        return m_real.readFile(path);
+    }
+    Result<void> writeFileSynced(const std::string& path,
+                                 std::span<const std::uint8_t> bytes) override {
+        const std::string name = fs::path(path).filename().string();
+        {
+            std::unique_lock lock(m_mutex);
+            ++m_writes[name];
+            if (name == m_gated && !m_open) {
+                ++m_blocked;
+                m_cv.notify_all();
+                if (!m_cv.wait_for(lock, std::chrono::seconds(10), [&] { return m_open; })) {
+                    m_gaveUp = true;
+                }
+                --m_blocked;
+            }
+        }
+        return m_real.writeFileSynced(path, bytes);
+    }
+    Result<void> rename(const std::string& from, const std::string& to) override {
+        return m_real.rename(from, to);
+    }
+    Result<void> syncDir(const std::string& dir) override { return m_real.syncDir(dir); }
+    Result<void> makeDirs(const std::string& dir) override { return m_real.makeDirs(dir); }
+    Result<void> remove(const std::string& path) override { return m_real.remove(path); }
+
+private:
+    PosixFileSystem m_real;
+    const std::string m_gated;
+    mutable std::mutex m_mutex;
+    std::condition_variable m_cv;
+    bool m_open{false};
+    int m_blocked{0};
+    bool m_gaveUp{false};
+    std::map<std::string, int> m_writes;
+};
+
+TEST(StateStoreBackground, HandOversReturnWhileTheIoThreadIsBlockedInAWrite) {
+    TempDir dir;
+    GatedFileSystem gated("params.bin.tmp");
+    StateStore store(gated, {.dir = dir.str()});
+    ASSERT_TRUE(store.open());
+    ASSERT_TRUE(store.activate(makeSet(1, 1.0, 10.0), 0.0).has_value());
+    ASSERT_TRUE(gated.waitUntilBlocked(10.0)) << "the I/O thread never started the write";
+    // The I/O thread is now inside params.bin's write. These return without waiting for it (a
+    // hand-over that waited would sit here until the gate gives up after 10 s).
+    ASSERT_TRUE(store.activate(makeSet(2, 1.1, 20.0), 1.0).has_value());
+    ASSERT_TRUE(store.activate(makeSet(3, 1.2, 30.0), 2.0).has_value());
+    ASSERT_TRUE(store.setLearned(makeSet(4, 1.3, 40.0), 3.0).has_value());
+    EXPECT_EQ(gated.blocked(), 1) << "the calls returned while the write was still blocked";
+    EXPECT_FALSE(gated.gaveUp());
+    {
+        const RecordStatus& st = store.status(RecordId::PARAMS);
+        EXPECT_TRUE(st.writePending);
+        EXPECT_EQ(st.coalescedWrites, 2U) << "v2 replaced by v3, v3 by v3 + learned v4";
+        EXPECT_EQ(st.generation, 0U) << "nothing completed yet";
+        EXPECT_FALSE(st.dirty);
+    }
+    EXPECT_FALSE(store.storageFailing());
+    EXPECT_EQ(gated.writes("params.bin.tmp"), 1);
+
+    gated.release();
+    ASSERT_TRUE(store.waitForWrites(10.0));
+    EXPECT_FALSE(gated.gaveUp());
+    EXPECT_EQ(gated.writes("params.bin.tmp"), 2) << "v1, then only the newest content";
+    EXPECT_EQ(store.status(RecordId::PARAMS).generation, 2U);
+    EXPECT_FALSE(store.status(RecordId::PARAMS).writePending);
+    PosixFileSystem posix;
+    StateStore reader(posix, {.dir = dir.str()});
+    ASSERT_TRUE(reader.open());
+    ASSERT_TRUE(reader.active().has_value());
+    EXPECT_EQ(reader.active()->version, 3U);
+    ASSERT_EQ(reader.history().size(), 2U);
+    EXPECT_EQ(reader.history()[0].version, 2U);
+    ASSERT_TRUE(reader.learned().has_value());
+    EXPECT_EQ(reader.learned()->version, 4U);
+}
+
+TEST(StateStoreBackground, AFileWrittenWhileBusyIsCoalescedToItsNewestContent) {
+    TempDir dir;
+    GatedFileSystem gated("params.bin.tmp");  // holds the I/O thread while estimators queue up
+    StateStore store(gated, {.dir = dir.str()});
+    ASSERT_TRUE(store.open());
+    ASSERT_TRUE(store.activate(makeSet(1, 1.0, 10.0), 0.0).has_value());
+    ASSERT_TRUE(gated.waitUntilBlocked(10.0));
+    for (std::uint8_t k = 1; k <= 5; ++k) {
+        ASSERT_TRUE(store.saveEstimators({{"sgd", 2, {k, k, k}}}, k).has_value());
+    }
+    EXPECT_EQ(store.status(RecordId::ESTIMATORS).coalescedWrites, 4U);
+    EXPECT_EQ(gated.writes("estimators.bin.tmp"), 0);
+    gated.release();
+    ASSERT_TRUE(store.waitForWrites(10.0));
+    EXPECT_EQ(gated.writes("estimators.bin.tmp"), 1) << "one write for five hand-overs";
+    EXPECT_EQ(store.status(RecordId::ESTIMATORS).generation, 1U);
+    PosixFileSystem posix;
+    StateStore reader(posix, {.dir = dir.str()});
+    ASSERT_TRUE(reader.open());
+    ASSERT_EQ(reader.estimators().size(), 1U);
+    EXPECT_EQ(reader.estimators()[0].data, (std::vector<std::uint8_t>{5, 5, 5}));
+}
+
+TEST(StateStoreBackground, FailuresComeBackAsValuesAndAreRetriedOnTheIoThreadUntilSpaceReturns) {
+    TempDir dir;
+    FaultyFileSystem faulty;
+    StateStore store(faulty, {.dir = dir.str(), .retryInitial_s = 1.0, .retryMax_s = 8.0});
+    ASSERT_TRUE(store.open());
+    ASSERT_TRUE(store.activate(makeSet(1, 1.0, 0.0), 0.0).has_value());
+    ASSERT_TRUE(store.waitForWrites(10.0));
+    EXPECT_NE(faulty.lastWriter(), std::this_thread::get_id()) << "written on the I/O thread";
+
+    faulty.failNext(FaultyFileSystem::Op::WRITE, -1, ErrorCode::IO_ERROR,
+                    "No space left on device");
+    (void)store.activate(makeSet(2, 1.1, 0.0), 100.0);  // handed over; the outcome comes later
+    ASSERT_TRUE(store.waitForWrites(10.0));
+    EXPECT_TRUE(store.storageFailing());
+    const RecordStatus& st = store.status(RecordId::PARAMS);
+    EXPECT_TRUE(st.dirty);
+    EXPECT_NE(st.lastError.find("No space left on device"), std::string::npos) << st.lastError;
+    EXPECT_DOUBLE_EQ(st.nextRetry_s, 101.0) << "backoff from the failed hand-over's time";
+    EXPECT_NE(store.summary().find("params.bin not saved (No space left"), std::string::npos)
+        << store.summary();
+    EXPECT_EQ(store.active()->version, 2U) << "kept in memory";
+
+    // Known to be failing and in backoff: the next change is reported and not handed over.
+    const int writesBefore = faulty.writes();
+    const auto r = store.activate(makeSet(3, 1.2, 0.0), 100.5);
+    ASSERT_FALSE(r.has_value());
+    EXPECT_NE(r.error().message.find("storage failing (No space left"), std::string::npos)
+        << r.error().message;
+    ASSERT_TRUE(store.waitForWrites(10.0));
+    EXPECT_EQ(faulty.writes(), writesBefore);
+
+    // service() hands each due retry to the I/O thread; the delay doubles: 1, 2, 4, 8, 8.
+    double t = 101.0;
+    for (double expectedDelay : {2.0, 4.0, 8.0, 8.0}) {
+        EXPECT_FALSE(store.service(t - 0.01)) << "not due yet";
+        EXPECT_EQ(faulty.writes(), writesBefore + static_cast<int>(st.failedWrites) - 1);
+        EXPECT_FALSE(store.service(t));
+        ASSERT_TRUE(store.waitForWrites(10.0));
+        EXPECT_DOUBLE_EQ(st.nextRetry_s, t + expectedDelay);
+        t += expectedDelay;
+    }
+    EXPECT_EQ(st.failedWrites, 5U);
+    EXPECT_NE(faulty.lastWriter(), std::this_thread::get_id()) << "retries on the I/O thread";
+
+    // Space returns: the next due retry writes the newest state (v3, never handed over before).
+    faulty.failNext(FaultyFileSystem::Op::WRITE, 0, ErrorCode::IO_ERROR, "");
+    (void)store.service(t);
+    ASSERT_TRUE(store.waitForWrites(10.0));
+    EXPECT_TRUE(store.service(t));
+    EXPECT_FALSE(store.storageFailing());
+    EXPECT_EQ(st.failedWrites, 0U);
+    EXPECT_TRUE(st.lastError.empty());
+    EXPECT_EQ(store.summary(), "state ok");
+    PosixFileSystem posix;
+    StateStore reader(posix, {.dir = dir.str()});
+    EXPECT_TRUE(reader.open());
+    EXPECT_EQ(reader.active()->version, 3U);
+    EXPECT_EQ(reader.history()[0].version, 2U);
+}
+
+TEST(StateStoreBackground, AnUnusableDirectoryIsReportedAtOnceAndRecoveredByARetry) {
+    TempDir dir;
+    writeAll(dir.path() / "blocker", {1});
+    PosixFileSystem posix;
+    const std::string state = (dir.path() / "blocker" / "state").string();
+    StateStore store(posix, {.dir = state});
+    EXPECT_FALSE(store.open());
+    EXPECT_TRUE(store.storageFailing());
+    // Known before any write completes: the first change already says so (magcald logs it).
+    const auto r = store.activate(makeSet(1, 1.0, 0.0), 10.0);
+    ASSERT_FALSE(r.has_value());
+    EXPECT_NE(r.error().message.find("not persisted yet"), std::string::npos) << r.error().message;
+    EXPECT_NE(r.error().message.find("Not a directory"), std::string::npos) << r.error().message;
+    ASSERT_TRUE(store.waitForWrites(10.0));
+    EXPECT_TRUE(store.status(RecordId::PARAMS).dirty);
+    fs::remove(dir.path() / "blocker");
+    EXPECT_FALSE(store.service(10.5));  // backoff (1 s) not expired yet
+    (void)store.service(11.0);
+    ASSERT_TRUE(store.waitForWrites(10.0));
+    EXPECT_TRUE(store.service(11.0));
+    EXPECT_FALSE(store.storageFailing());
+    StateStore after(posix, {.dir = state});
+    EXPECT_TRUE(after.open());
+    EXPECT_EQ(after.active()->version, 1U);
+}
+
+TEST(StateStoreBackground, FlushWaitsUntilEveryHandedOverWriteIsOnDisk) {
+    TempDir dir;
+    GatedFileSystem gated("estimators.bin.tmp");
+    StateStore store(gated, {.dir = dir.str()});
+    ASSERT_TRUE(store.open());
+    ASSERT_TRUE(store.activate(makeSet(7, 1.0, 0.0), 0.0).has_value());
+    ASSERT_TRUE(store.saveEstimators({{"rls", 1, {42}}}, 0.0).has_value());
+    ASSERT_TRUE(gated.waitUntilBlocked(10.0));
+    std::atomic<bool> returned{false};
+    bool flushed = false;
+    std::thread shutdown([&] {  // the store's owner, at SIGTERM
+        flushed = store.flush(1.0);
+        returned = true;
+    });
+    // The estimators write is held: flush must still be waiting (its bound is 5 s).
+    EXPECT_EQ(gated.blocked(), 1);
+    EXPECT_FALSE(returned.load()) << "flush returned while a write was still in flight";
+    gated.release();
+    shutdown.join();
+    EXPECT_TRUE(flushed);
+    EXPECT_FALSE(gated.gaveUp());
+    // Everything is on disk now, before the store is destroyed.
+    PosixFileSystem posix;
+    StateStore reader(posix, {.dir = dir.str()});
+    ASSERT_TRUE(reader.open());
+    EXPECT_EQ(reader.active()->version, 7U);
+    ASSERT_EQ(reader.estimators().size(), 1U);
+    EXPECT_EQ(reader.estimators()[0].data, std::vector<std::uint8_t>{42});
+}
+
+TEST(StateStoreBackground, FlushGivesUpAfterItsBoundAndSaysSo) {
+    TempDir dir;
+    GatedFileSystem gated("params.bin.tmp");
+    StateStore store(gated, {.dir = dir.str(), .flushTimeout_s = 0.2});
+    ASSERT_TRUE(store.open());
+    ASSERT_TRUE(store.activate(makeSet(1, 1.0, 0.0), 0.0).has_value());
+    ASSERT_TRUE(gated.waitUntilBlocked(10.0));
+    EXPECT_FALSE(store.flush(1.0)) << "a hung write must not hold shutdown beyond the bound";
+    EXPECT_EQ(gated.blocked(), 1);
+    EXPECT_NE(store.summary().find("writes still in flight after 0.2"), std::string::npos)
+        << store.summary();
+    gated.release();
+    ASSERT_TRUE(store.waitForWrites(10.0));
+    EXPECT_EQ(store.summary(), "state ok");
+    EXPECT_EQ(store.status(RecordId::PARAMS).generation, 1U);
+}
+
+TEST(StateStoreBackground, WritesTheSameBytesAsTheInlineWriter) {
+    TempDir dir;
+    const fs::path a = dir.path() / "inline";
+    const fs::path b = dir.path() / "background";
+    PosixFileSystem posix;
+    StateStore inlineStore(posix, {.dir = a.string(), .historyLen = 3, .backgroundWrites = false});
+    StateStore bgStore(posix, {.dir = b.string(), .historyLen = 3});
+    ASSERT_TRUE(inlineStore.open());
+    ASSERT_TRUE(bgStore.open());
+    std::vector<std::uint8_t> blob(3000);
+    std::mt19937_64 rng(7);
+    for (auto& x : blob) {
+        x = static_cast<std::uint8_t>(rng());
+    }
+    // Each step on both stores; waiting for the background one keeps the generations equal
+    // (a coalesced hand-over would skip a generation).
+    const auto both = [&](auto&& step) {
+        ASSERT_TRUE(step(inlineStore).has_value());
+        ASSERT_TRUE(step(bgStore).has_value());
+        ASSERT_TRUE(bgStore.waitForWrites(10.0));
+    };
+    for (std::uint64_t v = 1; v <= 5; ++v) {
+        const double x = static_cast<double>(v);
+        both([&](StateStore& s) { return s.activate(makeSet(v, 1.0 + 0.1 * x, 5.0 * x), 1.0); });
+    }
+    both([&](StateStore& s) { return s.setCandidate(makeSet(6, 0.9, -3.0), 1.0); });
+    both([&](StateStore& s) { return s.setLearned(makeSet(7, 0.95, -4.0), 1.0); });
+    both([&](StateStore& s) { return s.saveEstimators({{"sgd", 2, blob}, {"rls", 1, {}}}, 1.0); });
+    both([&](StateStore& s) { return s.saveEstimators({{"sgd", 2, {1, 2}}}, 1.0); });
+    for (std::uint64_t id = 1; id <= 3; ++id) {
+        both([&](StateStore& s) {
+            return s.recordCommand({id, "activate", true, 0, "ok", id, 1797206400.0}, 1.0);
+        });
+    }
+    for (const char* name : {"params.bin", "estimators.bin", "commands.bin"}) {
+        for (const char* suffix : {"", ".prev"}) {
+            const std::string file = std::string(name) + suffix;
+            const auto x = readAll(a / file);
+            ASSERT_GT(x.size(), 36U) << file;
+            EXPECT_EQ(x, readAll(b / file)) << file << " differs";
+        }
+    }
+    EXPECT_EQ(inlineStore.status(RecordId::PARAMS).generation,
+              bgStore.status(RecordId::PARAMS).generation);
 }
 
 }  // namespace

@@ -1,0 +1,110 @@
+// SPDX-License-Identifier: Apache-2.0
+// The cost of magcald's checkpoint() to the thread that calls it (the sample thread): the
+// learned set (StateStore::setLearned, the whole params record with a 16-set history) plus the
+// estimator blobs (saveEstimators, ~4 KB), on the real file system in the build tree.
+//   Inline:   the former synchronous store (two durable writes: temp, fsync, rename, dir fsync)
+//   Handover: the background store (encode + swap into the I/O thread's slot), with the I/O
+//             thread writing flat out behind it (every hand-over while one is pending coalesces)
+// Each reports the median per call from the benchmark and p99/max per call as counters
+// (steady_clock around each call). Run: build/<dir>/bench/bench_state_store
+// --benchmark_repetitions=5 --benchmark_report_aggregates_only=true (README "State store").
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <random>
+#include <vector>
+
+#include "app/state_store.hpp"
+
+namespace {
+
+using namespace magcal::daemon;
+
+StoredParameterSet makeSet(std::uint64_t version) {
+    StoredParameterSet s;
+    s.version = version;
+    s.sensorId = 1;
+    s.model = "sym";
+    s.sigma.assign(12, 0.01);
+    s.origin = ParamOrigin::LEARNED;
+    s.reason = "online sgd";
+    s.activated_unix_s = 1.8e9;
+    s.validationRms_nT = 33.0;
+    s.created_unix_s = 1.8e9;
+    return s;
+}
+
+std::vector<EstimatorBlob> blobs() {
+    std::mt19937_64 rng(1);
+    std::vector<std::uint8_t> sgd(2200);
+    std::vector<std::uint8_t> rls(1800);
+    for (auto& b : sgd) {
+        b = static_cast<std::uint8_t>(rng());
+    }
+    for (auto& b : rls) {
+        b = static_cast<std::uint8_t>(rng());
+    }
+    return {{"sgd", 2, sgd}, {"rls", 1, rls}};
+}
+
+void checkpointCost(benchmark::State& state, bool background) {
+    const auto dir = std::filesystem::path(MAGCAL_BINARY_DIR) / "bench-tmp" /
+                     (background ? "store-handover" : "store-inline");
+    std::filesystem::remove_all(dir);
+    PosixFileSystem fs;
+    StateStore store(fs, {.dir = dir.string(), .historyLen = 16, .backgroundWrites = background});
+    store.open();
+    StateStore::PolicySnapshot snap;  // a full params record: active + 16 history sets
+    snap.active = makeSet(1);
+    for (std::uint64_t v = 2; v < 18; ++v) {
+        snap.history.push_back(makeSet(v));
+    }
+    (void)store.replacePolicyState(snap, 0.0);
+    const std::vector<EstimatorBlob> est = blobs();
+    std::vector<double> perCall_us;
+    perCall_us.reserve(1 << 20);
+    std::uint64_t v = 100;
+    for (auto _ : state) {
+        // As app.cpp's checkpoint(): the arguments are built by the caller, then the two calls.
+        StoredParameterSet learned = makeSet(++v);
+        std::vector<EstimatorBlob> e = est;
+        const auto t0 = std::chrono::steady_clock::now();
+        const auto a = store.setLearned(std::move(learned), 0.0);
+        const auto b = store.saveEstimators(std::move(e), 0.0);
+        const auto t1 = std::chrono::steady_clock::now();
+        if (!a || !b) {
+            state.SkipWithError("state write failed");
+            break;
+        }
+        if (perCall_us.size() < perCall_us.capacity()) {
+            perCall_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+        }
+    }
+    store.waitForWrites(30.0);
+    if (!perCall_us.empty()) {
+        std::sort(perCall_us.begin(), perCall_us.end());
+        state.counters["p50_us"] = perCall_us[perCall_us.size() / 2];
+        state.counters["p99_us"] = perCall_us[perCall_us.size() * 99 / 100];
+        state.counters["max_us"] = perCall_us.back();
+    }
+    const auto& p = store.status(RecordId::PARAMS);
+    state.counters["params_written"] = static_cast<double>(p.generation);
+    state.counters["params_coalesced"] = static_cast<double>(p.coalescedWrites);
+    std::filesystem::remove_all(dir);
+}
+
+void BM_CheckpointInline(benchmark::State& state) {
+    checkpointCost(state, false);
+}
+BENCHMARK(BM_CheckpointInline)->Unit(benchmark::kMicrosecond);
+
+void BM_CheckpointHandover(benchmark::State& state) {
+    checkpointCost(state, true);
+}
+BENCHMARK(BM_CheckpointHandover)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
