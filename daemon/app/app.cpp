@@ -230,6 +230,8 @@ int runMagcald(const RunOptions& opt) {
     spec.kind = cfg.calibration.model == "bias"  ? calib::ModelKind::BIAS
                 : cfg.calibration.model == "sym" ? calib::ModelKind::SYM
                                                  : calib::ModelKind::DIAG;
+    // +hk (calibration.hk_channels): one bias term per channel, in the list's order.
+    spec.hkCount = static_cast<std::uint8_t>(cfg.calibration.hkChannels.size());
     calib::CalibrationParams activeSet;   // factory: identity
     calib::CalibrationParams learnedSet;  // where learning starts (or resumes)
     std::uint64_t activeVersion = 1;
@@ -416,6 +418,22 @@ int runMagcald(const RunOptions& opt) {
             lc.shadowRls =
                 std::find(cfg.calibration.estimators.begin(), cfg.calibration.estimators.end(),
                           "rls") != cfg.calibration.estimators.end();
+            // +hk: the terms' channels; plain SGD steps d_k with the bias rate (∂S_C/∂d_k =
+            // ŷ·h_k has the bias gradient's scale for h ~ 1 unit); sgd-pre has one rate.
+            lc.hkChannels.count = spec.hkCount;
+            for (std::size_t k = 0; k < cfg.calibration.hkChannels.size(); ++k) {
+                lc.hkChannels.channel[k] = hkChannelFromName(cfg.calibration.hkChannels[k]);
+            }
+            lc.sgd.hkLearningRate = cfg.calibration.sgdRateBias;
+            lc.screening.rejectPayloadCurrent = payloadScreenOn(cfg.calibration);
+            if (spec.hkCount > 0) {
+                log.info("calibration model " + cfg.calibration.model + "+hk: " +
+                         std::to_string(spec.hkCount) + " housekeeping channel(s); payload " +
+                         "screen " + (lc.screening.rejectPayloadCurrent ? "on" : "off") +
+                         (lc.shadowRls ? "; the shadow RLS has no hk terms and learns only "
+                                         "from samples whose regressors are all zero"
+                                       : ""));
+            }
             // The policy decides the active set (persisted, else the scenario's on-board set).
             policyRunner.emplace(PolicyRunner::optionsFrom(cfg, spec),
                                  scenarioFactorySet(source->scenario()), *frames, *store, log,
@@ -696,6 +714,13 @@ int runMagcald(const RunOptions& opt) {
                     hs.payloadCurrent_A = h.payload_current_A;
                     hs.arrayCurrent_A = h.array_current_A;
                     hs.sensorTemperature_C = h.sensor_temperature_C;
+                    hs.boardTemperature_C = h.board_temperature_C;
+                    for (std::size_t i = 0; i < 3; ++i) {
+                        hs.mtqDipole_B_Am2[i] = h.mtq_dipole_B_Am2[i];
+                    }
+                    for (std::size_t i = 0; i < hs.aux.size(); ++i) {
+                        hs.aux[i] = h.aux[i];
+                    }
                     hs.payloadOn = h.payload_on;
                     hs.eclipse = h.eclipse;
                     hs.validMask = h.valid_mask;
@@ -705,6 +730,12 @@ int runMagcald(const RunOptions& opt) {
             HousekeepingSample hs;
             in.payloadCurrent_A =
                 hk->get(in.t_unix_s, hs) == LatestStatus::FRESH ? hs.payloadCurrent_A : 0.0;
+            {  // +hk regressors (fixed-size; not fresh → calibrated, not learned)
+                const HkRegressors reg = hk->regressors(in.t_unix_s, loop->config().hkChannels);
+                std::copy(reg.value.begin(), reg.value.begin() + reg.count, in.hk.begin());
+                in.hkCount = reg.count;
+                in.hkFresh = reg.fresh;
+            }
 
             commands->takeSun(*policyRunner);
             in.learn = policyRunner->learnNext();

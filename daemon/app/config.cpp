@@ -11,6 +11,8 @@
 
 #include <toml++/toml.h>
 
+#include "app/orbit_buffer.hpp"
+
 namespace magcal::daemon {
 namespace {
 
@@ -23,6 +25,7 @@ constexpr std::string_view MODELS[] = {"bias", "diag", "sym"};
 constexpr std::string_view ESTIMATORS[] = {"sgd", "sgd-pre", "rls", "ekf"};
 constexpr std::string_view ESTIMATORS_DEFAULT[] = {"sgd-pre", "rls"};
 constexpr std::string_view MODES[] = {"auto", "manual", "frozen"};
+constexpr std::string_view PAYLOAD_SCREENS[] = {"auto", "on", "off"};
 constexpr std::string_view ORBIT_FRAMES[] = {"gcrs", "teme", "itrs"};
 constexpr std::string_view SIM_EPOCHS[] = {"scenario", "now"};
 constexpr std::string_view LEVELS[] = {"debug", "info", "notice", "warning", "error"};
@@ -152,6 +155,15 @@ const ParamSpec SCHEMA[] = {
     {"calibration", "reject_fraction", ValueType::FLOAT, "-", 0.01, 1.0, ANY, 0.25,
      "reject a sample whose |B| differs from |B_ref| by more than this fraction (paper: 0.25)",
      MAGCAL_BIND(double, calibration.rejectFraction), true},
+    {"calibration", "hk_channels", ValueType::STRING_LIST, "-", 0, 0, L{HK_CHANNEL_NAMES}, L{},
+     "housekeeping regressors of the +hk model (bias terms c_k per channel, in nT per channel "
+     "unit, after Springmann & Cutler), at most 4; empty = the model without hk terms",
+     MAGCAL_BIND(std::vector<std::string>, calibration.hkChannels), false},
+    {"calibration", "payload_screen", ValueType::STRING, "-", 0, 0, PAYLOAD_SCREENS,
+     std::string_view{"auto"},
+     "the paper's rule (reject samples with payload current on): auto = on unless "
+     "payload_current_A is in hk_channels (then its bias is modelled and the samples kept)",
+     MAGCAL_BIND(std::string, calibration.payloadScreen), false},
     // [policy]
     {"policy", "mode", ValueType::STRING, "-", 0, 0, MODES, std::string_view{"auto"},
      "auto: activate on validation improvement; manual: wait for ground; frozen: no learning",
@@ -453,6 +465,11 @@ std::string crossCheck(const Config& cfg) {
             }
         }
     }
+    if (cfg.calibration.hkChannels.size() > HK_MAX_REGRESSORS) {
+        return "calibration.hk_channels has " + std::to_string(cfg.calibration.hkChannels.size()) +
+               " channels, at most " + std::to_string(HK_MAX_REGRESSORS) +
+               " (idl HK_MAX_TERMS: a set with more could not be published)";
+    }
     if (cfg.orbit.maxGap_s < cfg.orbit.stalenessLimit_s) {
         return "orbit.max_gap_s = " + formatDouble(cfg.orbit.maxGap_s) +
                " must not be below orbit.staleness_limit_s = " +
@@ -559,6 +576,14 @@ std::string assignNode(const ParamSpec& spec, const toml::node& node, Config& cf
 }
 
 }  // namespace
+
+bool payloadScreenOn(const CalibrationConfig& c) noexcept {
+    if (c.payloadScreen == "on" || c.payloadScreen == "off") {
+        return c.payloadScreen == "on";
+    }
+    return std::find(c.hkChannels.begin(), c.hkChannels.end(), "payload_current_A") ==
+           c.hkChannels.end();
+}
 
 std::string_view toString(ValueType type) noexcept {
     switch (type) {

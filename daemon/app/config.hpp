@@ -83,7 +83,15 @@ struct CalibrationConfig {
     std::int64_t batchSize{};             ///< SGD mini-batch size
     std::int64_t holdoutEvery{};          ///< every k-th accepted sample goes to validation
     double rejectFraction{};              ///< [-] |B| vs |B_ref| screening threshold
+    /// housekeeping regressor channels of the `+hk` model terms (HK_CHANNEL_NAMES), <= 4;
+    /// empty = no hk terms
+    std::vector<std::string> hkChannels;
+    std::string payloadScreen;  ///< auto | on | off: the paper's payload-current rule
 };
+
+/// Whether the paper's payload-current screen applies: `on`, `off`, or `auto` = on unless
+/// `payload_current_A` is one of calibration.hk_channels (its bias is then modelled).
+bool payloadScreenOn(const CalibrationConfig& c) noexcept;
 
 /// `[policy]`: activation policy and bounds (issue 8).
 struct PolicyConfig {

@@ -1,9 +1,10 @@
 // SPDX-License-Identifier: Apache-2.0
-// Estimator blobs. "sgd" schema 2 payload:
+// Estimator blobs. "sgd" schema 3 payload:
 //   u8 kind | u8 hkCount | u32 n (= paramCount) | f64 G[9] (row-major) | f64 b_NN[3] |
 //   f64 d[3×MAX_HK] (column-major) | f64 baseG[9] | f64 gradSum[n] | f64 fisherDiag[n] |
 //   f64 fisher[n×n] (column-major) | u32 inBatch | u64 samples | u64 steps | u64 fisherCount |
-//   u64 learnedVersion
+//   u64 learnedVersion | u32 hkChannel[hkCount] (idl HkChannel numbering)
+// Schema 2 is the same without the trailing channel list (read when hkCount = 0).
 // "rls" schema 1 payload:
 //   u8 kind | u32 d | u64 count | f64 sumW | f64 mean[d] | f64 meanZ | f64 scatter[d×d] |
 //   f64 crossZ[d] | f64 scatterZ
@@ -46,6 +47,14 @@ Result<void> checkHeader(const EstimatorBlob& blob, std::string_view name, std::
 
 constexpr int MAX_RLS_DIM = 9;
 
+std::string channelText(std::span<const std::uint32_t> channels, std::size_t n) {
+    std::string t = "[";
+    for (std::size_t i = 0; i < n; ++i) {
+        t += (i ? ", " : "") + std::string(hkChannelName(i < channels.size() ? channels[i] : 0));
+    }
+    return t + "]";
+}
+
 }  // namespace
 
 EstimatorBlob encodeSgdBlob(const SgdCheckpoint& c) {
@@ -65,12 +74,19 @@ EstimatorBlob encodeSgdBlob(const SgdCheckpoint& c) {
     w.u64(c.state.steps);
     w.u64(c.state.fisherCount);
     w.u64(c.learnedVersion);
+    for (std::size_t k = 0; k < c.model.hkCount; ++k) {
+        w.u32(k < c.hkChannels.size() ? c.hkChannels[k] : 0U);
+    }
     return EstimatorBlob{"sgd", SGD_BLOB_SCHEMA, w.take()};
 }
 
-Result<SgdCheckpoint> decodeSgdBlob(const EstimatorBlob& blob, calib::ModelSpec expected) {
-    if (auto h = checkHeader(blob, "sgd", SGD_BLOB_SCHEMA); !h) {
-        return tl::unexpected(h.error());
+Result<SgdCheckpoint> decodeSgdBlob(const EstimatorBlob& blob, calib::ModelSpec expected,
+                                    std::span<const std::uint32_t> expectedChannels) {
+    const bool oldSchema = blob.name == "sgd" && blob.schemaVersion == SGD_BLOB_SCHEMA_NO_CHANNELS;
+    if (!oldSchema) {
+        if (auto h = checkHeader(blob, "sgd", SGD_BLOB_SCHEMA); !h) {
+            return tl::unexpected(h.error());
+        }
     }
     ByteReader r(blob.data);
     SgdCheckpoint c;
@@ -108,10 +124,29 @@ Result<SgdCheckpoint> decodeSgdBlob(const EstimatorBlob& blob, calib::ModelSpec 
     c.state.steps = r.u64();
     c.state.fisherCount = r.u64();
     c.learnedVersion = r.u64();
+    if (oldSchema && c.model.hkCount > 0) {
+        return fail(ErrorCode::UNSUPPORTED,
+                    "estimator blob 'sgd' has schema 2 and " + std::to_string(c.model.hkCount) +
+                        " hk terms without their channels (schema 3 records them)");
+    }
+    if (!oldSchema) {
+        for (std::size_t k = 0; k < c.model.hkCount; ++k) {
+            c.hkChannels.push_back(r.u32());
+        }
+    }
     if (!r.finished()) {
         return fail(ErrorCode::CORRUPT,
                     "estimator blob 'sgd': payload of " + std::to_string(blob.data.size()) +
                         " bytes does not match " + std::to_string(n) + " parameters");
+    }
+    for (std::size_t k = 0; k < c.model.hkCount; ++k) {
+        const std::uint32_t wantChannel = k < expectedChannels.size() ? expectedChannels[k] : 0U;
+        if (c.hkChannels[k] != wantChannel) {
+            return fail(ErrorCode::INVALID_ARGUMENT,
+                        "estimator blob 'sgd' has hk channels " +
+                            channelText(c.hkChannels, c.model.hkCount) + ", configured " +
+                            channelText(expectedChannels, c.model.hkCount));
+        }
     }
     return c;
 }
@@ -181,7 +216,10 @@ const EstimatorBlob* findBlob(const std::vector<EstimatorBlob>& blobs, std::stri
 std::vector<EstimatorBlob> estimatorBlobs(const SampleLoop& loop, calib::ModelSpec spec,
                                           std::uint64_t learnedVersion) {
     std::vector<EstimatorBlob> blobs;
-    blobs.push_back(encodeSgdBlob(SgdCheckpoint{spec, loop.sgd().state(), learnedVersion}));
+    SgdCheckpoint c{spec, loop.sgd().state(), learnedVersion, {}};
+    const HkChannelList& ch = loop.config().hkChannels;
+    c.hkChannels.assign(ch.channel.begin(), ch.channel.begin() + ch.count);
+    blobs.push_back(encodeSgdBlob(c));
     if (loop.shadowRls().enabled()) {
         blobs.push_back(encodeRlsBlob(RlsCheckpoint{spec.kind, loop.shadowRls().state()}));
     }
@@ -192,7 +230,9 @@ int restoreEstimators(SampleLoop& loop, const std::vector<EstimatorBlob>& blobs,
                       calib::ModelSpec spec, std::uint64_t candidateVersion, Logger& log) {
     int restored = 0;
     if (const EstimatorBlob* b = findBlob(blobs, "sgd"); b != nullptr && candidateVersion != 0) {
-        auto c = decodeSgdBlob(*b, spec);
+        const HkChannelList& ch = loop.config().hkChannels;
+        auto c =
+            decodeSgdBlob(*b, spec, std::span<const std::uint32_t>(ch.channel.data(), ch.count));
         if (!c) {
             log.warning("estimator state: " + c.error().message + "; sgd starts fresh from v" +
                         std::to_string(candidateVersion));

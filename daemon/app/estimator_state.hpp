@@ -1,14 +1,18 @@
 #pragma once
 /// @file estimator_state.hpp
 /// @brief The persisted estimator state (StateStore estimator blobs): the whole streaming SGD
-/// state ("sgd", schema 2: G, b_NN, d_k, base G, open batch gradient, Fisher diagonal and full
-/// Fisher, counters, learned-set version) and the shadow RLS statistics ("rls", schema 1). A
-/// restart that restores both continues exactly as an uninterrupted run
-/// (tests/unit/daemon/estimator_state_test.cpp). Schema 1 of "sgd" (counters only, before
-/// this file) is refused by decode, and the daemon then starts SGD fresh from the persisted set.
+/// state ("sgd", schema 3: G, b_NN, d_k, base G, open batch gradient, Fisher diagonal and full
+/// Fisher, counters, learned-set version, and the housekeeping channel of every hk term) and
+/// the shadow RLS statistics ("rls", schema 1; RLS has no hk terms). A restart that restores
+/// both continues exactly as an uninterrupted run (tests/unit/daemon/estimator_state_test.cpp,
+/// hk_regressors_test.cpp). Schema 2 of "sgd" (the same without the channel list) is still read
+/// when it has no hk terms — magcald never wrote one with hk terms — and refused, naming the
+/// reason, when it has some: which channel a d_k multiplies is unknown. Schema 1 (counters only)
+/// is refused. A refused blob is logged and SGD starts fresh from the persisted set.
 /// Layout (little-endian, app/bytes.hpp): see estimator_state.cpp.
 
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "app/log.hpp"
@@ -21,7 +25,9 @@
 
 namespace magcal::daemon {
 
-inline constexpr std::uint32_t SGD_BLOB_SCHEMA = 2;
+inline constexpr std::uint32_t SGD_BLOB_SCHEMA = 3;
+/// The previous "sgd" schema, still read without hk terms.
+inline constexpr std::uint32_t SGD_BLOB_SCHEMA_NO_CHANNELS = 2;
 inline constexpr std::uint32_t RLS_BLOB_SCHEMA = 1;
 
 /// What the "sgd" blob holds.
@@ -29,6 +35,8 @@ struct SgdCheckpoint {
     calib::ModelSpec model{};
     calib::SgdStreamState state{};
     std::uint64_t learnedVersion{0};  ///< version of the learned set this state produced
+    /// Housekeeping channel (idl HkChannel numbering) of each of the model.hkCount terms.
+    std::vector<std::uint32_t> hkChannels;
 };
 
 /// What the "rls" blob holds.
@@ -38,9 +46,11 @@ struct RlsCheckpoint {
 };
 
 EstimatorBlob encodeSgdBlob(const SgdCheckpoint& c);
-/// Fails naming the problem: another blob name or schema, a model other than `expected`, a
-/// truncated or oversized payload, sizes that do not match the model.
-Result<SgdCheckpoint> decodeSgdBlob(const EstimatorBlob& blob, calib::ModelSpec expected);
+/// Fails naming the problem: another blob name or schema, a model other than `expected`, hk
+/// channels other than `expectedChannels` (first expected.hkCount entries), a truncated or
+/// oversized payload, sizes that do not match the model.
+Result<SgdCheckpoint> decodeSgdBlob(const EstimatorBlob& blob, calib::ModelSpec expected,
+                                    std::span<const std::uint32_t> expectedChannels = {});
 
 EstimatorBlob encodeRlsBlob(const RlsCheckpoint& c);
 Result<RlsCheckpoint> decodeRlsBlob(const EstimatorBlob& blob, calib::ModelKind expected);
@@ -48,14 +58,16 @@ Result<RlsCheckpoint> decodeRlsBlob(const EstimatorBlob& blob, calib::ModelKind 
 /// The blob called `name` in `blobs`, or nullptr.
 const EstimatorBlob* findBlob(const std::vector<EstimatorBlob>& blobs, std::string_view name);
 
-/// The blobs of the loop's estimators: "sgd", plus "rls" when the shadow RLS runs.
+/// The blobs of the loop's estimators: "sgd" (hk channels from loop.config().hkChannels), plus
+/// "rls" when the shadow RLS runs.
 std::vector<EstimatorBlob> estimatorBlobs(const SampleLoop& loop, calib::ModelSpec spec,
                                           std::uint64_t learnedVersion);
 
 /// Restore the loop's estimators from persisted blobs, logging each outcome. SGD is restored
 /// only when its blob was written with the restored candidate set (`candidateVersion`, 0 =
 /// none restored): otherwise its state belongs to another set and SGD restarts from the
-/// candidate with a fresh Fisher. RLS statistics are restored whenever they fit the model.
+/// candidate with a fresh Fisher; also when its hk channels are not the loop's
+/// (loop.config().hkChannels). RLS statistics are restored whenever they fit the model.
 /// Returns how many estimators were restored.
 int restoreEstimators(SampleLoop& loop, const std::vector<EstimatorBlob>& blobs,
                       calib::ModelSpec spec, std::uint64_t candidateVersion, Logger& log);

@@ -269,4 +269,38 @@ bool isFinite(const HousekeepingSample& hk) noexcept {
     return true;
 }
 
+std::uint32_t hkChannelFromName(std::string_view name) noexcept {
+    for (std::uint32_t i = 0; i < HK_CHANNEL_COUNT; ++i) {
+        if (HK_CHANNEL_NAMES[i] == name) {
+            return i + 1;
+        }
+    }
+    return 0;
+}
+
+std::string_view hkChannelName(std::uint32_t channel) noexcept {
+    return channel >= 1 && channel <= HK_CHANNEL_COUNT ? HK_CHANNEL_NAMES[channel - 1] : "none";
+}
+
+HkRegressors HousekeepingHolder::regressors(double now_unix_s,
+                                            const HkChannelList& channels) const noexcept {
+    HkRegressors r;
+    r.count = static_cast<std::uint8_t>(std::min<std::size_t>(channels.count, HK_MAX_REGRESSORS));
+    HousekeepingSample hs;
+    const LatestStatus st = m_latest.get(now_unix_s, hs);
+    if (st == LatestStatus::MISSING) {
+        return r;  // zeros, not fresh
+    }
+    bool allValid = true;
+    for (std::size_t k = 0; k < r.count; ++k) {
+        const std::uint32_t ch = channels.channel[k];
+        const double v = channelValue(hs, ch);
+        const bool ok = channelValid(hs, ch) && std::isfinite(v);
+        r.value[k] = ok ? v : 0.0;
+        allValid = allValid && ok;
+    }
+    r.fresh = st == LatestStatus::FRESH && allValid;
+    return r;
+}
+
 }  // namespace magcal::daemon

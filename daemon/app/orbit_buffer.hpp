@@ -197,6 +197,33 @@ bool channelValid(const HousekeepingSample& hk, std::uint32_t channel) noexcept;
 /// Time finite and every channel marked valid finite (invalid channels may hold NaN).
 bool isFinite(const HousekeepingSample& hk) noexcept;
 
+/// Config names of the regressor channels (`calibration.hk_channels`), index = channel − 1.
+inline constexpr std::string_view HK_CHANNEL_NAMES[HK_CHANNEL_COUNT] = {
+    "payload_current_A",    "array_current_A", "mtq_x_Am2", "mtq_y_Am2", "mtq_z_Am2",
+    "sensor_temperature_C", "aux_0",           "aux_1",     "aux_2",     "aux_3"};
+/// Channel (idl HkChannel numbering) of a config name; 0 when unknown.
+std::uint32_t hkChannelFromName(std::string_view name) noexcept;
+/// Config name of a channel; "none" when out of range.
+std::string_view hkChannelName(std::uint32_t channel) noexcept;
+
+/// Most regressor terms of a +hk model: idl HK_MAX_TERMS (a set with more terms could not be
+/// published on magcal/params).
+inline constexpr std::size_t HK_MAX_REGRESSORS = 4;
+
+/// The channels a +hk model regresses on, in the order of its hk terms (Observation::hk).
+struct HkChannelList {
+    std::array<std::uint32_t, HK_MAX_REGRESSORS> channel{};  ///< idl HkChannel numbering
+    std::uint8_t count{0};
+};
+
+/// The regressor values of one sample (HousekeepingHolder::regressors).
+struct HkRegressors {
+    std::array<double, HK_MAX_REGRESSORS> value{};  ///< in each channel's unit
+    std::uint8_t count{0};
+    /// From a housekeeping sample within the staleness limit with every listed channel valid.
+    bool fresh{false};
+};
+
 /// Housekeeping holder: LatestValue that also rejects non-finite channels.
 class HousekeepingHolder {
 public:
@@ -212,6 +239,11 @@ public:
     LatestStatus get(double now_unix_s, HousekeepingSample& out) const noexcept {
         return m_latest.get(now_unix_s, out);
     }
+    /// The listed channels' values at `now_unix_s`. Fresh sample with every channel valid:
+    /// those values, fresh. Stale sample, or a listed channel not marked valid: the held values
+    /// (a zero-order hold; an invalid channel holds 0), not fresh. No sample yet: zeros, not
+    /// fresh. Real-time safe (no allocation).
+    HkRegressors regressors(double now_unix_s, const HkChannelList& channels) const noexcept;
     void setLimit(double stalenessLimit_s) noexcept { m_latest.setLimit(stalenessLimit_s); }
     std::uint64_t rejectedNonFinite() const noexcept { return m_nonFinite; }
     std::uint64_t rejectedOutOfOrder() const noexcept { return m_latest.rejected(); }

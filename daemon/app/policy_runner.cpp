@@ -92,8 +92,11 @@ PolicyRunner::Options PolicyRunner::optionsFrom(const Config& cfg, calib::ModelS
     Options o;
     o.policy = toPolicyConfig(cfg);
     o.sensorId = static_cast<std::uint32_t>(cfg.dds.sensorId);
-    o.model = cfg.calibration.model;
+    o.model = cfg.calibration.model + (spec.hkCount > 0 ? "+hk" : "");
     o.spec = spec;
+    for (const auto& name : cfg.calibration.hkChannels) {
+        o.hkChannels.push_back(hkChannelFromName(name));
+    }
     o.sensorSigma_nT = cfg.field.sigmaSensor_nT;
     return o;
 }
@@ -121,7 +124,8 @@ calib::CalibrationParams fromIdl(const magcal_ParamSet& s) {
     return p;
 }
 
-void toIdl(const calib::CalibrationParams& p, magcal_ModelKind model, magcal_ParamSet& out) {
+void toIdl(const calib::CalibrationParams& p, magcal_ModelKind model, magcal_ParamSet& out,
+           std::span<const std::uint32_t> hkChannels) {
     out = magcal_ParamSet{};
     out.model = model;
     for (int r = 0; r < 3; ++r) {
@@ -130,9 +134,12 @@ void toIdl(const calib::CalibrationParams& p, magcal_ModelKind model, magcal_Par
         }
         out.offset_S_nT[r] = p.offset_nT(r);
     }
-    // The daemon's sets carry no hk channel identity here: the terms keep their order as AUX.
+    // Without the configured channel list the terms keep their order, labelled AUX.
     for (int k = 0; k < p.hkCount && k < static_cast<int>(magcal_HK_MAX_TERMS); ++k) {
-        out.hk_channel[k] = static_cast<magcal_HkChannel>(magcal_HK_CHANNEL_AUX_0 + k);
+        const auto ku = static_cast<std::size_t>(k);
+        out.hk_channel[k] = ku < hkChannels.size() && hkChannels[ku] != 0
+                                ? static_cast<magcal_HkChannel>(hkChannels[ku])
+                                : static_cast<magcal_HkChannel>(magcal_HK_CHANNEL_AUX_0 + k);
         for (int i = 0; i < 3; ++i) {
             out.hk_coeff_S_nT_per_unit[3 * k + i] = p.hk_nT_per_unit(i, k);
         }
@@ -211,7 +218,8 @@ void toIdl(const policy::CompareResult& r, std::uint32_t sensorId, magcal_ModelK
 }
 
 void toIdl(const policy::VersionedSet& v, std::uint32_t sensorId, magcal_ModelKind model,
-           magcal_ParamOrigin origin, magcal_CalibrationParams& m) {
+           magcal_ParamOrigin origin, magcal_CalibrationParams& m,
+           std::span<const std::uint32_t> hkChannels) {
     m = magcal_CalibrationParams{};
     m.sensor_id = sensorId;
     m.version = v.version;
@@ -221,7 +229,7 @@ void toIdl(const policy::VersionedSet& v, std::uint32_t sensorId, magcal_ModelKi
     m.origin = origin;
     m.estimator =
         v.origin == policy::Origin::LEARNED ? magcal_ESTIMATOR_SGD : magcal_ESTIMATOR_NONE;
-    toIdl(v.params, model, m.param_set);
+    toIdl(v.params, model, m.param_set, hkChannels);
     for (double& s : m.sigma.matrix) {
         s = std::nan("");
     }
@@ -332,7 +340,10 @@ PolicyRunner::Step PolicyRunner::onSample(const SampleInput& in, SampleOutput& o
     pin.obs.refSigma_nT = out.refSigma_nT;
     pin.obs.sensorSigma_nT = m_opt.sensorSigma_nT;
     pin.obs.t_unix_s = in.t_unix_s;
-    pin.accepted = out.reason == calib::RejectReason::ACCEPTED;
+    pin.obs.hk = in.hk;
+    pin.obs.hkCount = in.hkCount;
+    // Stale housekeeping (+hk): the residual of a set with hk terms is not trustworthy.
+    pin.accepted = out.reason == calib::RejectReason::ACCEPTED && !(out.flags & out_flag::HK_STALE);
     pin.learned = &learned;
     const OrbitState& os = out.orbitState;  // as the sample loop interpolated it
     Eigen::Vector3d pos_gcrs = Eigen::Vector3d::Zero();
@@ -357,8 +368,7 @@ PolicyRunner::Step PolicyRunner::onSample(const SampleInput& in, SampleOutput& o
         }
     }
     const policy::SampleOutcome o = m_policy.onSample(pin);
-    const Eigen::Vector3d raw(in.field_S_nT[0], in.field_S_nT[1], in.field_S_nT[2]);
-    const Eigen::Vector3d c = calib::apply(*o.inUse, raw);
+    const Eigen::Vector3d c = calib::apply(*o.inUse, pin.obs);  // with its hk terms
     out.calibrated_S_nT = {c.x(), c.y(), c.z()};
     if (o.train) {
         (void)m_rls.update(pin.obs);
@@ -410,7 +420,7 @@ magcal_CommandAck PolicyRunner::onCommand(const magcal_Command& cmd, std::int64_
 void PolicyRunner::persistPolicyState(double mono_s) {
     StateStore::PolicySnapshot snap;
     const auto stored = [&](const policy::VersionedSet& v, const char* why) {
-        return policy::toStored(v, m_opt.sensorId, m_opt.model, why);
+        return policy::toStored(v, m_opt.sensorId, m_opt.model, why, m_opt.hkChannels);
     };
     snap.active = stored(m_policy.active(), "active");
     for (const auto& h : m_policy.historyCopy()) {

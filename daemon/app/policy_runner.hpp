@@ -12,6 +12,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <span>
 #include <string>
 
 #include "app/config.hpp"
@@ -46,8 +47,10 @@ calib::Observability gateObservability(const calib::Observability& o, double max
 policy::Command fromIdl(const magcal_Command& c);
 /// idl ParamSet -> CalibrationParams (matrix row-major, offset, hk terms in order).
 calib::CalibrationParams fromIdl(const magcal_ParamSet& s);
-/// CalibrationParams -> idl ParamSet.
-void toIdl(const calib::CalibrationParams& p, magcal_ModelKind model, magcal_ParamSet& out);
+/// CalibrationParams -> idl ParamSet. Term k's channel is hkChannels[k] (idl HkChannel
+/// numbering, calibration.hk_channels) when given, else AUX_k (identity unknown).
+void toIdl(const calib::CalibrationParams& p, magcal_ModelKind model, magcal_ParamSet& out,
+           std::span<const std::uint32_t> hkChannels = {});
 /// policy CommandResult -> idl CommandAck (message truncated to ACK_MESSAGE_CAPACITY - 1).
 void toIdl(const policy::CommandResult& r, std::uint32_t sensorId, std::int64_t time_unix_ns,
            magcal_CommandAck& out);
@@ -58,7 +61,8 @@ void toIdl(const policy::CompareResult& r, std::uint32_t sensorId, magcal_ModelK
 /// A versioned set -> idl CalibrationParams for magcal/params (sigma unknown: NaN, not valid;
 /// validation.rms_nT = the held-out RMS that justified it).
 void toIdl(const policy::VersionedSet& v, std::uint32_t sensorId, magcal_ModelKind model,
-           magcal_ParamOrigin origin, magcal_CalibrationParams& out);
+           magcal_ParamOrigin origin, magcal_CalibrationParams& out,
+           std::span<const std::uint32_t> hkChannels = {});
 
 /// The Sun direction in ITRS (unit vector from the spacecraft) at `t_unix_s`: ERFA's Earth
 /// ephemeris through lib/sim's `sunPositionGcrs_m`, rotated with the daemon's frames. Allocation
@@ -84,8 +88,10 @@ public:
     struct Options {
         policy::PolicyConfig policy{};
         std::uint32_t sensorId{0};
-        std::string model{"sym"};  ///< calibration.model (for the stored sets)
+        std::string model{"sym"};  ///< calibration.model, "+hk" with hk channels (stored sets)
         calib::ModelSpec spec{};
+        /// The hk terms' channels (idl HkChannel numbering), persisted with every stored set.
+        std::vector<std::uint32_t> hkChannels;
         double sensorSigma_nT{15.0};
         double sunMaxAge_s{2.0};  ///< [s] an adcs/sun_vector older than this is not used
     };
@@ -125,7 +131,9 @@ public:
     bool learnNext() const noexcept { return m_policy.nextAcceptedTrains(); }
 
     /// Hot path, after SampleLoop::process. Runs Policy::onSample and overwrites
-    /// `out.calibrated_S_nT` with the set in use (the set under test during a comparison).
+    /// `out.calibrated_S_nT` with the set in use (the set under test during a comparison),
+    /// its hk terms applied to `in.hk`. A sample flagged out_flag::HK_STALE is not accepted
+    /// for the policy (neither validation nor training).
     /// `out.orbit`/`out.orbitState` (the position the loop used) give the node counting;
     /// `learned` is the online estimator's set.
     Step onSample(const SampleInput& in, SampleOutput& out,

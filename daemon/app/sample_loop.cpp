@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "app/sample_loop.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/time.hpp"
@@ -58,11 +59,20 @@ void SampleLoop::resetLearning(const calib::CalibrationParams& start) noexcept {
 SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
     SampleOutput out;
     ++m_counters.samples;
-    const Eigen::Vector3d raw(in.field_S_nT[0], in.field_S_nT[1], in.field_S_nT[2]);
+    calib::ScreenInput si;
+    si.obs.field_S_nT = in.field_S_nT;
+    si.obs.sensorSigma_nT = m_cfg.sensorSigma_nT;
+    si.obs.t_unix_s = in.t_unix_s;
+    si.obs.hk = in.hk;
+    si.obs.hkCount = std::min<std::uint8_t>(in.hkCount, static_cast<std::uint8_t>(calib::MAX_HK));
+    si.saturated = in.saturated;
+    si.payloadCurrent_A = in.payloadCurrent_A;
     // The active set always calibrates (design.md: output continues, flagged, whatever the
-    // inputs do). A non-finite raw field gives a non-finite output, which the screen rejects.
-    store(calib::apply(m_active, raw), out.calibrated_S_nT);
-    store(calib::apply(m_learned, raw), out.learned_S_nT);
+    // inputs do), its hk terms on this sample's regressors (calib::apply uses
+    // min(set, sample) hk terms). A non-finite raw field gives a non-finite output, which the
+    // screen rejects.
+    store(calib::apply(m_active, si.obs), out.calibrated_S_nT);
+    store(calib::apply(m_learned, si.obs), out.learned_S_nT);
 
     if (std::isfinite(in.t_unix_s) && in.t_unix_s < m_lastT) {
         ++m_counters.timeBackwards;
@@ -71,13 +81,6 @@ SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
     if (std::isfinite(in.t_unix_s)) {
         m_lastT = std::max(m_lastT, in.t_unix_s);
     }
-
-    calib::ScreenInput si;
-    si.obs.field_S_nT = in.field_S_nT;
-    si.obs.sensorSigma_nT = m_cfg.sensorSigma_nT;
-    si.obs.t_unix_s = in.t_unix_s;
-    si.saturated = in.saturated;
-    si.payloadCurrent_A = in.payloadCurrent_A;
 
     const OrbitState& st = out.orbitState;
     out.orbit = m_orbit.at(in.t_unix_s, out.orbitState);
@@ -130,6 +133,13 @@ SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
     ++m_counters.rejects[static_cast<std::size_t>(out.reason)];
     if (out.reason != calib::RejectReason::ACCEPTED) {
         out.flags |= out_flag::REJECTED;
+        return out;
+    }
+    if (m_cfg.model.hkCount > 0 && !in.hkFresh) {
+        // The hk terms would be learned against regressors that may no longer hold (a payload
+        // switched off since the last housekeeping): output only.
+        out.flags |= out_flag::HK_STALE;
+        ++m_counters.hkStale;
         return out;
     }
     ++m_counters.accepted;

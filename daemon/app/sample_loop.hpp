@@ -25,6 +25,14 @@ struct SampleInput {
     std::array<double, 3> field_S_nT{};  ///< [nT] raw, sensor frame
     bool saturated{false};               ///< the driver's saturation flag
     double payloadCurrent_A{0.0};        ///< [A] from adcs/housekeeping (0 when unknown)
+    /// +hk models: the regressors of the hk terms, in SampleLoopConfig::hkChannels order, from
+    /// the housekeeping held at t_unix_s (HousekeepingHolder::regressors). Fixed-size.
+    std::array<double, calib::MAX_HK> hk{};
+    std::uint8_t hkCount{0};
+    /// false: the housekeeping was stale, missing or had an invalid channel. With a +hk model
+    /// the sample is then calibrated (active set, held regressors) but neither learned from nor
+    /// validated (out_flag::HK_STALE). Ignored without hk terms.
+    bool hkFresh{true};
     /// false: screen and calibrate but do not update the estimators (the policy's held-out
     /// validation samples and frozen mode; PolicyRunner::learnNext).
     bool learn{true};
@@ -35,6 +43,9 @@ namespace out_flag {
 inline constexpr std::uint8_t REJECTED = 0x01;          ///< not used for learning (see reason)
 inline constexpr std::uint8_t POSITION_INVALID = 0x02;  ///< no usable orbit: no |B_ref|
 inline constexpr std::uint8_t TIME_BACKWARDS = 0x04;    ///< sample older than the previous one
+/// +hk model and the housekeeping regressors not fresh (SampleInput::hkFresh): calibrated with
+/// the held regressors, not learned from, not a validation sample. Not counted as accepted.
+inline constexpr std::uint8_t HK_STALE = 0x08;
 }  // namespace out_flag
 
 /// What the loop produced for one sample.
@@ -59,7 +70,12 @@ struct SampleLoopConfig {
     double sigmaRefOverride_nT{0.0};    ///< [nT] 0 = the model's own figure
     bool allowTimeExtrapolation{true};  ///< evaluate the field model outside its years (flagged)
     bool shadowRls{false};  ///< run the shadow RLS on the accepted samples (`rls` in estimators)
+    /// The channels of the model's hk terms (calibration.hk_channels); count = model.hkCount.
+    /// The loop only needs the regressor values (SampleInput::hk); the list identifies the
+    /// terms in the estimator blobs and the published sets.
+    HkChannelList hkChannels{};
 };
+static_assert(HK_MAX_REGRESSORS <= calib::MAX_HK, "every publishable hk term fits an Observation");
 
 /// Counters published on magcal/status.
 struct SampleCounters {
@@ -69,6 +85,7 @@ struct SampleCounters {
     std::uint64_t fieldFailures{0};
     std::uint64_t frameFailures{0};
     std::uint64_t sgdSteps{0};
+    std::uint64_t hkStale{0};  ///< screened-in samples not learned: housekeeping not fresh (+hk)
     std::array<std::uint64_t, calib::REJECT_REASON_COUNT> rejects{};
 };
 
@@ -90,6 +107,7 @@ public:
     /// Restart the online estimators from `start` (the policy's "reset"); control path.
     void resetLearning(const calib::CalibrationParams& start) noexcept;
     const SampleCounters& counters() const noexcept { return m_counters; }
+    const SampleLoopConfig& config() const noexcept { return m_cfg; }
     const calib::SgdStream& sgd() const noexcept { return m_sgd; }
     /// The shadow RLS (its set: shadowRls().estimate(out)).
     const ShadowRls& shadowRls() const noexcept { return m_rls; }
