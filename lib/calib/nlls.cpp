@@ -2,9 +2,12 @@
 #include "calib/nlls.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <Eigen/Eigenvalues>
 
@@ -23,9 +26,164 @@ struct Normal {
     bool finite{true};
 };
 
-/// Accumulate the (robustly) weighted normal equations at params; returns the cost.
-void accumulate(std::span<const Observation> data, ModelSpec spec, const CalibrationParams& params,
-                ResidualForm form, double huberK, bool wantNormal, Normal& out) {
+/// Observations per block when a fit reads an ObservationSource: 256 KB of Observations,
+/// resident in L2 while a pass works on them.
+constexpr std::size_t SOURCE_BLOCK = 2048;
+
+/// The data of a fit: one span, or an ObservationSource read in blocks through a buffer that
+/// is allocated once per fit. Every pass visits the observations in the same order either way,
+/// so sums over a source have the bits of the same sums over the materialised span.
+class Data {
+public:
+    explicit Data(std::span<const Observation> s) noexcept : m_span(s) {}
+    explicit Data(const ObservationSource& src) : m_src(&src) {}
+
+    [[nodiscard]] std::size_t size() const noexcept {
+        return m_src != nullptr ? m_src->size() : m_span.size();
+    }
+
+    template <class F>
+    void forEachBlock(F&& f) const {
+        if (m_src == nullptr) {
+            f(m_span);
+            return;
+        }
+        const std::size_t n = m_src->size();
+        if (m_buf.size() < std::min(n, SOURCE_BLOCK)) {
+            m_buf.resize(std::min(n, SOURCE_BLOCK));
+        }
+        for (std::size_t first = 0; first < n; first += SOURCE_BLOCK) {
+            const std::size_t k = std::min(SOURCE_BLOCK, n - first);
+            m_src->fill(first, std::span<Observation>(m_buf.data(), k));
+            f(std::span<const Observation>(m_buf.data(), k));
+        }
+    }
+
+private:
+    std::span<const Observation> m_span;
+    const ObservationSource* m_src{nullptr};
+    mutable std::vector<Observation> m_buf;
+};
+
+/// Running sums of one pass. The report sums (chi2 .. maxAbs) are filled only by report passes.
+template <int P>
+struct FixedSums {
+    Eigen::Matrix<double, P, P> a{Eigen::Matrix<double, P, P>::Zero()};
+    Eigen::Matrix<double, P, 1> g{Eigen::Matrix<double, P, 1>::Zero()};
+    double cost{0.0};
+    double chi2{0.0}, sumRef{0.0}, sum{0.0}, sumAbs{0.0}, sumSq{0.0}, maxAbs{0.0};
+};
+
+/// The per-sample work of `accumulate` for models without housekeeping terms, with the
+/// Jacobian and the normal matrix in fixed-size storage (P = 3, 6, 9): the same arithmetic as
+/// `linearise` (fisher.cpp) and Eigen's rank update, in the same order (tested against the
+/// generic path), without the dynamic-size vector of up to 33 entries per sample. REPORT also
+/// sums what finishReport needs (χ² = Σ r²/σ², Σ|B_ref| and residualStats' sums), in
+/// fisher.cpp's expressions.
+template <int P, ModelKind KIND, bool REPORT>
+void addBlockFixed(std::span<const Observation> data, const CalibrationParams& params,
+                   ResidualForm form, double huberK, bool wantNormal, FixedSums<P>& acc) {
+    Eigen::Matrix<double, P, P>& a = acc.a;
+    Eigen::Matrix<double, P, 1>& g = acc.g;
+    Eigen::Matrix<double, P, 1> jac;
+    double cost = acc.cost;
+    const Eigen::Matrix3d& m = params.matrix;
+    const double trMtM = m.squaredNorm();
+    for (const Observation& o : data) {
+        // linearise(), no hk: u = B - o, y = M u, r = |y| - |B_ref|
+        Eigen::Vector3d u(o.field_S_nT[0], o.field_S_nT[1], o.field_S_nT[2]);
+        u -= params.offset_nT;
+        const Eigen::Vector3d y = m * u;
+        const double s = y.norm();
+        double r = s - o.refMagnitude_nT;
+        const double sr2 = o.refSigma_nT * o.refSigma_nT;
+        const double ss2 = o.sensorSigma_nT * o.sensorSigma_nT;
+        double var = 0.0;
+        if (!(s > 0.0) || !std::isfinite(s)) {
+            var = sr2 + ss2;
+            jac.setZero();
+        } else {
+            const Eigen::Vector3d yh = y / s;
+            const Eigen::Vector3d mty = m.transpose() * yh;
+            var = sr2 + ss2 * mty.squaredNorm();
+            int i = 0;
+            if constexpr (KIND != ModelKind::BIAS) {
+                for (int c = 0; c < 3; ++c) {
+                    jac(i++) = yh(c) * u(c);
+                }
+            }
+            if constexpr (KIND == ModelKind::SYM) {
+                jac(i++) = yh(0) * u(1) + yh(1) * u(0);
+                jac(i++) = yh(0) * u(2) + yh(2) * u(0);
+                jac(i++) = yh(1) * u(2) + yh(2) * u(1);
+            }
+            jac.template segment<3>(i) = -mty;
+        }
+        if constexpr (REPORT) {
+            // finishReport: χ² over var > 0 and Σ|B_ref| over all; residualStats over all.
+            if (var > 0.0) {
+                acc.chi2 += r * r / var;
+            }
+            acc.sumRef += o.refMagnitude_nT;
+            acc.sum += r;
+            acc.sumAbs += std::abs(r);
+            acc.sumSq += r * r;
+            acc.maxAbs = std::max(acc.maxAbs, std::abs(r));
+        }
+        if (form == ResidualForm::SQUARED) {
+            const double mu = ss2 * trMtM - sr2;
+            r = s * s - o.refMagnitude_nT * o.refMagnitude_nT - mu;
+            var = 4.0 * o.refMagnitude_nT * o.refMagnitude_nT * var;
+            jac *= 2.0 * s;
+        }
+        if (!(var > 0.0)) {
+            continue;
+        }
+        const double e = r / std::sqrt(var);
+        double w = 1.0;
+        if (huberK > 0.0 && std::abs(e) > huberK) {
+            w = huberK / std::abs(e);
+            cost += huberK * std::abs(e) - 0.5 * huberK * huberK;
+        } else {
+            cost += 0.5 * e * e;
+        }
+        if (wantNormal) {
+            // Eigen's selfadjoint rankUpdate(v, alpha), lower part: col i += (alpha v_i) v.
+            const double alpha = w / var;
+            for (int c = 0; c < P; ++c) {
+                const double f = alpha * jac(c);
+                for (int rr = c; rr < P; ++rr) {
+                    a(rr, c) += f * jac(rr);
+                }
+            }
+            g += jac * (w * r / var);
+        }
+    }
+    acc.cost = cost;
+}
+
+template <int P, ModelKind KIND, bool REPORT>
+void accumulateFixed(const Data& data, const CalibrationParams& params, ResidualForm form,
+                     double huberK, bool wantNormal, Normal& out, FixedSums<P>* report = nullptr) {
+    FixedSums<P> acc;
+    data.forEachBlock([&](std::span<const Observation> block) {
+        addBlockFixed<P, KIND, REPORT>(block, params, form, huberK, wantNormal, acc);
+    });
+    out.cost = acc.cost;
+    out.finite = std::isfinite(acc.cost);
+    if (wantNormal) {
+        out.a = acc.a.template selfadjointView<Eigen::Lower>();
+        out.g = acc.g;
+    }
+    if (report != nullptr) {
+        *report = acc;
+    }
+}
+
+/// Accumulate the (robustly) weighted normal equations at params; returns the cost. Any model
+/// (housekeeping terms too), through linearise().
+void accumulateGeneric(const Data& data, ModelSpec spec, const CalibrationParams& params,
+                       ResidualForm form, double huberK, bool wantNormal, Normal& out) {
     const int p = paramCount(spec);
     if (wantNormal) {
         out.a.setZero(p, p);
@@ -36,39 +194,61 @@ void accumulate(std::span<const Observation> data, ModelSpec spec, const Calibra
     Linearisation lin;
     // Mean of the squared-magnitude noise: E|M ε|² − E δ² (TWOSTEP's μ_k).
     const double trMtM = params.matrix.squaredNorm();
-    for (const Observation& o : data) {
-        linearise(spec, params, o, lin);
-        double r = lin.residual_nT;
-        double var = lin.variance_nT2;
-        if (form == ResidualForm::SQUARED) {
-            const double mu =
-                o.sensorSigma_nT * o.sensorSigma_nT * trMtM - o.refSigma_nT * o.refSigma_nT;
-            r = lin.magnitude_nT * lin.magnitude_nT - o.refMagnitude_nT * o.refMagnitude_nT - mu;
-            var = 4.0 * o.refMagnitude_nT * o.refMagnitude_nT * lin.variance_nT2;
-            lin.jacobian *= 2.0 * lin.magnitude_nT;
+    data.forEachBlock([&](std::span<const Observation> block) {
+        for (const Observation& o : block) {
+            linearise(spec, params, o, lin);
+            double r = lin.residual_nT;
+            double var = lin.variance_nT2;
+            if (form == ResidualForm::SQUARED) {
+                const double mu =
+                    o.sensorSigma_nT * o.sensorSigma_nT * trMtM - o.refSigma_nT * o.refSigma_nT;
+                r = lin.magnitude_nT * lin.magnitude_nT - o.refMagnitude_nT * o.refMagnitude_nT -
+                    mu;
+                var = 4.0 * o.refMagnitude_nT * o.refMagnitude_nT * lin.variance_nT2;
+                lin.jacobian *= 2.0 * lin.magnitude_nT;
+            }
+            if (!(var > 0.0)) {
+                continue;
+            }
+            const double e = r / std::sqrt(var);
+            double w = 1.0;
+            if (huberK > 0.0 && std::abs(e) > huberK) {
+                w = huberK / std::abs(e);
+                out.cost += huberK * std::abs(e) - 0.5 * huberK * huberK;
+            } else {
+                out.cost += 0.5 * e * e;
+            }
+            if (wantNormal) {
+                out.a.selfadjointView<Eigen::Lower>().rankUpdate(lin.jacobian, w / var);
+                out.g += lin.jacobian * (w * r / var);
+            }
         }
-        if (!(var > 0.0)) {
-            continue;
-        }
-        const double e = r / std::sqrt(var);
-        double w = 1.0;
-        if (huberK > 0.0 && std::abs(e) > huberK) {
-            w = huberK / std::abs(e);
-            out.cost += huberK * std::abs(e) - 0.5 * huberK * huberK;
-        } else {
-            out.cost += 0.5 * e * e;
-        }
-        if (wantNormal) {
-            out.a.selfadjointView<Eigen::Lower>().rankUpdate(lin.jacobian, w / var);
-            out.g += lin.jacobian * (w * r / var);
-        }
-    }
+    });
     if (!std::isfinite(out.cost)) {
         out.finite = false;
     }
     if (wantNormal) {
         out.a = out.a.selfadjointView<Eigen::Lower>();
     }
+}
+
+/// Accumulate the (robustly) weighted normal equations at params; returns the cost.
+void accumulate(const Data& data, ModelSpec spec, const CalibrationParams& params,
+                ResidualForm form, double huberK, bool wantNormal, Normal& out) {
+    if (spec.hkCount == 0) {
+        switch (spec.kind) {
+            case ModelKind::BIAS:
+                return accumulateFixed<3, ModelKind::BIAS, false>(data, params, form, huberK,
+                                                                  wantNormal, out);
+            case ModelKind::DIAG:
+                return accumulateFixed<6, ModelKind::DIAG, false>(data, params, form, huberK,
+                                                                  wantNormal, out);
+            case ModelKind::SYM:
+                return accumulateFixed<9, ModelKind::SYM, false>(data, params, form, huberK,
+                                                                 wantNormal, out);
+        }
+    }
+    accumulateGeneric(data, spec, params, form, huberK, wantNormal, out);
 }
 
 /// Solve (A + λ D) δ = −g by a symmetric eigen-decomposition; null directions get no step.
@@ -90,9 +270,9 @@ ParamVec dampedStep(const ParamMat& a, const ParamVec& g, double lambda) {
 
 }  // namespace
 
-GnOutcome gaussNewton(std::span<const Observation> data, ModelSpec spec,
-                      const CalibrationParams& start, ResidualForm form, bool levenberg,
-                      const NllsConfig& config) {
+namespace {
+GnOutcome gaussNewtonImpl(const Data& data, ModelSpec spec, const CalibrationParams& start,
+                          ResidualForm form, bool levenberg, const NllsConfig& config) {
     GnOutcome out;
     out.params = project(start, spec);
     ParamVec theta = pack(out.params, spec);
@@ -116,7 +296,10 @@ GnOutcome gaussNewton(std::span<const Observation> data, ModelSpec spec,
             }
             ParamVec t2 = theta + step;
             unpack(t2, spec, candidate);
-            accumulate(data, spec, candidate, form, config.huberK, false, trial);
+            // The trial pass also accumulates the normal equations: an accepted step (the
+            // usual case) then needs no second pass over the data at the new point. The cost
+            // is computed the same way either way, so the iterates are unchanged.
+            accumulate(data, spec, candidate, form, config.huberK, true, trial);
             if (trial.finite && trial.cost <= cur.cost) {
                 accepted = true;
                 theta = t2;
@@ -140,7 +323,7 @@ GnOutcome gaussNewton(std::span<const Observation> data, ModelSpec spec,
         }
         const double decrease = cur.cost - trial.cost;
         out.params = candidate;
-        accumulate(data, spec, out.params, form, config.huberK, true, cur);
+        std::swap(cur, trial);  // the normal equations at the accepted point
         if (levenberg) {
             lambda = std::max(lambda / 10.0, 1e-12);
         }
@@ -157,6 +340,218 @@ GnOutcome gaussNewton(std::span<const Observation> data, ModelSpec spec,
     }
     out.reason = "iteration limit " + std::to_string(config.maxIterations) + " reached";
     return out;
+}
+}  // namespace
+
+GnOutcome gaussNewton(std::span<const Observation> data, ModelSpec spec,
+                      const CalibrationParams& start, ResidualForm form, bool levenberg,
+                      const NllsConfig& config) {
+    return gaussNewtonImpl(Data(data), spec, start, form, levenberg, config);
+}
+
+NormalEquations normalEquations(std::span<const Observation> data, ModelSpec spec,
+                                const CalibrationParams& params, ResidualForm form, double huberK,
+                                bool generic) {
+    Normal n;
+    if (generic) {
+        accumulateGeneric(Data(data), spec, params, form, huberK, true, n);
+    } else {
+        accumulate(Data(data), spec, params, form, huberK, true, n);
+    }
+    return NormalEquations{n.a, n.g, n.cost, n.finite};
+}
+
+NormalEquations normalEquations(const ObservationSource& data, ModelSpec spec,
+                                const CalibrationParams& params, ResidualForm form, double huberK) {
+    Normal n;
+    accumulate(Data(data), spec, params, form, huberK, true, n);
+    return NormalEquations{n.a, n.g, n.cost, n.finite};
+}
+
+namespace {
+
+/// validateObservations for a source: its per-sample checks and its fast path (strictly
+/// increasing (time, field): no duplicates) while streaming; anything else (a failure, data
+/// out of order, too few samples) materialises the set once and asks validateObservations
+/// itself, so the message is the span version's.
+Result<void> validateSource(const ObservationSource& src, ModelSpec spec, const char* what) {
+    const std::size_t n = src.size();
+    bool simple = n >= static_cast<std::size_t>(paramCount(spec)) + 1 && spec.hkCount <= MAX_HK;
+    std::array<double, 4> last{};
+    bool haveLast = false;
+    Data(src).forEachBlock([&](std::span<const Observation> block) {
+        for (const Observation& o : block) {
+            if (!simple) {
+                return;
+            }
+            const std::array<double, 4> key{o.t_unix_s, o.field_S_nT[0], o.field_S_nT[1],
+                                            o.field_S_nT[2]};
+            bool ok =
+                std::isfinite(o.field_S_nT[0]) && std::isfinite(o.field_S_nT[1]) &&
+                std::isfinite(o.field_S_nT[2]) && std::isfinite(o.refMagnitude_nT) &&
+                o.refMagnitude_nT > 0.0 && std::isfinite(o.refSigma_nT) && o.refSigma_nT >= 0.0 &&
+                std::isfinite(o.sensorSigma_nT) && o.sensorSigma_nT >= 0.0 &&
+                !(o.refSigma_nT == 0.0 && o.sensorSigma_nT == 0.0) && std::isfinite(o.t_unix_s) &&
+                o.hkCount >= spec.hkCount && (!haveLast || last < key);
+            for (int c = 0; c < spec.hkCount && ok; ++c) {
+                ok = std::isfinite(o.hk[static_cast<std::size_t>(c)]);
+            }
+            simple = ok;
+            last = key;
+            haveLast = true;
+        }
+    });
+    if (simple) {
+        return {};
+    }
+    std::vector<Observation> all(n);
+    if (n > 0) {
+        src.fill(0, all);
+    }
+    return validateObservations(all, spec, what);
+}
+
+/// residualStats over a source, summed in the same order.
+ResidualStats statsOf(const ObservationSource* src, const CalibrationParams& params) {
+    ResidualStats st;
+    if (src == nullptr) {
+        return st;
+    }
+    double sum = 0.0, sumAbs = 0.0, sumSq = 0.0, mx = 0.0;
+    Data(*src).forEachBlock([&](std::span<const Observation> block) {
+        for (const Observation& o : block) {
+            const double r = apply(params, o).norm() - o.refMagnitude_nT;
+            sum += r;
+            sumAbs += std::abs(r);
+            sumSq += r * r;
+            mx = std::max(mx, std::abs(r));
+        }
+    });
+    st.n = src->size();
+    if (st.n > 0) {
+        const double nn = static_cast<double>(st.n);
+        st.mean_nT = sum / nn;
+        st.mean_abs_nT = sumAbs / nn;
+        st.rms_nT = std::sqrt(sumSq / nn);
+        st.max_nT = mx;
+    }
+    return st;
+}
+
+/// finishReport (fisher.cpp) over sources. Models without hk terms get the Fisher matrix, χ²,
+/// Σ|B_ref| and the training statistics from one fixed-size pass.
+template <int P, ModelKind KIND>
+bool reportPassFixed(const Data& train, const CalibrationParams& params, Eigen::MatrixXd& f,
+                     double& chi2, double& sumRef, ResidualStats& st) {
+    Normal n;
+    FixedSums<P> sums;
+    accumulateFixed<P, KIND, true>(train, params, ResidualForm::MAGNITUDE, 0.0, true, n, &sums);
+    f = n.a;
+    chi2 = sums.chi2;
+    sumRef = sums.sumRef;
+    st.n = train.size();
+    if (st.n > 0) {
+        const double nn = static_cast<double>(st.n);
+        st.mean_nT = sums.sum / nn;
+        st.mean_abs_nT = sums.sumAbs / nn;
+        st.rms_nT = std::sqrt(sums.sumSq / nn);
+        st.max_nT = sums.maxAbs;
+    }
+    return true;
+}
+
+void finishReportSource(const SourceSplit& split, ModelSpec spec, const CalibrationParams& params,
+                        FitReport& report) {
+    report.model = spec;
+    report.params = project(params, spec);
+    report.params.hkCount = spec.hkCount;
+    report.names = paramNames(spec);
+    const int p = paramCount(spec);
+    report.values = pack(report.params, spec);
+    const Data train(*split.train);
+    Eigen::MatrixXd f;
+    double chi2 = 0.0, sumRef = 0.0;
+    bool done = false;
+    if (spec.hkCount == 0) {
+        switch (spec.kind) {
+            case ModelKind::BIAS:
+                done = reportPassFixed<3, ModelKind::BIAS>(train, report.params, f, chi2, sumRef,
+                                                           report.train);
+                break;
+            case ModelKind::DIAG:
+                done = reportPassFixed<6, ModelKind::DIAG>(train, report.params, f, chi2, sumRef,
+                                                           report.train);
+                break;
+            case ModelKind::SYM:
+                done = reportPassFixed<9, ModelKind::SYM>(train, report.params, f, chi2, sumRef,
+                                                          report.train);
+                break;
+        }
+    }
+    if (!done) {
+        Normal n;
+        accumulateGeneric(train, spec, report.params, ResidualForm::MAGNITUDE, 0.0, true, n);
+        f = n.a;
+        Linearisation lin;
+        train.forEachBlock([&](std::span<const Observation> block) {
+            for (const Observation& o : block) {
+                linearise(spec, report.params, o, lin);
+                if (lin.variance_nT2 > 0.0) {
+                    chi2 += lin.residual_nT * lin.residual_nT / lin.variance_nT2;
+                }
+                sumRef += o.refMagnitude_nT;
+            }
+        });
+        report.train = statsOf(split.train, report.params);
+    }
+    const double n = static_cast<double>(split.train->size());
+    const double meanField = n > 0 ? sumRef / n : 0.0;
+    const double dof = n - p;
+    report.residualVariance = dof > 0 ? chi2 / dof : 1.0;
+    report.covariance = safeInverse(f) * report.residualVariance;
+    report.sigma = report.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
+    report.observability = observability(f, spec, meanField);
+    report.val = statsOf(split.val, report.params);
+    report.test = statsOf(split.test, report.params);
+}
+
+}  // namespace
+
+Result<FitReport> fitNlls(const SourceSplit& split, ModelSpec spec, const NllsConfig& config,
+                          const CalibrationParams* start) {
+    if (split.train == nullptr) {
+        return fail(ErrorCode::INVALID_ARGUMENT, "train set is missing");
+    }
+    if (auto v = validateSource(*split.train, spec, "train"); !v) {
+        return tl::unexpected(v.error());
+    }
+    CalibrationParams init;
+    init.hkCount = spec.hkCount;
+    if (start != nullptr) {
+        init = project(*start, spec);
+    } else {
+        // centredLinearEstimate (twostep.cpp) over the blocks
+        CentredAccumulator acc(spec.kind);
+        Data(*split.train).forEachBlock([&](std::span<const Observation> block) {
+            for (const Observation& o : block) {
+                acc.add(o);
+            }
+        });
+        CalibrationParams lin;
+        if (acc.estimate(lin, 5)) {
+            init = project(lin, spec);
+        }
+    }
+    init.hkCount = spec.hkCount;
+    GnOutcome gn =
+        gaussNewtonImpl(Data(*split.train), spec, init, ResidualForm::MAGNITUDE, true, config);
+    FitReport rep;
+    rep.method = "nlls";
+    finishReportSource(split, spec, gn.params, rep);
+    rep.iterations = gn.iterations;
+    rep.converged = gn.converged;
+    rep.reason = gn.reason;
+    return rep;
 }
 
 Result<FitReport> fitNlls(const DataSplit& split, ModelSpec spec, const NllsConfig& config,

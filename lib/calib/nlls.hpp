@@ -22,6 +22,30 @@ struct NllsConfig {
 Result<FitReport> fitNlls(const DataSplit& split, ModelSpec spec, const NllsConfig& config = {},
                           const CalibrationParams* start = nullptr);
 
+/// A data set produced in blocks instead of held as one span: a caller with a compact store
+/// of many samples (the replay: 1M rows) builds Observations a block at a time, into a buffer
+/// that stays in cache, instead of materialising 128 bytes per sample for the whole set.
+class ObservationSource {
+public:
+    virtual ~ObservationSource() = default;
+    /// Number of observations.
+    [[nodiscard]] virtual std::size_t size() const noexcept = 0;
+    /// Writes observations [first, first + out.size()) into out; first + out.size() <= size().
+    virtual void fill(std::size_t first, std::span<Observation> out) const noexcept = 0;
+};
+
+/// A split of sources; val and test may be null (empty).
+struct SourceSplit {
+    const ObservationSource* train{nullptr};
+    const ObservationSource* val{nullptr};
+    const ObservationSource* test{nullptr};
+};
+
+/// `fitNlls` over sources: the same start, iterations and report (the same sums in the same
+/// order, tested against the span version) with each pass streaming the data in blocks.
+Result<FitReport> fitNlls(const SourceSplit& split, ModelSpec spec, const NllsConfig& config = {},
+                          const CalibrationParams* start = nullptr);
+
 /// Gauss–Newton / LM core shared with twostep (squared residuals) — exposed for tests.
 enum class ResidualForm : std::uint8_t { MAGNITUDE, SQUARED };
 struct GnOutcome {
@@ -33,5 +57,24 @@ struct GnOutcome {
 GnOutcome gaussNewton(std::span<const Observation> data, ModelSpec spec,
                       const CalibrationParams& start, ResidualForm form, bool levenberg,
                       const NllsConfig& config);
+
+/// The weighted normal equations at `params`: A = Σ w JᵀJ/σ², g = Σ w J r/σ² and the cost
+/// (½Σe², or Huber's) — what each LM iteration accumulates. Exposed for tests: models without
+/// housekeeping terms take a fixed-size path, `generic` forces the any-model one (through
+/// `linearise`), and the two must agree.
+struct NormalEquations {
+    ParamMat a;
+    ParamVec g;
+    double cost{0.0};
+    bool finite{true};
+};
+NormalEquations normalEquations(std::span<const Observation> data, ModelSpec spec,
+                                const CalibrationParams& params, ResidualForm form,
+                                double huberK = 0.0, bool generic = false);
+/// The same over a source (the fixed-size path for models without hk terms). With
+/// ResidualForm::MAGNITUDE and no Huber weight, `a` is the Fisher matrix of fisherInformation.
+NormalEquations normalEquations(const ObservationSource& data, ModelSpec spec,
+                                const CalibrationParams& params, ResidualForm form,
+                                double huberK = 0.0);
 
 }  // namespace magcal::calib

@@ -3,6 +3,7 @@
 /// (threaded across methods), compare.
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <charconv>
 #include <chrono>
@@ -14,11 +15,13 @@
 
 #include <sys/mman.h>
 
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 
 #include "calib/calib.hpp"
 #include "core/number_text.hpp"
 #include "core/time.hpp"
+#include "core/units.hpp"
 #include "field/model_catalogue.hpp"
 #include "geo/geodetic.hpp"
 #include "geo/transformer.hpp"
@@ -319,8 +322,7 @@ std::uint64_t nameHash(std::string_view s) {
 /// order), summed until ρ falls below 0.05 (at most 2000 lags). The reference error along an
 /// orbit is correlated (external fields, model error), so N samples carry only N/τ independent
 /// ones (calibration-notes §4.2, N_eff) and the white-noise covariance is inflated by τ.
-double correlationTime(std::span<const calib::Observation> data,
-                       const calib::CalibrationParams& p) {
+double correlationTime(const ObservationRows& data, const calib::CalibrationParams& p) {
     const std::size_t n = data.size();
     if (n < 20) {
         return 1.0;
@@ -328,7 +330,8 @@ double correlationTime(std::span<const calib::Observation> data,
     std::vector<double> r(n);
     double mean = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
-        r[i] = calib::apply(p, data[i]).norm() - data[i].refMagnitude_nT;
+        const calib::Observation o = data[i];
+        r[i] = calib::apply(p, o).norm() - o.refMagnitude_nT;
         mean += r[i];
     }
     mean /= static_cast<double>(n);
@@ -342,16 +345,42 @@ double correlationTime(std::span<const calib::Observation> data,
     }
     double tau = 1.0;
     const std::size_t maxLag = std::min<std::size_t>(2000, n / 4);
-    for (std::size_t k = 1; k <= maxLag; ++k) {
-        double c = 0.0;
-        for (std::size_t i = k; i < n; ++i) {
-            c += r[i] * r[i - k];
+    // c_k = Σ_{i=k}^{n-1} r_i r_{i-k}, LAGS lags per sweep: each lag keeps its own running sum
+    // in increasing i (so every c_k has the bits of the one-lag-at-a-time loop), but the LAGS
+    // independent sums hide the latency of the add, which bound the plain loop (1 Hz orbit
+    // data needs hundreds of lags over ~700k samples).
+    constexpr std::size_t LAGS = 8;
+    for (std::size_t k0 = 1; k0 <= maxLag; k0 += LAGS) {
+        const std::size_t nk = std::min(LAGS, maxLag - k0 + 1);
+        std::array<double, LAGS> c{};
+        const std::size_t iStart = k0 + nk - 1;  // every lag of the sweep is defined from here
+        for (std::size_t j = 0; j < nk; ++j) {
+            for (std::size_t i = k0 + j; i < iStart && i < n; ++i) {
+                c[j] += r[i] * r[i - k0 - j];
+            }
         }
-        const double rho = c / var;
-        if (rho < 0.05) {
-            break;
+        if (nk == LAGS) {
+            for (std::size_t i = iStart; i < n; ++i) {
+                const double ri = r[i];
+                const double* back = &r[i - k0];
+                for (std::size_t j = 0; j < LAGS; ++j) {
+                    c[j] += ri * *(back - j);
+                }
+            }
+        } else {
+            for (std::size_t i = iStart; i < n; ++i) {
+                for (std::size_t j = 0; j < nk; ++j) {
+                    c[j] += r[i] * r[i - k0 - j];
+                }
+            }
         }
-        tau += 2.0 * rho;
+        for (std::size_t j = 0; j < nk; ++j) {
+            const double rho = c[j] / var;
+            if (rho < 0.05) {
+                return tau;
+            }
+            tau += 2.0 * rho;
+        }
     }
     return tau;
 }
@@ -415,12 +444,11 @@ private:
 /// RESIDUAL_OUTLIER_REASON. @return how many were removed
 std::uint64_t residualScreen(ReplayResult& res, const calib::CalibrationParams& fitted, double k,
                              double minSigma_nT) {
-    const std::size_t nTrain = res.train.size();
-    const std::size_t nVal = res.val.size();
+    // r per accepted row, in the order train, val, test (trainValRows then testRows)
     std::vector<double> r;
-    r.reserve(nTrain + nVal + res.test.size());
-    for (const auto* set : {&res.train, &res.val, &res.test}) {
-        for (const auto& o : *set) {
+    r.reserve(res.trainValRows.size() + res.testRows.size());
+    for (const ObservationRows& set : {res.train(), res.val(), res.test()}) {
+        for (const calib::Observation o : set) {
             r.push_back(calib::apply(fitted, o).norm() - o.refMagnitude_nT);
         }
     }
@@ -441,39 +469,88 @@ std::uint64_t residualScreen(ReplayResult& res, const calib::CalibrationParams& 
     res.residualLimit_nT = k * std::max(sigmaHat, minSigma_nT);
     std::uint64_t removed = 0;
     std::size_t at = 0;  // index into r
-    auto sweep = [&](std::vector<calib::Observation>& obs, std::vector<std::size_t>& rows,
-                     std::size_t rowOffset) {
-        std::size_t w = 0;
-        for (std::size_t i = 0; i < obs.size(); ++i, ++at) {
-            const calib::Observation& o = obs[i];
-            const double floor =
-                std::sqrt(o.refSigma_nT * o.refSigma_nT + o.sensorSigma_nT * o.sensorSigma_nT);
+    // Keeps the rows of rows[b, e) that pass, compacted to start at rows[b]; returns how many.
+    auto sweep = [&](std::vector<std::size_t>& rows, std::size_t b, std::size_t e) {
+        std::size_t w = b;
+        for (std::size_t i = b; i < e; ++i, ++at) {
+            const Row& row = res.data[rows[i]];
+            const double floor = std::sqrt(row.refSigma_nT * row.refSigma_nT +
+                                           res.sensorSigma_nT * res.sensorSigma_nT);
             const double limit = k * std::max(sigmaHat, std::max(floor, minSigma_nT));
             const bool out = !std::isfinite(r[at]) || std::abs(r[at] - med) > limit;
             if (out) {
-                res.data[rows[rowOffset + i]].reason = RESIDUAL_OUTLIER_REASON;
+                res.data[rows[i]].reason = RESIDUAL_OUTLIER_REASON;
                 ++removed;
                 continue;
             }
-            obs[w] = obs[i];
-            rows[rowOffset + w] = rows[rowOffset + i];
-            ++w;
+            rows[w++] = rows[i];
         }
-        return w;
+        return w - b;
     };
     // trainValRows holds the train rows, then the val rows.
-    const std::size_t keptTrain = sweep(res.train, res.trainValRows, 0);
-    const std::size_t keptVal = sweep(res.val, res.trainValRows, nTrain);
+    const std::size_t nTrain = res.trainCount;
+    const std::size_t nTrainVal = res.trainValRows.size();
+    const std::size_t keptTrain = sweep(res.trainValRows, 0, nTrain);
+    const std::size_t keptVal = sweep(res.trainValRows, nTrain, nTrainVal);
     std::copy(res.trainValRows.begin() + static_cast<std::ptrdiff_t>(nTrain),
               res.trainValRows.begin() + static_cast<std::ptrdiff_t>(nTrain + keptVal),
               res.trainValRows.begin() + static_cast<std::ptrdiff_t>(keptTrain));
-    res.train.resize(keptTrain);
-    res.val.resize(keptVal);
+    res.trainCount = keptTrain;
     res.trainValRows.resize(keptTrain + keptVal);
-    const std::size_t keptTest = sweep(res.test, res.testRows, 0);
-    res.test.resize(keptTest);
+    const std::size_t keptTest = sweep(res.testRows, 0, res.testRows.size());
     res.testRows.resize(keptTest);
     return removed;
+}
+
+/// calib::residualStats (what calib::magnitudeError returns) over rows, in the same order and
+/// with the same expressions.
+calib::ResidualStats statsOf(const ObservationRows& data, const calib::CalibrationParams& p) {
+    calib::ResidualStats st;
+    double sum = 0.0, sumAbs = 0.0, sumSq = 0.0, mx = 0.0;
+    for (const calib::Observation o : data) {
+        const double r = calib::apply(p, o).norm() - o.refMagnitude_nT;
+        sum += r;
+        sumAbs += std::abs(r);
+        sumSq += r * r;
+        mx = std::max(mx, std::abs(r));
+    }
+    st.n = data.size();
+    if (st.n > 0) {
+        const double n = static_cast<double>(st.n);
+        st.mean_nT = sum / n;
+        st.mean_abs_nT = sumAbs / n;
+        st.rms_nT = std::sqrt(sumSq / n);
+        st.max_nT = mx;
+    }
+    return st;
+}
+
+/// calib::angularChange over rows: the angle atan2(|a × b|, a · b) between the two sets'
+/// calibrated vectors, accumulated as lib/calib/metrics.cpp does.
+calib::AngleStats anglesOf(const ObservationRows& data, const calib::CalibrationParams& a,
+                           const calib::CalibrationParams& b) {
+    std::size_t n = 0;
+    double sum = 0.0, sumSq = 0.0, mx = 0.0;
+    for (const calib::Observation o : data) {
+        const Eigen::Vector3d va = calib::apply(a, o);
+        const Eigen::Vector3d vb = calib::apply(b, o);
+        if (va.norm() > 0.0 && vb.norm() > 0.0 && va.allFinite() && vb.allFinite()) {
+            const double deg = std::atan2(va.cross(vb).norm(), va.dot(vb)) * units::DEG_PER_RAD;
+            ++n;
+            sum += deg;
+            sumSq += deg * deg;
+            mx = std::max(mx, deg);
+        }
+    }
+    calib::AngleStats st;
+    st.n = n;
+    if (n > 0) {
+        const double nn = static_cast<double>(n);
+        st.mean_deg = sum / nn;
+        st.max_deg = mx;
+        st.std_deg = std::sqrt(std::max(0.0, sumSq / nn - st.mean_deg * st.mean_deg));
+    }
+    return st;
 }
 
 }  // namespace
@@ -492,6 +569,22 @@ calib::Observation makeObservation(const ReplayResult& r, std::size_t row, doubl
     }
     o.hkCount = static_cast<std::uint8_t>(nHk);
     return o;
+}
+
+calib::Observation ObservationRows::operator[](std::size_t i) const noexcept {
+    return makeObservation(*m_r, m_rows[i], m_r->sensorSigma_nT);
+}
+
+void ObservationRows::fill(std::size_t first, std::span<calib::Observation> out) const noexcept {
+    for (std::size_t i = 0; i < out.size(); ++i) {
+        out[i] = makeObservation(*m_r, m_rows[first + i], m_r->sensorSigma_nT);
+    }
+}
+
+std::vector<calib::Observation> ObservationRows::materialise() const {
+    std::vector<calib::Observation> v(size());
+    fill(0, v);
+    return v;
 }
 
 Result<void> checkOptions(const ReplayOptions& opts) {
@@ -917,40 +1010,32 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
         for (std::uint8_t p : part) {
             ++count[p];
         }
-        res.train.reserve(count[0]);
-        res.val.reserve(count[1]);
-        res.test.reserve(count[2]);
-        adviseHugePages(res.train);
-        adviseHugePages(res.val);
-        adviseHugePages(res.test);
         res.trainValRows.reserve(count[0] + count[1]);
         res.testRows.reserve(count[2]);
     }
     for (std::size_t k = 0; k < n; ++k) {
         if (part[k] == 0) {
-            res.train.push_back(makeObservation(res, acceptedRow[k], opts.sensorSigma_nT));
             res.trainValRows.push_back(acceptedRow[k]);
         }
     }
+    res.trainCount = res.trainValRows.size();
     for (std::size_t k = 0; k < n; ++k) {
         if (part[k] == 1) {
-            res.val.push_back(makeObservation(res, acceptedRow[k], opts.sensorSigma_nT));
             res.trainValRows.push_back(acceptedRow[k]);
         } else if (part[k] == 2) {
-            res.test.push_back(makeObservation(res, acceptedRow[k], opts.sensorSigma_nT));
             res.testRows.push_back(acceptedRow[k]);
         }
     }
     part = {};
     acceptedRow = {};
     const calib::ModelSpec spec{*kind, nHk};
-    if (res.train.size() < static_cast<std::size_t>(calib::paramCount(spec)) + 1) {
+    if (res.trainCount < static_cast<std::size_t>(calib::paramCount(spec)) + 1) {
         return fail(ErrorCode::INVALID_ARGUMENT,
                     file + ": the split '" + opts.split + "' leaves " +
-                        std::to_string(res.train.size()) + " training samples, too few for " +
+                        std::to_string(res.trainCount) + " training samples, too few for " +
                         std::to_string(calib::paramCount(spec)) + " parameters");
     }
-    if (res.test.empty()) {
+    if (res.testRows.empty()) {
         res.warnings.push_back("the test split is empty: Table 2 uses no data");
     }
 
@@ -962,13 +1047,14 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     if (opts.residualScreen && opts.outlierK > 0.0) {
         // A strided subsample of at most 100k training samples: enough to place the residuals
         // (a spike is tens of sigmas out), at a fraction of a full fit's cost on 1M rows.
-        const std::size_t stride = std::max<std::size_t>(1, res.train.size() / 100000);
-        std::vector<calib::Observation> sub;
-        sub.reserve(res.train.size() / stride + 1);
-        for (std::size_t i = 0; i < res.train.size(); i += stride) {
-            sub.push_back(res.train[i]);
+        const std::size_t stride = std::max<std::size_t>(1, res.trainCount / 100000);
+        std::vector<std::size_t> subRows;
+        subRows.reserve(res.trainCount / stride + 1);
+        for (std::size_t i = 0; i < res.trainCount; i += stride) {
+            subRows.push_back(res.trainValRows[i]);
         }
-        auto first = calib::fitNlls(calib::DataSplit{sub, {}, {}}, spec);
+        const ObservationRows sub(res, subRows);
+        auto first = calib::fitNlls(calib::SourceSplit{&sub, nullptr, nullptr}, spec);
         if (!first) {
             res.warnings.push_back("residual screen skipped: the first NLLS fit failed: " +
                                    first.error().message);
@@ -977,9 +1063,9 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                 residualScreen(res, first->params, opts.outlierK, opts.sensorSigma_nT);
             res.residualOutliers = removed;
             res.accepted -= removed;
-            if (res.train.size() < static_cast<std::size_t>(calib::paramCount(spec)) + 1) {
+            if (res.trainCount < static_cast<std::size_t>(calib::paramCount(spec)) + 1) {
                 return fail(ErrorCode::INVALID_ARGUMENT, file + ": the residual screen leaves " +
-                                                             std::to_string(res.train.size()) +
+                                                             std::to_string(res.trainCount) +
                                                              " training samples");
             }
         }
@@ -1012,7 +1098,18 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             fitMethods.push_back(m);
         }
     }
-    const calib::DataSplit dsplit{res.train, res.val, res.test};
+    // NLLS streams the rows in blocks (calib::ObservationSource); the other estimators take
+    // spans, so the splits are materialised once, only when one of them is asked for.
+    const ObservationRows trainRows = res.train(), valRows = res.val(), testRows = res.test();
+    const calib::SourceSplit ssplit{&trainRows, &valRows, &testRows};
+    std::vector<calib::Observation> trainObs, valObs, testObs;
+    if (std::any_of(fitMethods.begin(), fitMethods.end(),
+                    [](const std::string& m) { return m != "nlls"; })) {
+        trainObs = trainRows.materialise();
+        valObs = valRows.materialise();
+        testObs = testRows.materialise();
+    }
+    const calib::DataSplit dsplit{trainObs, valObs, testObs};
     const calib::CalibrationParams* warm = existing ? &*existing : nullptr;
     if (!warm && !compares.empty()) {
         warm = &compares.front().second;
@@ -1064,7 +1161,7 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                     rep = tl::unexpected(g.error());
                 }
             } else if (m == "nlls") {
-                rep = calib::fitNlls(dsplit, spec);
+                rep = calib::fitNlls(ssplit, spec);
             } else if (m == "twostep") {
                 rep = calib::fitTwoStep(dsplit, spec);
             } else if (m == "rls") {
@@ -1077,7 +1174,7 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             sr.params = rep->params;
             sr.hasSigma = rep->sigma.size() > 0;
             if (sr.hasSigma && opts.correlatedSigma) {
-                sr.sigmaInflation = std::sqrt(correlationTime(res.train, rep->params));
+                sr.sigmaInflation = std::sqrt(correlationTime(trainRows, rep->params));
                 rep->sigma *= sr.sigmaInflation;
                 rep->covariance *= sr.sigmaInflation * sr.sigmaInflation;
             }
@@ -1108,23 +1205,33 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
 
     // ---- figures of every set
     double meanField = 0.0;
-    for (const auto& o : res.train) {
-        meanField += o.refMagnitude_nT;
+    for (std::size_t i = 0; i < res.trainCount; ++i) {
+        meanField += res.data[res.trainValRows[i]].ref_nT;
     }
-    meanField /= static_cast<double>(res.train.size());
+    meanField /= static_cast<double>(res.trainCount);
     for (auto& sr : res.sets) {
         if (!sr.error.empty()) {
             continue;
         }
-        sr.train = calib::magnitudeError(res.train, sr.params);
-        sr.val = calib::magnitudeError(res.val, sr.params);
-        sr.test = calib::magnitudeError(res.test, sr.params);
         if (sr.fit) {
+            // A fit's report already holds calib::magnitudeError's figures (the same
+            // residualStats of the same params over the same sets): no second pass.
+            sr.train = sr.fit->train;
+            sr.val = sr.fit->val;
+            sr.test = sr.fit->test;
             sr.observability = sr.fit->observability;
         } else {
+            sr.train = statsOf(trainRows, sr.params);
+            sr.val = statsOf(valRows, sr.params);
+            sr.test = statsOf(testRows, sr.params);
+            // The Fisher matrix Σ JᵀJ/σ² is NLLS's normal matrix with unit weights; its
+            // fixed-size accumulation is several times cheaper than fisherInformation's
+            // generic one (same sums, tests/unit/replay/nlls_fast_path_test.cpp).
             const calib::ModelSpec ospec{spec.kind, 0};
-            sr.observability = calib::observability(
-                calib::fisherInformation(res.train, ospec, sr.params), ospec, meanField);
+            const Eigen::MatrixXd fisher =
+                calib::normalEquations(trainRows, ospec, sr.params, calib::ResidualForm::MAGNITUDE)
+                    .a;
+            sr.observability = calib::observability(fisher, ospec, meanField);
         }
         if (sr.origin == "fit") {
             for (const auto& w : sr.observability.weak) {
@@ -1147,14 +1254,12 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             base = &sr;
         }
     }
-    const std::span<const calib::Observation> angleData =
-        res.test.empty() ? std::span<const calib::Observation>(res.train)
-                         : std::span<const calib::Observation>(res.test);
+    const ObservationRows angleData = testRows.empty() ? trainRows : testRows;
     for (const auto& sr : res.sets) {
         if (&sr == base || !sr.error.empty() || base == nullptr) {
             continue;
         }
-        const auto st = calib::angularChange(angleData, base->params, sr.params);
+        const auto st = anglesOf(angleData, base->params, sr.params);
         res.angles.push_back(
             AnglePair{base->name, sr.name, st.mean_deg, st.max_deg, st.std_deg, st.n});
     }

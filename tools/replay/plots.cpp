@@ -124,15 +124,16 @@ Result<std::vector<fs::path>> writePlots(const ReplayResult& r, const fs::path& 
         }
         sets.push_back(&s);
     }
-    const std::vector<calib::Observation>& test = r.test.empty() ? r.train : r.test;
-    const std::vector<std::size_t>& testRows = r.test.empty() ? r.trainValRows : r.testRows;
+    const ObservationRows testView = r.testRows.empty() ? r.train() : r.test();
+    const std::vector<calib::Observation> test = testView.materialise();  // plots only
+    const std::span<const std::size_t> testRows = testView.rows();
     const double t0 = r.data.empty() ? 0.0 : r.data.front().t_unix_s;
     std::string t0text = "start";
     if (auto t = time::formatIso8601(t0, 0)) {
         t0text = *t;
     }
     const std::string xlabel = "time since " + t0text + " (h)";
-    const std::string splitName = r.test.empty() ? "training" : "test";
+    const std::string splitName = r.testRows.empty() ? "training" : "test";
 
     std::string script = term;
     script += "set grid\nset key outside right top box opaque\nset datafile separator ' '\n";

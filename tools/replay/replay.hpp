@@ -14,10 +14,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <iterator>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
+#include "calib/nlls.hpp"
 #include "calib/screening.hpp"
 #include "calib/types.hpp"
 #include "core/result.hpp"
@@ -94,6 +97,63 @@ struct AnglePair {
     std::size_t n{0};
 };
 
+struct ReplayResult;
+
+/// The observations of a list of rows of a ReplayResult, built on demand from its compact
+/// rows (calib::Observation is 128 bytes; 1M of them per split were ~15 % of a 1M-row replay,
+/// mostly in first-touch page faults). A calib::ObservationSource, so NLLS reads it in blocks;
+/// `materialise()` gives a vector for the estimators that take spans. A view: it borrows the
+/// result's buffers and must not outlive the result or a change of its rows.
+class ObservationRows final : public calib::ObservationSource {
+public:
+    ObservationRows(const ReplayResult& r, std::span<const std::size_t> rows) noexcept
+        : m_r(&r), m_rows(rows) {}
+
+    [[nodiscard]] std::size_t size() const noexcept override { return m_rows.size(); }
+    [[nodiscard]] bool empty() const noexcept { return m_rows.empty(); }
+    /// The observation of the i-th row of the list.
+    [[nodiscard]] calib::Observation operator[](std::size_t i) const noexcept;
+    [[nodiscard]] calib::Observation front() const noexcept { return (*this)[0]; }
+    [[nodiscard]] calib::Observation back() const noexcept { return (*this)[size() - 1]; }
+    void fill(std::size_t first, std::span<calib::Observation> out) const noexcept override;
+    /// All of them as a vector (for the span-taking estimators and the plots).
+    [[nodiscard]] std::vector<calib::Observation> materialise() const;
+    /// Indices into ReplayResult::data.
+    [[nodiscard]] std::span<const std::size_t> rows() const noexcept { return m_rows; }
+
+    class Iterator {
+    public:
+        using iterator_category = std::forward_iterator_tag;
+        using value_type = calib::Observation;
+        using difference_type = std::ptrdiff_t;
+        using pointer = void;
+        using reference = calib::Observation;
+        Iterator() noexcept = default;
+        Iterator(const ObservationRows* v, std::size_t i) noexcept : m_v(v), m_i(i) {}
+        calib::Observation operator*() const noexcept { return (*m_v)[m_i]; }
+        Iterator& operator++() noexcept {
+            ++m_i;
+            return *this;
+        }
+        Iterator operator++(int) noexcept {
+            Iterator t = *this;
+            ++m_i;
+            return t;
+        }
+        bool operator==(const Iterator& o) const noexcept { return m_i == o.m_i; }
+
+    private:
+        const ObservationRows* m_v{nullptr};
+        std::size_t m_i{0};
+    };
+    [[nodiscard]] Iterator begin() const noexcept { return {this, 0}; }
+    [[nodiscard]] Iterator end() const noexcept { return {this, size()}; }
+
+private:
+    const ReplayResult* m_r;
+    std::span<const std::size_t> m_rows;
+};
+
 /// The whole replay, ready for the reports.
 struct ReplayResult {
     ReplayOptions options;
@@ -104,11 +164,19 @@ struct ReplayResult {
     std::vector<std::string> modelNames;  ///< reference models used, oldest first
     std::vector<std::uint64_t> rejects;   ///< count per calib::RejectReason
     std::string splitKind;
-    std::vector<Row> data;         ///< every row, in time order
-    std::vector<double> hkValues;  ///< --hk values, hkNames.size() per row, row-major
-    std::vector<calib::Observation> train, val, test;  ///< accepted, each in time order
-    std::vector<std::size_t> testRows;                 ///< index into data of each test observation
-    std::vector<std::size_t> trainValRows;             ///< index into data of train then val
+    std::vector<Row> data;                  ///< every row, in time order
+    std::vector<double> hkValues;           ///< --hk values, hkNames.size() per row, row-major
+    std::vector<std::size_t> testRows;      ///< index into data of each test sample, in time order
+    std::vector<std::size_t> trainValRows;  ///< index into data of train then val, each in order
+    std::size_t trainCount{0};              ///< how many of trainValRows are train
+    /// The accepted samples of each split, in time order, as observations (views of the rows).
+    [[nodiscard]] ObservationRows train() const noexcept {
+        return {*this, std::span<const std::size_t>(trainValRows).first(trainCount)};
+    }
+    [[nodiscard]] ObservationRows val() const noexcept {
+        return {*this, std::span<const std::size_t>(trainValRows).subspan(trainCount)};
+    }
+    [[nodiscard]] ObservationRows test() const noexcept { return {*this, testRows}; }
     std::uint64_t residualOutliers{0};  ///< rows removed by the second (fitted-set) pass
     double residualLimit_nT{
         0.0};  ///< k·1.4826·MAD of that pass [nT] (a sample's own k·σ_r may be wider)

@@ -94,9 +94,9 @@ std::string jsonReport(const ReplayResult& r) {
     rej["RESIDUAL_OUTLIER"] = r.residualOutliers;
     doc["rejects"] = rej;
     doc["split"] = json{{"kind", r.splitKind},
-                        {"train", r.train.size()},
-                        {"val", r.val.size()},
-                        {"test", r.test.size()},
+                        {"train", r.train().size()},
+                        {"val", r.val().size()},
+                        {"test", r.test().size()},
                         {"spec", r.options.split}};
     doc["floor_nT"] = r.floor_nT;
     if (r.floorEmpirical_nT > 0.0) {
@@ -222,8 +222,8 @@ std::string markdownReport(const ReplayResult& r) {
         models += (models.empty() ? "" : ", ") + m;
     }
     line("Rows read: " + std::to_string(r.rows) + ", accepted: " + std::to_string(r.accepted) +
-         ", split " + r.options.split + " (train " + std::to_string(r.train.size()) + ", val " +
-         std::to_string(r.val.size()) + ", test " + std::to_string(r.test.size()) +
+         ", split " + r.options.split + " (train " + std::to_string(r.train().size()) + ", val " +
+         std::to_string(r.val().size()) + ", test " + std::to_string(r.test().size()) +
          "). Model: " + r.options.model + ". Reference: " + models + ".");
     line("");
 

@@ -71,7 +71,7 @@ Result<void> applyTruth(ReplayResult& r, const std::filesystem::path& truthJson)
     }
     // Merge-join on time with the rows (both in time order, times written shortest-round-trip,
     // so equal samples have equal doubles).
-    const std::vector<std::size_t>& rows = r.test.empty() ? r.trainValRows : r.testRows;
+    const std::vector<std::size_t>& rows = r.testRows.empty() ? r.trainValRows : r.testRows;
     std::vector<std::size_t> sorted = rows;  // trainValRows is train then val: sort
     std::sort(sorted.begin(), sorted.end());
     const char* p = csv->data();
@@ -108,7 +108,7 @@ Result<void> applyTruth(ReplayResult& r, const std::filesystem::path& truthJson)
     if (matched == 0) {
         return fail(ErrorCode::INVALID_ARGUMENT,
                     fieldPath.string() + ": no sample time matches the telemetry's " +
-                        (r.test.empty() ? "training" : "test") + " samples (another run?)");
+                        (r.testRows.empty() ? "training" : "test") + " samples (another run?)");
     }
     r.truthFile = truthJson.string();
     r.truthSamples = matched;

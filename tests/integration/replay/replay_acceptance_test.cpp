@@ -128,7 +128,7 @@ TEST(ReplayBrmmLike, SgdAndNllsCutTheTestErrorAgainstTheExistingSet) {
     ASSERT_TRUE(r) << r.error().message;
     const auto* existing = findSet(*r, "existing");
     ASSERT_NE(existing, nullptr);
-    ASSERT_GT(r->test.size(), 300U);
+    ASSERT_GT(r->test().size(), 300U);
     // The paper's screen: payload-current samples and outliers are dropped with their reason.
     EXPECT_GT(r->rejects[static_cast<std::size_t>(calib::RejectReason::PAYLOAD_CURRENT_ON)], 0U);
     // The brmm-like spikes (15 µT on one axis, 0.3 % of samples) that pass the first screen
@@ -345,7 +345,7 @@ TEST(ReplayThreads, TwoThreadsGiveTheSameResultAsOne) {
     // differ, which moves |B_ref| by far less than a picotesla.
     ASSERT_EQ(one->sets.size(), two->sets.size());
     EXPECT_EQ(one->rejects, two->rejects);
-    EXPECT_EQ(one->test.size(), two->test.size());
+    EXPECT_EQ(one->test().size(), two->test().size());
     for (std::size_t i = 0; i < one->sets.size(); ++i) {
         const auto& a = one->sets[i];
         const auto& b = two->sets[i];

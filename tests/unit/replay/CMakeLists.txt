@@ -6,3 +6,6 @@ magcal_add_gtest(NAME replay_unit_test SOURCES replay_unit_test.cpp
   LABELS unit TIMEOUT 120)
 add_dependencies(replay_unit_test magcal)
 target_compile_definitions(replay_unit_test PRIVATE MAGCAL_CLI="$<TARGET_FILE:magcal>")
+# lib/calib's NLLS fixed-size accumulation against its generic path (see the file for why here).
+magcal_add_gtest(NAME replay_nlls_fast_path_test SOURCES nlls_fast_path_test.cpp
+  LIBS magcal_calib LABELS unit)

@@ -97,17 +97,17 @@ TEST(ReplaySplit, RandomSharesDateBoundaryAndWholeOrbits) {
     auto r = replay::runPipeline(o);
     ASSERT_TRUE(r) << r.error().message;
     const double n = static_cast<double>(r->accepted);
-    EXPECT_NEAR(static_cast<double>(r->train.size()), 0.6 * n, 1.0);
-    EXPECT_NEAR(static_cast<double>(r->val.size()), 0.2 * n, 1.0);
-    EXPECT_EQ(r->train.size() + r->val.size() + r->test.size(), r->accepted);
+    EXPECT_NEAR(static_cast<double>(r->train().size()), 0.6 * n, 1.0);
+    EXPECT_NEAR(static_cast<double>(r->val().size()), 0.2 * n, 1.0);
+    EXPECT_EQ(r->train().size() + r->val().size() + r->test().size(), r->accepted);
     // every split in time order, and no sample in two splits
     std::set<std::size_t> seen(r->trainValRows.begin(), r->trainValRows.end());
     for (std::size_t i : r->testRows) {
         EXPECT_TRUE(seen.insert(i).second) << "row " << i << " in two splits";
     }
-    EXPECT_TRUE(std::is_sorted(r->test.begin(), r->test.end(), [](const auto& a, const auto& b) {
-        return a.t_unix_s < b.t_unix_s;
-    }));
+    EXPECT_TRUE(
+        std::is_sorted(r->test().begin(), r->test().end(),
+                       [](const auto& a, const auto& b) { return a.t_unix_s < b.t_unix_s; }));
 
     // date: train and val before the date, test from it on; val = 10 % of before
     const double mid = r->data.back().t_unix_s;  // its day starts ~24 h into the file
@@ -118,30 +118,31 @@ TEST(ReplaySplit, RandomSharesDateBoundaryAndWholeOrbits) {
     ASSERT_TRUE(d) << d.error().message;
     auto dayStart = time::parseIso8601(day->substr(0, 10) + "T00:00:00Z");
     ASSERT_TRUE(dayStart);
-    for (const auto& ob : d->train) {
+    for (const auto& ob : d->train()) {
         EXPECT_LT(ob.t_unix_s, *dayStart);
     }
-    for (const auto& ob : d->test) {
+    for (const auto& ob : d->test()) {
         EXPECT_GE(ob.t_unix_s, *dayStart);
     }
-    if (!d->train.empty()) {
-        const double before = static_cast<double>(d->train.size() + d->val.size());
-        EXPECT_NEAR(static_cast<double>(d->val.size()), 0.1 * before, 1.0);
+    if (!d->train().empty()) {
+        const double before = static_cast<double>(d->train().size() + d->val().size());
+        EXPECT_NEAR(static_cast<double>(d->val().size()), 0.1 * before, 1.0);
     }
 
     // orbit:1,1,1: whole orbits in time order; later orbits unused
     o.split = "orbit:1,1,1";
     auto ob = replay::runPipeline(o);
     ASSERT_TRUE(ob) << ob.error().message;
-    ASSERT_FALSE(ob->train.empty());
-    ASSERT_FALSE(ob->val.empty());
-    ASSERT_FALSE(ob->test.empty());
-    EXPECT_LT(ob->train.back().t_unix_s, ob->val.front().t_unix_s);
-    EXPECT_LT(ob->val.back().t_unix_s, ob->test.front().t_unix_s);
-    EXPECT_LT(ob->train.size() + ob->val.size() + ob->test.size(), ob->accepted)
+    ASSERT_FALSE(ob->train().empty());
+    ASSERT_FALSE(ob->val().empty());
+    ASSERT_FALSE(ob->test().empty());
+    EXPECT_LT(ob->train().back().t_unix_s, ob->val().front().t_unix_s);
+    EXPECT_LT(ob->val().back().t_unix_s, ob->test().front().t_unix_s);
+    EXPECT_LT(ob->train().size() + ob->val().size() + ob->test().size(), ob->accepted)
         << "20 orbits, 3 used";
     const double period_s = 5700.0;  // ~500 km: each split spans about one orbit
-    EXPECT_NEAR(ob->train.back().t_unix_s - ob->train.front().t_unix_s, period_s, 0.2 * period_s);
+    EXPECT_NEAR(ob->train().back().t_unix_s - ob->train().front().t_unix_s, period_s,
+                0.2 * period_s);
 }
 
 TEST(ReplayScreen, CountsEveryReasonIncludingTheResidualPass) {
