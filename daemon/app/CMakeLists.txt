@@ -11,7 +11,8 @@ add_library(magcal_daemon_core STATIC
   signals.cpp
   lifecycle.cpp
   log.cpp
-  realtime.cpp)
+  realtime.cpp
+  clock_map.cpp)
 target_include_directories(magcal_daemon_core PUBLIC ${PROJECT_SOURCE_DIR}/daemon)
 target_link_libraries(magcal_daemon_core PUBLIC magcal_core Threads::Threads
                       PRIVATE tomlplusplus::tomlplusplus PkgConfig::Systemd)
@@ -31,8 +32,10 @@ target_compile_definitions(magcal_daemon_loop PRIVATE
 magcal_warnings(magcal_daemon_loop)
 
 # magcal_daemon_policy: the policy (issue 8) wired to the daemon: PolicyRunner (per sample,
-# commands, events -> state store and publishers, status) and CommandService (its DDS entities).
-add_library(magcal_daemon_policy STATIC policy_runner.cpp command_service.cpp)
+# commands, events -> state store and publishers, status) and CommandService (its DDS entities);
+# SamplePipeline: the daemon side of one sample, shared by the simulation and hardware paths.
+add_library(magcal_daemon_policy STATIC policy_runner.cpp command_service.cpp
+            sample_pipeline.cpp)
 target_link_libraries(magcal_daemon_policy PUBLIC magcal_daemon_loop magcal_policy magcal_dds)
 magcal_warnings(magcal_daemon_policy)
 

@@ -25,6 +25,7 @@
 #include "app/realtime.hpp"
 #include "app/rm3100_source.hpp"
 #include "app/sample_loop.hpp"
+#include "app/sample_pipeline.hpp"
 #include "app/signals.hpp"
 #include "app/sim_source.hpp"
 #include "app/state_store.hpp"
@@ -102,18 +103,7 @@ magcal_ModelKind toIdl(calib::ModelKind k) {
     }
 }
 
-/// Residual statistics of |B_C| − |B_ref| (Table 2 columns).
-struct Stats {
-    double n{0}, sumAbs{0}, sumSq{0}, maxAbs{0};
-    void add(double r) {
-        n += 1;
-        sumAbs += std::abs(r);
-        sumSq += r * r;
-        maxAbs = std::max(maxAbs, std::abs(r));
-    }
-    double mean() const { return n > 0 ? sumAbs / n : 0.0; }
-    double rms() const { return n > 0 ? std::sqrt(sumSq / n) : 0.0; }
-};
+using Stats = ResidualTally;  // Table 2 columns (sample_pipeline.hpp)
 
 /// What the summary evaluates: the accepted samples of the last orbit. Preallocated.
 struct EvalSample {
@@ -187,18 +177,20 @@ int runMagcald(const RunOptions& opt) {
     Config cfg = std::move(*cfgR);
     // 2. Log.
     Logger log(*parseLogLevel(cfg.log.level));
-    if (cfg.sensor.driver == "rm3100") {
-        // spidev + gpiod + the Rm3100 driver: open and probe (a missing device fails here,
-        // naming it and its key); the hardware sample loop itself is not wired yet.
-        auto hw = Rm3100Source::open(cfg.sensor);
-        if (!hw) {
-            log.error("magcald: " + hw.error().message);
+    // The hardware path (rm3100, or rm3100-emulated: the emulated chip in real time behind the
+    // same DRDY-driven source) opens and probes the sensor before anything else, so a missing
+    // device fails at once naming it and its key.
+    const bool simulated = cfg.sensor.driver == "emulator";
+    std::unique_ptr<Rm3100Source> hw;
+    if (!simulated) {
+        auto opened = cfg.sensor.driver == "rm3100-emulated"
+                          ? Rm3100Source::openEmulated(cfg.sensor, EmulatedSensorOptions{})
+                          : Rm3100Source::open(cfg.sensor);
+        if (!opened) {
+            log.error("magcald: " + opened.error().message);
             return EXIT_BAD_INPUT;
         }
-        log.error("magcald: sensor.driver = rm3100: " + (*hw)->summary() +
-                  " opened and probed, but the hardware sample loop is not wired yet; use "
-                  "sensor.driver = \"emulator\"");
-        return EXIT_BAD_INPUT;
+        hw = std::move(*opened);
     }
     Notifier notifier;
     PosixFileSystem fileSystem;
@@ -317,6 +309,10 @@ int runMagcald(const RunOptions& opt) {
     lifecycle.add(
         "sensor",
         [&]() -> Result<void> {
+            if (hw) {
+                log.info("sensor: " + cfg.sensor.driver + ", " + hw->summary());
+                return {};
+            }
             SimSourceOptions so;
             so.scenario = cfg.sim.scenario;
             so.orbits = opt.orbits;
@@ -345,7 +341,10 @@ int runMagcald(const RunOptions& opt) {
                      " samples");
             return {};
         },
-        [&] { source.reset(); });
+        [&] {
+            source.reset();
+            hw.reset();
+        });
     lifecycle.add(
         "dds",
         [&]() -> Result<void> {
@@ -375,10 +374,13 @@ int runMagcald(const RunOptions& opt) {
             MAGCAL_MAKE(orbitReader, dds::Reader<magcal_OrbitState>::create(*participant));
             MAGCAL_MAKE(hkReader, dds::Reader<magcal_Housekeeping>::create(*participant));
             // The simulator side: its own writers of the ADCS inputs, so the daemon consumes
-            // them through the real DDS input path.
-            MAGCAL_MAKE(simOrbitWriter, dds::Writer<magcal_OrbitState>::create(*participant));
-            MAGCAL_MAKE(simHkWriter, dds::Writer<magcal_Housekeeping>::create(*participant));
-            MAGCAL_MAKE(commands, CommandService::create(*participant, true));
+            // them through the real DDS input path. On the hardware path they come only from
+            // other processes.
+            if (simulated) {
+                MAGCAL_MAKE(simOrbitWriter, dds::Writer<magcal_OrbitState>::create(*participant));
+                MAGCAL_MAKE(simHkWriter, dds::Writer<magcal_Housekeeping>::create(*participant));
+            }
+            MAGCAL_MAKE(commands, CommandService::create(*participant, simulated));
 #undef MAGCAL_MAKE
             return {};
         },
@@ -435,14 +437,18 @@ int runMagcald(const RunOptions& opt) {
                                        : ""));
             }
             // The policy decides the active set (persisted, else the scenario's on-board set).
-            policyRunner.emplace(PolicyRunner::optionsFrom(cfg, spec),
-                                 scenarioFactorySet(source->scenario()), *frames, *store, log,
-                                 source->scenario().epoch_unix_s);
+            // Factory set: the scenario's on-board set in simulation, identity on hardware.
+            policyRunner.emplace(
+                PolicyRunner::optionsFrom(cfg, spec),
+                simulated ? scenarioFactorySet(source->scenario()) : calib::CalibrationParams{},
+                *frames, *store, log, simulated ? source->scenario().epoch_unix_s : wallclock_s());
             policyRunner->restore();
             activeSet = policyRunner->policy().active().params;
             activeVersion = policyRunner->policy().active().version;
             learnedSet = resumed ? learnedSet : activeSet;
-            simSun.emplace(*frames);
+            if (simulated) {
+                simSun.emplace(*frames);
+            }
             loop.emplace(*models, *frames, *orbit, lc, activeSet, learnedSet);
             restoreEstimators(*loop, store->estimators(), spec,
                               resumed ? store->learned()->version : 0, log);
@@ -460,6 +466,11 @@ int runMagcald(const RunOptions& opt) {
                 if (auto r = lockMemory(); !r) {
                     log.warning("realtime.mlockall: " + r.error().message);
                 }
+            }
+            // Timer slack 1 ns instead of the default 50 µs of a SCHED_OTHER thread: the pacing
+            // and DRDY waits wake on time (SCHED_FIFO threads have no slack anyway).
+            if (auto r = setTimerSlack(1); !r) {
+                log.warning("timer slack: " + r.error().message);
             }
             if (cfg.realtime.schedFifo) {
                 if (auto r = setFifoPriority(static_cast<int>(cfg.realtime.priority)); !r) {
@@ -481,9 +492,8 @@ int runMagcald(const RunOptions& opt) {
     }
 
     const std::uint32_t sensorId = static_cast<std::uint32_t>(cfg.dds.sensorId);
-    const sim::Scenario& sc = source->scenario();
-    const double period_s = source->orbitPeriod_s();
-    const double t0 = sc.epoch_unix_s;
+    rm3100::Rm3100& device = simulated ? source->device() : hw->device();
+    const double t0 = simulated ? source->scenario().epoch_unix_s : wallclock_s();
 
     // The set in use at start-up on magcal/params, with the mapping every activation uses
     // (policy_runner.hpp toIdl); a start-up set is published without a parent, stamped t0.
@@ -497,53 +507,43 @@ int runMagcald(const RunOptions& opt) {
         (void)paramsWriter->write(m);
     }
 
-    // Evaluation window: the accepted samples of the last orbit (preallocated ring).
-    // Capped at 65536 samples (2.6 MB): a 1 kHz scenario's orbit would be 5.7 M samples, 228 MB
-    // of RSS; the summary then covers the last 65536 accepted samples instead.
-    const std::size_t evalOrbit =
-        static_cast<std::size_t>(std::ceil(period_s / sc.sampleInterval_s)) + 1;
-    const std::size_t evalCap = std::min<std::size_t>(evalOrbit, 65536);
-    std::vector<EvalSample> eval(evalCap);
-    std::size_t evalHead = 0;
-    std::size_t evalCount = 0;
-    const calib::CalibrationParams initialSet = activeSet;
-
     WatchdogPolicy watchdog(notifier.watchdogUsec(), 2.0);
-    (void)notifier.ready("running: scenario " + sc.name + ", " + store->summary());
-    log.notice("magcald running: emulator + simulator '" + sc.name + "' at speed " +
-               [&] {
-                   char b[32];
-                   std::snprintf(b, sizeof b, "%g", cfg.sim.speed);
-                   return std::string(b);
-               }() +
-               "x, " + std::to_string(source->totalSamples()) + " samples (" +
-               std::to_string(source->totalSamples() * sc.sampleInterval_s / period_s) +
-               " orbits); dds domain " + std::to_string(cfg.dds.domain) +
-               (participant->shmEnabled() ? " (shm)" : " (udp)"));
+    if (simulated) {
+        const sim::Scenario& sc = source->scenario();
+        (void)notifier.ready("running: scenario " + sc.name + ", " + store->summary());
+        log.notice(
+            "magcald running: emulator + simulator '" + sc.name + "' at speed " +
+            [&] {
+                char b[32];
+                std::snprintf(b, sizeof b, "%g", cfg.sim.speed);
+                return std::string(b);
+            }() +
+            "x, " + std::to_string(source->totalSamples()) + " samples (" +
+            std::to_string(source->totalSamples() * sc.sampleInterval_s / source->orbitPeriod_s()) +
+            " orbits); dds domain " + std::to_string(cfg.dds.domain) +
+            (participant->shmEnabled() ? " (shm)" : " (udp)"));
+    } else {
+        (void)notifier.ready("running: " + cfg.sensor.driver + ", " + store->summary());
+        char rate[32];
+        std::snprintf(rate, sizeof rate, "%.1f Hz",
+                      1e9 / static_cast<double>(device.expectedPeriod_ns()));
+        log.notice("magcald running: " + cfg.sensor.driver + " (" + hw->summary() + ") at " + rate +
+                   ", DRDY-driven; adcs/orbit and adcs/housekeeping from DDS; dds domain " +
+                   std::to_string(cfg.dds.domain) +
+                   (participant->shmEnabled() ? " (shm)" : " (udp)"));
+    }
 
     const double wallStart = monotonic_s();
     double nextStatus = wallStart;
-    // Pacing origin: sample t is due at paceStart + (t − t0)/speed. With sim.epoch = "now" it is
-    // anchored to the wall clock, so at speed 1 a sample's time is the wall-clock instant of its
-    // emulated DRDY edge (what the latency benchmark compares a subscriber's clock with).
-    const double paceStart =
-        cfg.sim.epoch == "now" ? monotonic_s() - (wallclock_s() - t0) : wallStart;
     double nextCheckpoint = wallStart + cfg.state.checkpoint_s;
-    double nextRos = 0.0;
-    double nextProgressOrbit = 1.0;
-    std::uint64_t seq = 0;
     std::uint64_t sensorFaults = 0;
+    std::uint64_t faultStreak = 0;
     std::uint64_t lastSamples = 0;
     double lastStatusWall = wallStart;
     bool learnedDirty = false;
     std::uint64_t learnedVersion = resumed ? nextVersion - 1 : 0;
-    Stats recent;
-    Stats recentLearned;
-    OrbitStatus lastOrbitStatus = OrbitStatus::MISSING;
     int exitCode = EXIT_OK;
-    bool ended = false;
-    bool pendingSample = false;  // a sample read but not yet due (paced)
-    bool pendingReload = false;  // SIGHUP seen while pacing
+    bool pendingReload = false;  // SIGHUP seen while waiting
 
     auto checkpoint = [&](double now) {
         if (!learnedDirty) {
@@ -560,11 +560,6 @@ int runMagcald(const RunOptions& opt) {
         learnedDirty = false;
     };
 
-    // calibration.estimators: the first one feeds the policy (sgd/sgd-pre: the SGD set; rls: the
-    // shadow RLS set, solved on the samples that do not train, where the policy reads it).
-    const bool rlsFeedsPolicy =
-        !cfg.calibration.estimators.empty() && cfg.calibration.estimators.front() == "rls";
-    calib::CalibrationParams rlsForPolicy = activeSet;
     PolicyRunner::Sinks policySinks;
     policySinks.publishActive = [&](const policy::VersionedSet& v, magcal_ParamOrigin origin) {
         magcal_CalibrationParams m;
@@ -582,249 +577,25 @@ int runMagcald(const RunOptions& opt) {
         checkpoint(monotonic_s());
     };
 
-    SampleInput in;
-    sim::SimSample truth;
-    // The simulator side converts its GCRS orbit into sim.orbit_frame with its own transformer.
-    geo::FrameTransformer simFrames = *frames;
-    const OrbitFrame simOrbitFrame = cfg.sim.orbitFrame == "itrs"   ? OrbitFrame::ITRS
-                                     : cfg.sim.orbitFrame == "teme" ? OrbitFrame::TEME
-                                                                    : OrbitFrame::GCRS;
-    std::uint64_t faultStreak = 0;
-    const calib::CalibrationParams truthSet = [&] {
-        calib::CalibrationParams p;
-        p.matrix = source->simulator().truth().matrix;
-        p.offset_nT = source->simulator().truth().offset_nT;
-        return p;
-    }();
+    // The daemon side of every sample, one copy for both paths (sample_pipeline.hpp).
+    SamplePipeline pipeline(PipelineParts{cfg, *orbitReader, *hkReader, *orbit, *hk, *loop,
+                                          *policyRunner, *commands, *rawWriter, *calWriter,
+                                          *rosWriter, notifier, watchdog, sensorId,
+                                          device.gain_lsb_per_uT(), device.config().cycleCount});
 
-    while (!signals->stopRequested() && !ended) {
-        // A slice of samples, then the control work (signals, store, status).
-        const double sliceEnd = monotonic_s() + 0.02;
-        while (monotonic_s() < sliceEnd) {
-            const SimSource::Next nx =
-                pendingSample ? SimSource::Next::SAMPLE : source->next(in, truth);
-            pendingSample = false;
-            if (nx == SimSource::Next::END) {
-                ended = true;
-                break;
-            }
-            if (nx == SimSource::Next::SENSOR_FAULT) {
-                ++sensorFaults;
-                if (++faultStreak == 1) {
-                    log.warning("sensor fault (" + std::to_string(sensorFaults) +
-                                " so far): " + rm3100::toError(source->lastError()).message);
-                }
-                if (opt.duration_s && monotonic_s() - wallStart >= *opt.duration_s) {
-                    ended = true;  // --duration ends a run whose sensor is dead, too
-                    break;
-                }
-                if (faultStreak > 10) {
-                    // A dead sensor: retry at ~100 Hz instead of spinning; no WATCHDOG=1 is
-                    // sent until samples flow again.
-                    const SignalEvents ev = signals->wait(10);
-                    pendingReload = pendingReload || ev.reload;
-                    break;
-                }
-                continue;
-            }
-            faultStreak = 0;
-            if (nx == SimSource::Next::SIM_FAULT) {
-                log.error("simulator fault at sample " + std::to_string(truth.index));
-                exitCode = EXIT_FAILURE_RUNTIME;
-                ended = true;
-                break;
-            }
-            // Pace to the requested acceleration.
-            const double due = paceStart + (in.t_unix_s - t0) / cfg.sim.speed;
-            double wait = due - monotonic_s();
-            if (opt.duration_s) {
-                wait = std::min(wait, wallStart + *opt.duration_s - monotonic_s());
-            }
-            if (wait > 50e-6) {  // shorter waits cost more than the timer slack they would save
-                const SignalEvents ev = signals->waitFor(std::min(0.2, wait));
-                pendingReload = pendingReload || ev.reload;
-                if (ev.stop) {
-                    log.notice("stop requested by signal " + std::to_string(ev.lastSignal));
-                    break;
-                }
-                if (monotonic_s() < due) {
-                    pendingSample = true;  // woken early: process this sample next time round
-                    break;
-                }
-            }
-            if (opt.duration_s && monotonic_s() - wallStart >= *opt.duration_s) {
-                ended = true;
-                break;
-            }
-            // Simulator side: publish the ADCS inputs for this sample time.
-            if (cfg.sim.orbitDropoutAfter_s <= 0 ||
-                truth.t_unix_s - t0 < cfg.sim.orbitDropoutAfter_s) {
-                OrbitState os;
-                (void)simOrbitInFrame(simFrames, simFrameConfig, simOrbitFrame, truth.t_unix_s,
-                                      truth.orbit.pos_gcrs_m, truth.orbit.vel_gcrs_m_s, os);
-                (void)simOrbitWriter->publish([&](magcal_OrbitState& o) {
-                    o.seq = truth.index;
-                    o.epoch_unix_ns = toNs(truth.t_unix_s);
-                    o.frame = simOrbitFrame == OrbitFrame::ITRS   ? magcal_FRAME_ITRS
-                              : simOrbitFrame == OrbitFrame::TEME ? magcal_FRAME_TEME
-                                                                  : magcal_FRAME_GCRS;
-                    for (int i = 0; i < 3; ++i) {
-                        o.pos_m[i] = os.pos_m[static_cast<std::size_t>(i)];
-                        o.vel_m_s[i] = os.vel_m_s[static_cast<std::size_t>(i)];
-                    }
-                    o.pos_sigma_m = std::nan("");
-                    o.source = magcal_ORBIT_SOURCE_SIMULATOR;
-                    o.valid = true;
-                });
-            }
-            (void)simHkWriter->publish([&](magcal_Housekeeping& h) {
-                h.seq = truth.index;
-                h.time_unix_ns = toNs(truth.t_unix_s);
-                h.payload_current_A = truth.payloadCurrent_A;
-                h.payload_on = truth.payloadCurrent_A != 0.0;
-                h.array_current_A = truth.arrayCurrent_A;
-                h.sensor_temperature_C = truth.temp_C;
-                h.board_temperature_C = truth.temp_C;
-                h.eclipse = truth.eclipse;
-                h.valid_mask = 0x3F;
-            });
-            commands->onSimSample(truth, policyRunner->policy().config().dcmBodySensor, *simSun);
-            // Daemon side: consume the inputs.
-            (void)orbitReader->take(
-                [&](const magcal_OrbitState& o, const dds_sample_info_t&) {
-                    if (!o.valid) {
-                        return;
-                    }
-                    OrbitState s;
-                    s.t_unix_s = static_cast<double>(o.epoch_unix_ns) * 1e-9;
-                    s.frame = o.frame == magcal_FRAME_ITRS   ? OrbitFrame::ITRS
-                              : o.frame == magcal_FRAME_TEME ? OrbitFrame::TEME
-                                                             : OrbitFrame::GCRS;
-                    for (int i = 0; i < 3; ++i) {
-                        s.pos_m[static_cast<std::size_t>(i)] = o.pos_m[i];
-                        s.vel_m_s[static_cast<std::size_t>(i)] = o.vel_m_s[i];
-                    }
-                    (void)orbit->push(s);
-                },
-                64);
-            (void)hkReader->take(
-                [&](const magcal_Housekeeping& h, const dds_sample_info_t&) {
-                    HousekeepingSample hs;
-                    hs.t_unix_s = static_cast<double>(h.time_unix_ns) * 1e-9;
-                    hs.payloadCurrent_A = h.payload_current_A;
-                    hs.arrayCurrent_A = h.array_current_A;
-                    hs.sensorTemperature_C = h.sensor_temperature_C;
-                    hs.boardTemperature_C = h.board_temperature_C;
-                    for (std::size_t i = 0; i < 3; ++i) {
-                        hs.mtqDipole_B_Am2[i] = h.mtq_dipole_B_Am2[i];
-                    }
-                    for (std::size_t i = 0; i < hs.aux.size(); ++i) {
-                        hs.aux[i] = h.aux[i];
-                    }
-                    hs.payloadOn = h.payload_on;
-                    hs.eclipse = h.eclipse;
-                    hs.validMask = h.valid_mask;
-                    (void)hk->update(hs);
-                },
-                64);
-            HousekeepingSample hs;
-            in.payloadCurrent_A =
-                hk->get(in.t_unix_s, hs) == LatestStatus::FRESH ? hs.payloadCurrent_A : 0.0;
-            {  // +hk regressors (fixed-size; not fresh → calibrated, not learned)
-                const HkRegressors reg = hk->regressors(in.t_unix_s, loop->config().hkChannels);
-                std::copy(reg.value.begin(), reg.value.begin() + reg.count, in.hk.begin());
-                in.hkCount = reg.count;
-                in.hkFresh = reg.fresh;
-            }
-
-            commands->takeSun(*policyRunner);
-            in.learn = policyRunner->learnNext();
-            SampleOutput out = loop->process(in);
-            if (rlsFeedsPolicy && !in.learn) {
-                (void)loop->shadowRls().estimate(rlsForPolicy);  // unchanged while too few
-            }
-            const PolicyRunner::Step pstep =
-                policyRunner->onSample(in, out, rlsFeedsPolicy ? rlsForPolicy : loop->learned());
-            lastOrbitStatus = out.orbit;
-            ++seq;
-            const double residual = std::sqrt(out.calibrated_S_nT[0] * out.calibrated_S_nT[0] +
-                                              out.calibrated_S_nT[1] * out.calibrated_S_nT[1] +
-                                              out.calibrated_S_nT[2] * out.calibrated_S_nT[2]) -
-                                    out.refMagnitude_nT;
-            const std::int64_t tNs = toNs(in.t_unix_s);
-            if (cfg.dds.publishRaw) {
-                (void)rawWriter->publish([&](magcal_MagRaw& m) {
-                    m.sensor_id = sensorId;
-                    m.seq = seq;
-                    m.sample_time_unix_ns = tNs;
-                    m.publish_time_unix_ns = toNs(wallclock_s());
-                    for (int i = 0; i < 3; ++i) {
-                        m.field_S_nT[i] = in.field_S_nT[static_cast<std::size_t>(i)];
-                    }
-                    m.gain_lsb_per_uT = source->device().gain_lsb_per_uT();
-                    m.cycle_count = source->device().config().cycleCount;
-                    m.flags = in.saturated ? magcal_QUALITY_SATURATED : 0;
-                });
-            }
-            magcal_MagCalibrated cal{};
-            cal.sensor_id = sensorId;
-            cal.seq = seq;
-            cal.sample_time_unix_ns = tNs;
-            for (int i = 0; i < 3; ++i) {
-                cal.field_S_nT[i] = out.calibrated_S_nT[static_cast<std::size_t>(i)];
-            }
-            cal.ref_magnitude_nT = out.refMagnitude_nT;
-            cal.ref_sigma_nT = out.refSigma_nT;
-            cal.residual_nT = out.refMagnitude_nT > 0 ? residual : std::nan("");
-            cal.param_version = pstep.paramVersion;
-            cal.quality_flags =
-                pstep.qualityFlags |
-                (out.flags & out_flag::REJECTED ? magcal_QUALITY_REJECTED : 0) |
-                (out.flags & out_flag::POSITION_INVALID ? magcal_QUALITY_NO_REFERENCE : 0) |
-                (in.saturated ? magcal_QUALITY_SATURATED : 0);
-            cal.reject_reason = static_cast<magcal_RejectReason>(out.reason);
-            (void)calWriter->write(cal);
-            const double nowW = monotonic_s();
-            if (cfg.dds.ros2Rate_hz > 0 && nowW >= nextRos) {
-                nextRos = nowW + 1.0 / cfg.dds.ros2Rate_hz;
-                sensor_msgs_msg_dds__MagneticField_ ros{};
-                dds::toRosMagneticField(cal, "magnetometer", ros);
-                (void)rosWriter->write(ros);
-            }
-            if (watchdog.onSample(nowW)) {
-                (void)notifier.watchdog();
-            }
-            if (out.reason == calib::RejectReason::ACCEPTED) {
-                recent.add(residual);
-                recentLearned.add(std::sqrt(out.learned_S_nT[0] * out.learned_S_nT[0] +
-                                            out.learned_S_nT[1] * out.learned_S_nT[1] +
-                                            out.learned_S_nT[2] * out.learned_S_nT[2]) -
-                                  out.refMagnitude_nT);
-                EvalSample& e = eval[evalHead];
-                e.raw = in.field_S_nT;
-                e.ref = out.refMagnitude_nT;
-                e.trueMag = truth.fieldTrue_S_nT.norm();
-                evalHead = (evalHead + 1) % evalCap;
-                evalCount = std::min(evalCount + 1, evalCap);
-            }
-            if (out.learnedChanged) {
-                learnedDirty = true;
-            }
-            const double orbitsDone = (in.t_unix_s - t0) / period_s;
-            if (orbitsDone >= nextProgressOrbit) {
-                nextProgressOrbit += 1.0;
-                const auto& c = loop->counters();
-                std::fprintf(stderr,
-                             "<6>magcald: orbit %.0f: %llu samples, %llu accepted, residual rms "
-                             "%.1f nT active set, %.1f nT learned set, sgd steps %llu\n",
-                             orbitsDone, static_cast<unsigned long long>(c.samples),
-                             static_cast<unsigned long long>(c.accepted), recent.rms(),
-                             recentLearned.rms(), static_cast<unsigned long long>(c.sgdSteps));
-                recent = Stats{};
-                recentLearned = Stats{};
-            }
+    // A failed read: counted; the first of a streak is logged (the driver re-initialises itself
+    // after sensor.reinit_after_faults). No WATCHDOG=1 while no samples flow.
+    auto onSensorFault = [&](const rm3100::DeviceError& e) {
+        ++sensorFaults;
+        if (++faultStreak == 1) {
+            log.warning("sensor fault (" + std::to_string(sensorFaults) +
+                        " so far): " + rm3100::toError(e).message);
         }
-        // Control work.
+    };
+
+    // Control work (both paths, every ~20 ms and on a signal): signals and SIGHUP reload,
+    // checkpoint, state store, commands and policy events, magcal/status + STATUS=.
+    auto control = [&](double now) {
         const SignalEvents ev = signals->poll();
         if (ev.stop) {
             log.notice("stop requested by signal " + std::to_string(ev.lastSignal));
@@ -853,66 +624,306 @@ int runMagcald(const RunOptions& opt) {
             }
             (void)notifier.ready("reloaded");
         }
-        const double now = monotonic_s();
         if (now >= nextCheckpoint) {
             nextCheckpoint = now + cfg.state.checkpoint_s;
             checkpoint(now);  // magcal/params carries the active set only (policy events)
         }
         store->service(now);
         (void)commands->service(*policyRunner, policySinks, toNs(wallclock_s()), now);
-        if (now >= nextStatus) {
-            nextStatus = now + 1.0 / cfg.dds.statusRate_hz;
-            policyRunner->statusTick();
-            const auto& c = loop->counters();
-            const double dt = std::max(1e-9, now - lastStatusWall);
-            const double rate = static_cast<double>(c.samples - lastSamples) / dt;
-            lastSamples = c.samples;
-            lastStatusWall = now;
-            const bool stale = lastOrbitStatus == OrbitStatus::STALE;
-            char summary[96];
-            std::snprintf(summary, sizeof summary,
-                          "%.0f samples/s, %llu/%llu accepted, sgd v%llu, %s", rate,
-                          static_cast<unsigned long long>(c.accepted),
-                          static_cast<unsigned long long>(c.samples),
-                          static_cast<unsigned long long>(learnedVersion),
-                          store->storageFailing() ? "storage failing" : "storage ok");
-            (void)statusWriter->publish([&](magcal_Status& s) {
-                s.sensor_id = sensorId;
-                s.idl_version = magcal_IDL_CONTRACT_VERSION;
-                s.time_unix_ns = toNs(wallclock_s());
-                s.uptime_s = now - wallStart;
-                s.health = store->storageFailing() || sensorFaults > 0 ? magcal_HEALTH_DEGRADED
-                                                                       : magcal_HEALTH_OK;
-                s.mode = magcal_MODE_MANUAL;
-                s.sample_rate_Hz = rate;
-                s.publish_rate_Hz = rate;
-                s.samples_total = c.samples;
-                s.samples_accepted = c.accepted;
-                for (std::size_t i = 1; i < calib::REJECT_REASON_COUNT && i < 16; ++i) {
-                    s.reject_count[i] = c.rejects[i];
-                }
-                s.device_faults = sensorFaults;
-                s.bus_errors = source->device().health().busErrors;
-                s.residual_rms_nT = recent.rms();
-                s.validation_rms_nT = std::nan("");
-                s.step_norm = std::nan("");
-                s.condition_number = std::nan("");
-                s.active_param_version = activeVersion;
-                s.candidate_param_version = learnedVersion;
-                s.flags = magcal_STATUS_SIMULATED | (stale ? magcal_STATUS_ORBIT_STALE : 0U) |
-                          (store->storageFailing() ? magcal_STATUS_STATE_STORE_FAULT : 0U) |
-                          (sensorFaults > 0 ? magcal_STATUS_SENSOR_FAULT : 0U) |
-                          (participant->shmEnabled() ? magcal_STATUS_SHM_ACTIVE : 0U);
-                policyRunner->fillStatus(s);  // mode, versions, compare state, last command
-                dds::copyText(s.summary, summary);
-            });
-            (void)notifier.status(summary);
+        if (now < nextStatus) {
+            return;
         }
+        nextStatus = now + 1.0 / cfg.dds.statusRate_hz;
+        policyRunner->statusTick();
+        const auto& c = loop->counters();
+        const double dt = std::max(1e-9, now - lastStatusWall);
+        const double rate = static_cast<double>(c.samples - lastSamples) / dt;
+        lastSamples = c.samples;
+        lastStatusWall = now;
+        const bool stale = pipeline.lastOrbitStatus() == OrbitStatus::STALE;
+        char summary[96];
+        std::snprintf(summary, sizeof summary, "%.0f samples/s, %llu/%llu accepted, sgd v%llu, %s",
+                      rate, static_cast<unsigned long long>(c.accepted),
+                      static_cast<unsigned long long>(c.samples),
+                      static_cast<unsigned long long>(learnedVersion),
+                      store->storageFailing() ? "storage failing" : "storage ok");
+        (void)statusWriter->publish([&](magcal_Status& s) {
+            s.sensor_id = sensorId;
+            s.idl_version = magcal_IDL_CONTRACT_VERSION;
+            s.time_unix_ns = toNs(wallclock_s());
+            s.uptime_s = now - wallStart;
+            s.health = store->storageFailing() || sensorFaults > 0 ? magcal_HEALTH_DEGRADED
+                                                                   : magcal_HEALTH_OK;
+            s.mode = magcal_MODE_MANUAL;
+            s.sample_rate_Hz = rate;
+            s.publish_rate_Hz = rate;
+            s.samples_total = c.samples;
+            s.samples_accepted = c.accepted;
+            for (std::size_t i = 1; i < calib::REJECT_REASON_COUNT && i < 16; ++i) {
+                s.reject_count[i] = c.rejects[i];
+            }
+            s.device_faults = sensorFaults;
+            s.bus_errors = device.health().busErrors;
+            s.residual_rms_nT = pipeline.recent().rms();
+            s.validation_rms_nT = std::nan("");
+            s.step_norm = std::nan("");
+            s.condition_number = std::nan("");
+            s.active_param_version = activeVersion;
+            s.candidate_param_version = learnedVersion;
+            // The emulated chip (emulator, rm3100-emulated) is flagged as simulated.
+            s.flags = (cfg.sensor.driver != "rm3100" ? magcal_STATUS_SIMULATED : 0U) |
+                      (stale ? magcal_STATUS_ORBIT_STALE : 0U) |
+                      (store->storageFailing() ? magcal_STATUS_STATE_STORE_FAULT : 0U) |
+                      (sensorFaults > 0 ? magcal_STATUS_SENSOR_FAULT : 0U) |
+                      (participant->shmEnabled() ? magcal_STATUS_SHM_ACTIVE : 0U);
+            policyRunner->fillStatus(s);  // mode, versions, compare state, last command
+            dds::copyText(s.summary, summary);
+        });
+        (void)notifier.status(summary);
+    };
+
+    // End of the run in both paths: final checkpoint of the learned set, pending commands.
+    auto finish = [&] {
+        learnedDirty = learnedDirty || loop->counters().sgdSteps > 0;
+        checkpoint(monotonic_s());
+        (void)commands->service(*policyRunner, policySinks, toNs(wallclock_s()), monotonic_s());
+    };
+
+    // "rejects by reason: REFERENCE_MISMATCH=12 ...; sensor faults N" (both summaries).
+    auto printRejects = [&] {
+        const auto& c = loop->counters();
+        std::printf("rejects by reason:");
+        bool anyReject = false;
+        for (std::size_t i = 1; i < calib::REJECT_REASON_COUNT; ++i) {
+            if (c.rejects[i] > 0) {
+                std::printf(" %s=%llu", calib::toString(static_cast<calib::RejectReason>(i)),
+                            static_cast<unsigned long long>(c.rejects[i]));
+                anyReject = true;
+            }
+        }
+        std::printf("%s; sensor faults %llu\n", anyReject ? "" : " none",
+                    static_cast<unsigned long long>(sensorFaults));
+    };
+
+    if (!simulated) {
+        // The hardware path: one thread does sample and control work (README "Decisions").
+        // Rm3100Source::next polls {DRDY fd, signalfd} up to the next control slot.
+        SampleInput in;
+        double nextControl = wallStart;
+        while (!signals->stopRequested()) {
+            const double now = monotonic_s();
+            if (opt.duration_s && now - wallStart >= *opt.duration_s) {
+                break;
+            }
+            if (now >= nextControl) {
+                nextControl = now + 0.02;
+                control(now);
+                continue;
+            }
+            const auto maxWait_ns = static_cast<std::int64_t>((nextControl - now) * 1e9) + 1;
+            switch (hw->next(in, maxWait_ns, signals->fd())) {
+                case Rm3100Source::Next::SAMPLE: {
+                    faultStreak = 0;
+                    const PipelineStep& step = pipeline.process(in, monotonic_s());
+                    learnedDirty = learnedDirty || step.out.learnedChanged;
+                    break;
+                }
+                case Rm3100Source::Next::SENSOR_FAULT:
+                    onSensorFault(hw->lastError());
+                    break;
+                case Rm3100Source::Next::WAKE:
+                    nextControl = 0.0;  // a signal: handle it now
+                    break;
+                case Rm3100Source::Next::IDLE:
+                    break;
+            }
+        }
+        finish();
+        const auto& c = loop->counters();
+        const auto& h = device.health();
+        if (opt.summary) {
+            std::printf(
+                "\nmagcald summary: %s, %llu samples (%llu accepted), %.1f s wall; sensor faults "
+                "%llu, drdy timeouts %llu, status-poll samples %llu, re-inits %llu; UTC mapping "
+                "bracket %lld ns over %llu refreshes\n",
+                cfg.sensor.driver.c_str(), static_cast<unsigned long long>(c.samples),
+                static_cast<unsigned long long>(c.accepted), monotonic_s() - wallStart,
+                static_cast<unsigned long long>(sensorFaults),
+                static_cast<unsigned long long>(h.drdyTimeouts),
+                static_cast<unsigned long long>(h.statusPollSamples),
+                static_cast<unsigned long long>(h.reinits),
+                static_cast<long long>(hw->clockMap().pair().bracket_ns),
+                static_cast<unsigned long long>(hw->clockMap().updates()));
+            printRejects();
+            std::fflush(stdout);
+        }
+        (void)notifier.stopping("stopping: saving state");
+        lifecycle.stop();
+        log.info("magcald stopped");
+        return exitCode;
     }
-    // Final checkpoint of the learned set, then the summary.
-    learnedDirty = learnedDirty || loop->counters().sgdSteps > 0;
-    checkpoint(monotonic_s());
-    (void)commands->service(*policyRunner, policySinks, toNs(wallclock_s()), monotonic_s());
+
+    // ---- The simulation path: emulator + simulator, paced to sim.speed. ----
+    const sim::Scenario& sc = source->scenario();
+    const double period_s = source->orbitPeriod_s();
+    // Evaluation window: the accepted samples of the last orbit (preallocated ring).
+    // Capped at 65536 samples (2.6 MB): a 1 kHz scenario's orbit would be 5.7 M samples, 228 MB
+    // of RSS; the summary then covers the last 65536 accepted samples instead.
+    const std::size_t evalOrbit =
+        static_cast<std::size_t>(std::ceil(period_s / sc.sampleInterval_s)) + 1;
+    const std::size_t evalCap = std::min<std::size_t>(evalOrbit, 65536);
+    std::vector<EvalSample> eval(evalCap);
+    std::size_t evalHead = 0;
+    std::size_t evalCount = 0;
+    const calib::CalibrationParams initialSet = activeSet;
+    // Pacing origin: sample t is due at paceStart + (t − t0)/speed. With sim.epoch = "now" it is
+    // anchored to the wall clock, so at speed 1 a sample's time is the wall-clock instant of its
+    // emulated DRDY edge (what the latency benchmark compares a subscriber's clock with).
+    const double paceStart =
+        cfg.sim.epoch == "now" ? monotonic_s() - (wallclock_s() - t0) : wallStart;
+    double nextProgressOrbit = 1.0;
+    bool ended = false;
+    bool pendingSample = false;  // a sample read but not yet due (paced)
+
+    SampleInput in;
+    sim::SimSample truth;
+    // The simulator side converts its GCRS orbit into sim.orbit_frame with its own transformer.
+    geo::FrameTransformer simFrames = *frames;
+    const OrbitFrame simOrbitFrame = cfg.sim.orbitFrame == "itrs"   ? OrbitFrame::ITRS
+                                     : cfg.sim.orbitFrame == "teme" ? OrbitFrame::TEME
+                                                                    : OrbitFrame::GCRS;
+    const calib::CalibrationParams truthSet = [&] {
+        calib::CalibrationParams p;
+        p.matrix = source->simulator().truth().matrix;
+        p.offset_nT = source->simulator().truth().offset_nT;
+        return p;
+    }();
+    // The simulator side publishes the ADCS inputs of a sample as soon as it has computed it,
+    // before the pacing wait, as an external ADCS process would have: off the critical path
+    // from the (emulated) DRDY edge to magcal/calibrated.
+    auto publishSimInputs = [&] {
+        if (cfg.sim.orbitDropoutAfter_s <= 0 || truth.t_unix_s - t0 < cfg.sim.orbitDropoutAfter_s) {
+            OrbitState os;
+            (void)simOrbitInFrame(simFrames, simFrameConfig, simOrbitFrame, truth.t_unix_s,
+                                  truth.orbit.pos_gcrs_m, truth.orbit.vel_gcrs_m_s, os);
+            (void)simOrbitWriter->publish([&](magcal_OrbitState& o) {
+                o.seq = truth.index;
+                o.epoch_unix_ns = toNs(truth.t_unix_s);
+                o.frame = simOrbitFrame == OrbitFrame::ITRS   ? magcal_FRAME_ITRS
+                          : simOrbitFrame == OrbitFrame::TEME ? magcal_FRAME_TEME
+                                                              : magcal_FRAME_GCRS;
+                for (int i = 0; i < 3; ++i) {
+                    o.pos_m[i] = os.pos_m[static_cast<std::size_t>(i)];
+                    o.vel_m_s[i] = os.vel_m_s[static_cast<std::size_t>(i)];
+                }
+                o.pos_sigma_m = std::nan("");
+                o.source = magcal_ORBIT_SOURCE_SIMULATOR;
+                o.valid = true;
+            });
+        }
+        (void)simHkWriter->publish([&](magcal_Housekeeping& h) {
+            h.seq = truth.index;
+            h.time_unix_ns = toNs(truth.t_unix_s);
+            h.payload_current_A = truth.payloadCurrent_A;
+            h.payload_on = truth.payloadCurrent_A != 0.0;
+            h.array_current_A = truth.arrayCurrent_A;
+            h.sensor_temperature_C = truth.temp_C;
+            h.board_temperature_C = truth.temp_C;
+            h.eclipse = truth.eclipse;
+            h.valid_mask = 0x3F;
+        });
+        commands->onSimSample(truth, policyRunner->policy().config().dcmBodySensor, *simSun);
+    };
+
+    while (!signals->stopRequested() && !ended) {
+        // A slice of samples, then the control work (signals, store, status).
+        const double sliceEnd = monotonic_s() + 0.02;
+        while (monotonic_s() < sliceEnd) {
+            const bool fresh = !pendingSample;
+            const SimSource::Next nx =
+                pendingSample ? SimSource::Next::SAMPLE : source->next(in, truth);
+            pendingSample = false;
+            if (nx == SimSource::Next::END) {
+                ended = true;
+                break;
+            }
+            if (nx == SimSource::Next::SENSOR_FAULT) {
+                onSensorFault(source->lastError());
+                if (opt.duration_s && monotonic_s() - wallStart >= *opt.duration_s) {
+                    ended = true;  // --duration ends a run whose sensor is dead, too
+                    break;
+                }
+                if (faultStreak > 10) {
+                    // A dead sensor: retry at ~100 Hz instead of spinning; no WATCHDOG=1 is
+                    // sent until samples flow again.
+                    const SignalEvents ev = signals->wait(10);
+                    pendingReload = pendingReload || ev.reload;
+                    break;
+                }
+                continue;
+            }
+            faultStreak = 0;
+            if (nx == SimSource::Next::SIM_FAULT) {
+                log.error("simulator fault at sample " + std::to_string(truth.index));
+                exitCode = EXIT_FAILURE_RUNTIME;
+                ended = true;
+                break;
+            }
+            if (fresh) {
+                publishSimInputs();
+            }
+            // Pace to the requested acceleration.
+            const double due = paceStart + (in.t_unix_s - t0) / cfg.sim.speed;
+            double wait = due - monotonic_s();
+            if (opt.duration_s) {
+                wait = std::min(wait, wallStart + *opt.duration_s - monotonic_s());
+            }
+            if (wait > 2e-6) {  // with 1 ns timer slack even short waits end on time
+                const SignalEvents ev = signals->waitFor(std::min(0.2, wait));
+                pendingReload = pendingReload || ev.reload;
+                if (ev.stop) {
+                    log.notice("stop requested by signal " + std::to_string(ev.lastSignal));
+                    break;
+                }
+                if (monotonic_s() < due) {
+                    pendingSample = true;  // woken early: process this sample next time round
+                    break;
+                }
+            }
+            if (opt.duration_s && monotonic_s() - wallStart >= *opt.duration_s) {
+                ended = true;
+                break;
+            }
+            const PipelineStep& step = pipeline.process(in, monotonic_s());
+            const SampleOutput& out = step.out;
+            if (out.reason == calib::RejectReason::ACCEPTED) {
+                EvalSample& e = eval[evalHead];
+                e.raw = in.field_S_nT;
+                e.ref = out.refMagnitude_nT;
+                e.trueMag = truth.fieldTrue_S_nT.norm();
+                evalHead = (evalHead + 1) % evalCap;
+                evalCount = std::min(evalCount + 1, evalCap);
+            }
+            if (out.learnedChanged) {
+                learnedDirty = true;
+            }
+            const double orbitsDone = (in.t_unix_s - t0) / period_s;
+            if (orbitsDone >= nextProgressOrbit) {
+                nextProgressOrbit += 1.0;
+                const auto& c = loop->counters();
+                std::fprintf(stderr,
+                             "<6>magcald: orbit %.0f: %llu samples, %llu accepted, residual rms "
+                             "%.1f nT active set, %.1f nT learned set, sgd steps %llu\n",
+                             orbitsDone, static_cast<unsigned long long>(c.samples),
+                             static_cast<unsigned long long>(c.accepted), pipeline.recent().rms(),
+                             pipeline.recentLearned().rms(),
+                             static_cast<unsigned long long>(c.sgdSteps));
+                pipeline.resetRecent();
+            }
+        }
+        control(monotonic_s());
+    }
+    finish();
     const double wall = monotonic_s() - wallStart;
     const auto& c = loop->counters();
     if (opt.summary) {
@@ -934,17 +945,7 @@ int runMagcald(const RunOptions& opt) {
             sc.name.c_str(), (in.t_unix_s - t0) / period_s,
             static_cast<unsigned long long>(c.samples), static_cast<unsigned long long>(c.accepted),
             wall, (in.t_unix_s - t0) / std::max(wall, 1e-9));
-        std::printf("rejects by reason:");
-        bool anyReject = false;
-        for (std::size_t i = 1; i < calib::REJECT_REASON_COUNT; ++i) {
-            if (c.rejects[i] > 0) {
-                std::printf(" %s=%llu", calib::toString(static_cast<calib::RejectReason>(i)),
-                            static_cast<unsigned long long>(c.rejects[i]));
-                anyReject = true;
-            }
-        }
-        std::printf("%s; sensor faults %llu\n", anyReject ? "" : " none",
-                    static_cast<unsigned long long>(sensorFaults));
+        printRejects();
         std::printf(
             "\n| |B_C| - |B_ref|, %s (%zu accepted samples) | mean abs [nT] | rms [nT] "
             "| max abs [nT] |\n|---|---|---|---|\n",

@@ -19,7 +19,7 @@ namespace {
 // Function pointers to the Config members (captureless lambdas, '+' forces the conversion).
 #define MAGCAL_BIND(T, member) +[](Config& c) -> T& { return c.member; }
 
-constexpr std::string_view DRIVERS[] = {"rm3100", "emulator"};
+constexpr std::string_view DRIVERS[] = {"rm3100", "emulator", "rm3100-emulated"};
 constexpr std::string_view SPI_MODES[] = {"0", "3"};
 constexpr std::string_view MODELS[] = {"bias", "diag", "sym"};
 constexpr std::string_view ESTIMATORS[] = {"sgd", "sgd-pre", "rls", "ekf"};
@@ -41,8 +41,9 @@ using I = std::int64_t;
 const ParamSpec SCHEMA[] = {
     // [sensor]
     {"sensor", "driver", ValueType::STRING, "-", 0, 0, DRIVERS, std::string_view{"emulator"},
-     "magnetometer driver: rm3100 (spidev + gpiod) or emulator (register-level, fed by the "
-     "simulator)",
+     "magnetometer driver: rm3100 (spidev + gpiod), emulator (register-level, fed by the "
+     "simulator) or rm3100-emulated (the rm3100 hardware path on the emulated chip in real time; "
+     "orbit and housekeeping from DDS)",
      MAGCAL_BIND(std::string, sensor.driver), false},
     {"sensor", "spi_device", ValueType::STRING, "-", 0, 0, ANY, std::string_view{"/dev/spidev0.0"},
      "spidev device node of the RM3100", MAGCAL_BIND(std::string, sensor.spiDevice), false},

@@ -8,6 +8,7 @@
 #include <pthread.h>
 #include <sched.h>
 #include <sys/mman.h>
+#include <sys/prctl.h>
 
 #ifndef MCL_ONFAULT
 #define MCL_ONFAULT 4  // Linux >= 4.4; glibc headers may predate it
@@ -58,6 +59,22 @@ Result<void> setNormalScheduling() {
         return sysFail("pthread_setschedparam(SCHED_OTHER)", err);
     }
     return {};
+}
+
+Result<void> setTimerSlack(unsigned long slack_ns) {
+    if (slack_ns == 0) {
+        // 0 would mean "back to the default slack", not "no slack".
+        return fail(ErrorCode::INVALID_ARGUMENT, "timer slack 0 ns: use 1 ns for the least slack");
+    }
+    if (::prctl(PR_SET_TIMERSLACK, slack_ns, 0, 0, 0) != 0) {
+        return sysFail("prctl(PR_SET_TIMERSLACK, " + std::to_string(slack_ns) + ")", errno);
+    }
+    return {};
+}
+
+long currentTimerSlack() noexcept {
+    const int r = ::prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0);
+    return r < 0 ? -1L : static_cast<long>(r);
 }
 
 Result<void> pinToCpu(int cpu) {

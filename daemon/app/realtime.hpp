@@ -21,6 +21,13 @@ Result<void> setFifoPriority(int priority);
 /// Back to SCHED_OTHER for the calling thread.
 Result<void> setNormalScheduling();
 
+/// prctl(PR_SET_TIMERSLACK, slack_ns) for the calling thread (and threads it creates later).
+/// A SCHED_OTHER thread's timers may fire up to its slack late (default 50 µs); the sample
+/// loop's pacing and DRDY waits want 1 ns. SCHED_FIFO threads have no slack anyway.
+Result<void> setTimerSlack(unsigned long slack_ns);
+/// prctl(PR_GET_TIMERSLACK) [ns] of the calling thread; -1 on error.
+long currentTimerSlack() noexcept;
+
 /// Pin the calling thread to one CPU (`cpu` >= 0); -1 does nothing.
 Result<void> pinToCpu(int cpu);
 

@@ -1,7 +1,11 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "app/rm3100_source.hpp"
 
+#include <poll.h>
 #include <sys/stat.h>
+#include <time.h>
+
+#include <Eigen/Dense>
 
 #include <algorithm>
 #include <cctype>
@@ -44,6 +48,16 @@ std::string gpiochipNode(const std::string& chip) {
     return {};
 }
 
+rm3100::Rm3100Config driverConfig(const SensorConfig& cfg) {
+    rm3100::Rm3100Config dc;
+    dc.mode = rm3100::Mode::CONTINUOUS;
+    dc.cycleCount = static_cast<std::uint16_t>(cfg.cycleCount);
+    dc.tmrc = static_cast<std::uint8_t>(cfg.tmrc);
+    dc.drdyTimeout = std::chrono::nanoseconds(static_cast<std::int64_t>(cfg.drdyTimeout_s * 1e9));
+    dc.maxConsecutiveFailures = static_cast<std::uint32_t>(cfg.reinitAfterFaults);
+    return dc;
+}
+
 Result<std::unique_ptr<Rm3100Source>> Rm3100Source::open(const SensorConfig& cfg) {
     // Both nodes are checked before either is opened, so a missing one is named first.
     if (auto r = mustExist(cfg.spiDevice, "sensor.spi_device", "spidev node"); !r) {
@@ -71,19 +85,129 @@ Result<std::unique_ptr<Rm3100Source>> Rm3100Source::open(const SensorConfig& cfg
         return fail(bus::toError(line.error()).code,
                     "sensor.drdy_chip/sensor.drdy_line: " + bus::describe(line.error(), "open"));
     }
-    self->m_drdy = std::move(*line);
-    rm3100::Rm3100Config dc;
-    dc.mode = rm3100::Mode::CONTINUOUS;
-    dc.cycleCount = static_cast<std::uint16_t>(cfg.cycleCount);
-    dc.tmrc = static_cast<std::uint8_t>(cfg.tmrc);
-    dc.drdyTimeout = std::chrono::nanoseconds(static_cast<std::int64_t>(cfg.drdyTimeout_s * 1e9));
-    dc.maxConsecutiveFailures = static_cast<std::uint32_t>(cfg.reinitAfterFaults);
-    self->m_dev = std::make_unique<rm3100::Rm3100>(*self->m_spi, *self->m_drdy, dc);
-    if (auto r = self->m_dev->init(); !r) {
-        const Error e = rm3100::toError(r.error());
-        return fail(e.code, "sensor (rm3100 on " + cfg.spiDevice + "): " + e.message);
+    self->m_gpio = std::move(*line);
+    self->m_description =
+        std::string(self->m_spi->name()) + " + " + std::string(self->m_gpio->name());
+    if (auto r = self->start(*self->m_spi, *self->m_gpio, driverConfig(cfg)); !r) {
+        return fail(r.error().code,
+                    "sensor (rm3100 on " + cfg.spiDevice + "): " + r.error().message);
     }
     return self;
+}
+
+Result<std::unique_ptr<Rm3100Source>> Rm3100Source::openEmulated(const SensorConfig& cfg,
+                                                                 const EmulatedSensorOptions& emu) {
+    rm3100::EmulatorConfig ec;
+    ec.timeMode = rm3100::TimeMode::REAL_TIME;
+    ec.speed = 1.0;
+    ec.noise_nT = emu.noise_nT;
+    ec.seed = emu.seed;
+    // A field of constant magnitude tumbling about a fixed axis (Rodrigues' rotation of b0).
+    const Eigen::Vector3d axis = Eigen::Vector3d(1.0, 2.0, 3.0).normalized();
+    const Eigen::Vector3d b0 =
+        Eigen::Vector3d(0.6, 0.3, -0.74).normalized() * emu.fieldMagnitude_nT;
+    const double rate = emu.tumbleRate_rad_s;
+    auto chip = rm3100::Rm3100Emulator::create(ec, [axis, b0, rate](double t_s) -> rm3100::Field3 {
+        const double th = rate * t_s;
+        const Eigen::Vector3d v = b0 * std::cos(th) + axis.cross(b0) * std::sin(th) +
+                                  axis * axis.dot(b0) * (1.0 - std::cos(th));
+        return {v.x(), v.y(), v.z()};
+    });
+    if (!chip) {
+        return tl::unexpected<Error>(chip.error());
+    }
+    std::unique_ptr<Rm3100Source> self(new Rm3100Source());
+    self->m_emu = std::move(*chip);
+    auto line = rm3100::EmulatorMonotonicLine::create(*self->m_emu);
+    if (!line) {
+        return tl::unexpected<Error>(line.error());
+    }
+    self->m_emuLine = std::move(*line);
+    self->m_description = "rm3100 emulator (real time, CLOCK_MONOTONIC DRDY timerfd)";
+    if (auto r = self->start(*self->m_emuLine, *self->m_emuLine, driverConfig(cfg)); !r) {
+        return fail(r.error().code, "sensor (rm3100-emulated): " + r.error().message);
+    }
+    return self;
+}
+
+Result<std::unique_ptr<Rm3100Source>> Rm3100Source::create(bus::SpiBus& spi,
+                                                           bus::DataReadyLine& drdy,
+                                                           const rm3100::Rm3100Config& dc,
+                                                           std::string description) {
+    std::unique_ptr<Rm3100Source> self(new Rm3100Source());
+    self->m_description = std::move(description);
+    if (auto r = self->start(spi, drdy, dc); !r) {
+        return tl::unexpected<Error>(r.error());
+    }
+    return self;
+}
+
+Result<void> Rm3100Source::start(bus::SpiBus& spi, bus::DataReadyLine& drdy,
+                                 const rm3100::Rm3100Config& dc) {
+    if (auto v = rm3100::validate(dc); !v) {
+        return tl::unexpected<Error>(v.error());
+    }
+    if (dc.mode != rm3100::Mode::CONTINUOUS) {
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    "the DRDY-driven source needs the driver in CONTINUOUS mode");
+    }
+    m_line = &drdy;
+    m_dev = std::make_unique<rm3100::Rm3100>(spi, drdy, dc);
+    if (auto r = m_dev->init(); !r) {
+        return tl::unexpected<Error>(rm3100::toError(r.error()));
+    }
+    (void)m_clock.refresh();
+    // An EMULATED-clock line (the bare emulator) has its own timeline: date it now.
+    m_emulatedEpoch_ns = m_clock.toUtc_ns(readClocks().mono1_ns) - drdy.now_ns();
+    m_lastRead_ns = drdy.now_ns();
+    return {};
+}
+
+std::int64_t Rm3100Source::toUtc_ns(std::int64_t line_ns) const noexcept {
+    return m_line->clock() == bus::LineClock::MONOTONIC ? m_clock.toUtc_ns(line_ns)
+                                                        : m_emulatedEpoch_ns + line_ns;
+}
+
+Rm3100Source::Next Rm3100Source::next(SampleInput& in, std::int64_t maxWait_ns,
+                                      int wakeFd) noexcept {
+    const std::int64_t now = m_line->now_ns();
+    if (m_line->clock() == bus::LineClock::MONOTONIC && m_clock.refreshDue(now)) {
+        (void)m_clock.refresh();  // before the wait, never between an edge and its publish
+    }
+    // While the driver polls STATUS (silent line) or is faulted it paces itself: call it.
+    const bool selfPaced = m_dev->state() != rm3100::DeviceState::RUNNING ||
+                           m_dev->statusFallback() || m_line->fd() < 0;
+    if (!selfPaced) {
+        const std::int64_t deadline = m_lastRead_ns + m_dev->drdyTimeout_ns();
+        const std::int64_t wait = std::min(maxWait_ns, deadline - now);
+        if (wait > 0) {
+            pollfd fds[2] = {{m_line->fd(), POLLIN, 0}, {wakeFd, POLLIN, 0}};
+            timespec ts{};
+            ts.tv_sec = static_cast<time_t>(wait / 1'000'000'000);
+            ts.tv_nsec = static_cast<long>(wait % 1'000'000'000);
+            const int n = ::ppoll(fds, wakeFd >= 0 ? 2 : 1, &ts, nullptr);
+            if (n > 0 && wakeFd >= 0 && (fds[1].revents & POLLIN) != 0) {
+                return Next::WAKE;
+            }
+            const bool edge = n > 0 && (fds[0].revents & POLLIN) != 0;
+            if (!edge && m_line->now_ns() < deadline) {
+                return Next::IDLE;
+            }
+        }
+        // An edge, or DRDY is overdue: read() takes it or runs the timeout path.
+    }
+    auto s = m_dev->read();
+    m_lastRead_ns = m_line->now_ns();
+    if (!s) {
+        m_lastError = s.error();
+        return Next::SENSOR_FAULT;
+    }
+    m_lastEdge_ns = s->sampleTime_ns;
+    in.t_unix_s = static_cast<double>(toUtc_ns(s->sampleTime_ns)) * 1e-9;
+    in.field_S_nT = s->field_S_nT;
+    in.saturated = (s->flags & rm3100::sample_flag::SATURATED) != 0;
+    in.payloadCurrent_A = 0.0;  // from adcs/housekeeping (SamplePipeline)
+    return Next::SAMPLE;
 }
 
 std::string Rm3100Source::summary() const {
@@ -91,7 +215,7 @@ std::string Rm3100Source::summary() const {
     std::snprintf(ids, sizeof ids, ", REVID 0x%02X, BIST 0x%02X",
                   static_cast<unsigned>(m_dev->health().lastRevid),
                   static_cast<unsigned>(m_dev->health().lastBist));
-    return std::string(m_spi->name()) + " + " + std::string(m_drdy->name()) + ids;
+    return m_description + ids;
 }
 
 }  // namespace magcal::daemon

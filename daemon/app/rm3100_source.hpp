@@ -1,39 +1,115 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 /// @file rm3100_source.hpp
-/// @brief `sensor.driver = "rm3100"`: the real RM3100 over Linux spidev (drivers/bus
-/// LinuxSpidev) with DRDY on a gpiochip line (drivers/bus GpiodDataReadyLine, libgpiod 1.6),
-/// driven by the same `rm3100::Rm3100` driver the emulator path uses. open() checks that both
-/// device nodes exist, opens them, then runs the driver's init() (REVID probe, BIST,
-/// configuration). Every failure names the device and the configuration key to fix.
-/// The hardware sample loop is not wired into app.cpp yet (daemon/app/README.md).
+/// @brief The DRDY-driven sensor source of the hardware path (`sensor.driver = "rm3100"`, and
+/// `"rm3100-emulated"`, the same path on an emulated chip in real time).
+///
+/// - `open()`: the real RM3100 over Linux spidev (drivers/bus LinuxSpidev) with DRDY on a
+///   gpiochip line (GpiodDataReadyLine, libgpiod 1.6). Both device nodes are checked before
+///   either is opened; every failure names the device and the configuration key to fix.
+/// - `openEmulated()`: the register-level emulator in REAL_TIME at speed 1 behind
+///   `rm3100::EmulatorMonotonicLine` (edges on CLOCK_MONOTONIC, a timerfd that wakes poll() at
+///   the edge), so everything from the poll on is the production code.
+/// - `create()`: over any `bus::SpiBus` + `bus::DataReadyLine` (the seams; tests).
+/// All three run the same `rm3100::Rm3100` driver in CONTINUOUS mode: init() = REVID probe +
+/// BIST + configure.
+///
+/// `next()` is the sample wait: poll {DRDY fd, a wake fd (the signalfd)} up to a timeout for
+/// control work; on an edge `Rm3100::read()`, the edge's CLOCK_MONOTONIC stamp mapped to UTC
+/// (`MonotonicToUtc`, refreshed every 5 s before the wait, never between edge and publish).
+/// No edge within the driver's DRDY timeout → `read()` anyway, which runs the driver's fault
+/// path (STATUS poll, counted timeouts, re-init after `sensor.reinit_after_faults`). While the
+/// driver is in STATUS-poll fallback or faulted it paces itself, so `next()` calls it directly.
 
+#include <cstdint>
 #include <memory>
 #include <string>
 
+#include "app/clock_map.hpp"
 #include "app/config.hpp"
+#include "app/sample_loop.hpp"
+#include "bus/data_ready_line.hpp"
 #include "bus/linux_gpiod.hpp"
 #include "bus/linux_spidev.hpp"
+#include "bus/spi_bus.hpp"
 #include "core/result.hpp"
+#include "rm3100/emulator_monotonic_line.hpp"
 #include "rm3100/rm3100.hpp"
+#include "rm3100/rm3100_emulator.hpp"
 
 namespace magcal::daemon {
 
+/// The emulated chip of `sensor.driver = "rm3100-emulated"`: it sees a field of constant
+/// magnitude tumbling about a fixed axis (no environment model: orbit and housekeeping come
+/// only from DDS, so most samples are screened out against the WMM; this path is for flow,
+/// faults and latency, not for calibration accuracy).
+struct EmulatedSensorOptions {
+    double fieldMagnitude_nT{40000.0};  ///< [nT] |B| the chip sees
+    double tumbleRate_rad_s{0.1};       ///< [rad/s] rotation rate of the field in the sensor frame
+    double noise_nT{15.0};              ///< [nT] 1σ per axis (RM3100 at CC = 200)
+    std::uint64_t seed{1};
+};
+
+/// The driver settings from `[sensor]` (CONTINUOUS mode).
+rm3100::Rm3100Config driverConfig(const SensorConfig& cfg);
+
 class Rm3100Source {
 public:
+    enum class Next : std::uint8_t {
+        SAMPLE,        ///< `in` holds a sample (t_unix_s, field_S_nT, saturated)
+        SENSOR_FAULT,  ///< read() failed (counted by the driver; lastError())
+        IDLE,          ///< the wait timed out with the DRDY deadline not yet reached
+        WAKE,          ///< the wake fd is readable (a signal): nothing read
+    };
+
     /// Open spidev + DRDY line from `[sensor]` and initialise the sensor.
     /// @return the source, or an error naming the device and its key (sensor.spi_device,
     /// sensor.drdy_chip / sensor.drdy_line), or the driver's probe/BIST failure.
     static Result<std::unique_ptr<Rm3100Source>> open(const SensorConfig& cfg);
+    /// The emulated chip in real time (see EmulatedSensorOptions); `[sensor]` sets CC, TMRC,
+    /// timeouts as on hardware.
+    static Result<std::unique_ptr<Rm3100Source>> openEmulated(const SensorConfig& cfg,
+                                                              const EmulatedSensorOptions& emu);
+    /// Over caller-owned seams (they must outlive the source). `description` for summary().
+    static Result<std::unique_ptr<Rm3100Source>> create(bus::SpiBus& spi, bus::DataReadyLine& drdy,
+                                                        const rm3100::Rm3100Config& dc,
+                                                        std::string description);
+
+    /// Wait for and read the next sample (see the file comment).
+    /// @param[in] maxWait_ns [ns] longest wait for an edge before returning IDLE (control work)
+    /// @param[in] wakeFd a fd that ends the wait when readable (-1: none)
+    /// Real-time: no allocation; blocks at most maxWait_ns, or the driver's bounded read().
+    Next next(SampleInput& in, std::int64_t maxWait_ns, int wakeFd) noexcept;
 
     rm3100::Rm3100& device() noexcept { return *m_dev; }
+    const rm3100::Rm3100& device() const noexcept { return *m_dev; }
+    rm3100::DeviceError lastError() const noexcept { return m_lastError; }
+    const MonotonicToUtc& clockMap() const noexcept { return m_clock; }
+    /// [ns, line clock] the last sample's edge (DRDY) time.
+    std::int64_t lastEdge_ns() const noexcept { return m_lastEdge_ns; }
+    /// The emulated chip (fault injection), nullptr on hardware.
+    rm3100::Rm3100Emulator* emulator() noexcept { return m_emu.get(); }
     /// e.g. "/dev/spidev0.0 + gpiochip0:17, REVID 0x22, BIST 0x70".
     std::string summary() const;
 
 private:
     Rm3100Source() = default;
+    Result<void> start(bus::SpiBus& spi, bus::DataReadyLine& drdy, const rm3100::Rm3100Config& dc);
+    std::int64_t toUtc_ns(std::int64_t line_ns) const noexcept;
+
+    // Owned seams (open/openEmulated); create() borrows.
     std::unique_ptr<bus::LinuxSpidev> m_spi;
-    std::unique_ptr<bus::GpiodDataReadyLine> m_drdy;
+    std::unique_ptr<bus::GpiodDataReadyLine> m_gpio;
+    std::unique_ptr<rm3100::Rm3100Emulator> m_emu;
+    std::unique_ptr<rm3100::EmulatorMonotonicLine> m_emuLine;
+    bus::DataReadyLine* m_line{nullptr};
     std::unique_ptr<rm3100::Rm3100> m_dev;
+    std::string m_description;
+    MonotonicToUtc m_clock;
+    std::int64_t m_emulatedEpoch_ns{0};  ///< [ns Unix] line time 0 for an EMULATED-clock line
+    std::int64_t m_lastRead_ns{0};       ///< [ns, line clock] end of the last read() call
+    std::int64_t m_lastEdge_ns{0};
+    rm3100::DeviceError m_lastError{};
 };
 
 /// The /dev node of a gpiochip given as a name ("gpiochip0"), a number ("0") or a path; empty

@@ -41,7 +41,19 @@ done
 # RT=1 runs all four processes (magcald, subscriber, ddsperf ping and pong) under chrt -f 50
 # (SCHED_FIFO for every thread, DDS's included; needs root or CAP_SYS_NICE): on a loaded machine
 # the normal-priority tails are the scheduler's, not the code's.
+# HW=1 measures the hardware path instead: sensor.driver = "rm3100-emulated" (the emulated chip
+# in real time behind a CLOCK_MONOTONIC DRDY timerfd; Rm3100Source polls it with the signalfd,
+# the edge stamp is mapped to UTC), with adcs/orbit + adcs/housekeeping from a separate
+# magcald_adcs_publisher process at 10 Hz. The RM3100's rates are not 100/1000 Hz: TMRC 0x94 at
+# CC 200 gives ~147 Hz and TMRC 0x92 at CC 50 ~537 Hz (drivers/README.md), and ddsperf runs at
+# the same rates. Here sample_time_unix_ns is the (emulated) DRDY edge itself.
 runs=${RUNS:-3}
+hw=${HW:-0}
+rates="100 1000"
+if [ "$hw" = 1 ]; then
+    rates="147 537"
+fi
+pubexe=$build/tests/integration/daemon/magcald_adcs_publisher
 rt=""
 if [ "${RT:-0}" = 1 ]; then
     rt="chrt -f 50"
@@ -54,18 +66,36 @@ fi
 src=$(cd "$(dirname "$0")/../../.." && pwd)
 results=$(mktemp)
 for run in $(seq 1 "$runs"); do
-    for rate in 100 1000; do
+    for rate in $rates; do
         dir=$(mktemp -d)
         domain=$((214 + run % 4))
-        interval=$(echo "$rate" | awk '{printf "%.6f", 1 / $1}')
-        sed "s/^sample_interval_s = .*/sample_interval_s = $interval/" \
-            "$src/data/scenarios/tumbling-leo.toml" > "$dir/leo.toml"
-        printf '[dds]\ndomain = %s\n[sim]\nepoch = "now"\n' "$domain" > "$dir/c.toml"
-        $rt "$exe" --config "$dir/c.toml" --sim "$dir/leo.toml" --speed 1 --state-dir "$dir/s" \
-            --duration "$((secs + 5))" --no-summary > "$dir/out" 2> "$dir/err" &
+        pubpid=""
+        if [ "$hw" = 1 ]; then
+            case $rate in
+                147) cc=200 tmrc=148 ;;
+                *) cc=50 tmrc=146 ;;
+            esac
+            printf '[dds]\ndomain = %s\n[sensor]\ndriver = "rm3100-emulated"\ncycle_count = %s\ntmrc = %s\n' \
+                "$domain" "$cc" "$tmrc" > "$dir/c.toml"
+            $rt "$pubexe" "$domain" "$((secs + 8))" 10 > /dev/null 2>&1 &
+            pubpid=$!
+            $rt "$exe" --config "$dir/c.toml" --state-dir "$dir/s" \
+                --duration "$((secs + 5))" --no-summary > "$dir/out" 2> "$dir/err" &
+        else
+            interval=$(echo "$rate" | awk '{printf "%.6f", 1 / $1}')
+            sed "s/^sample_interval_s = .*/sample_interval_s = $interval/" \
+                "$src/data/scenarios/tumbling-leo.toml" > "$dir/leo.toml"
+            printf '[dds]\ndomain = %s\n[sim]\nepoch = "now"\n' "$domain" > "$dir/c.toml"
+            $rt "$exe" --config "$dir/c.toml" --sim "$dir/leo.toml" --speed 1 --state-dir "$dir/s" \
+                --duration "$((secs + 5))" --no-summary > "$dir/out" 2> "$dir/err" &
+        fi
         pid=$!
         lat=$($rt "$sub" "$domain" "$secs" 2 || true)
         wait "$pid" || true
+        if [ -n "$pubpid" ]; then
+            kill "$pubpid" 2>/dev/null || true
+            wait "$pubpid" 2>/dev/null || true
+        fi
         # ddsperf ping/pong at the same rate on another domain of the same transport.
         $rt ddsperf -i $((domain + 4)) -D $((secs + 2)) pong > "$dir/pong" 2>&1 &
         ppid=$!
@@ -84,8 +114,8 @@ for run in $(seq 1 "$runs"); do
     done
 done
 # Medians over the runs (per rate) of p50/p99 and the differences to ddsperf's.
-for rate in 100 1000; do
-    awk -v r="$rate" -v pfx="${rt:+[$rt] }" '
+for rate in $rates; do
+    awk -v r="$rate" -v pfx="${rt:+[$rt] }${pubpid:+[hw path] }" '
         function med(a, n,   i, j, t) { for (i = 1; i <= n; i++) for (j = i + 1; j <= n; j++)
             if (a[j] < a[i]) { t = a[i]; a[i] = a[j]; a[j] = t }
             return n % 2 ? a[(n + 1) / 2] : (a[n / 2] + a[n / 2 + 1]) / 2 }

@@ -34,13 +34,23 @@ set_tests_properties(daemon_unit_verify daemon_unit_security daemon_unit_verify_
                      PROPERTIES LABELS integration TIMEOUT 60)
 endif()
 
-# magcald as a process (flags, exit codes, --dump-config, bad config, fake systemd + signals).
-if(TARGET magcald)
+# A separate ADCS process for the hardware path (adcs/orbit + adcs/housekeeping over DDS);
+# also used by tests/bench/daemon/bench-magcald.sh.
+if(TARGET magcal_dds)
+  add_executable(magcald_adcs_publisher adcs_publisher.cpp)
+  target_link_libraries(magcald_adcs_publisher PRIVATE magcal_dds)
+  magcal_warnings(magcald_adcs_publisher)
+endif()
+
+# magcald as a process (flags, exit codes, --dump-config, bad config, fake systemd + signals,
+# the hardware path on the emulated chip beside the publisher above).
+if(TARGET magcald AND TARGET magcald_adcs_publisher)
   magcal_add_gtest(NAME daemon_magcald_process_test SOURCES magcald_process_test.cpp
-                   LIBS magcal_daemon_core LABELS integration TIMEOUT 60 RESOURCE_LOCK roudi)
+                   LIBS magcal_daemon_core LABELS integration TIMEOUT 90 RESOURCE_LOCK roudi)
   target_compile_definitions(daemon_magcald_process_test PRIVATE
-                             MAGCALD_PATH="$<TARGET_FILE:magcald>")
-  add_dependencies(daemon_magcald_process_test magcald)
+                             MAGCALD_PATH="$<TARGET_FILE:magcald>"
+                             MAGCALD_ADCS_PUBLISHER_PATH="$<TARGET_FILE:magcald_adcs_publisher>")
+  add_dependencies(daemon_magcald_process_test magcald magcald_adcs_publisher)
 endif()
 
 # End to end: magcald beside a separate DDS subscriber (this test process); convergence,

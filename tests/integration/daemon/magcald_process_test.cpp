@@ -43,13 +43,9 @@ std::string processDomain() {
     return std::to_string(120 + ::getpid() % 30);
 }
 
-/// Start magcald with `args` (plus `--domain`, except for --dump-config whose output the tests
-/// compare with the defaults) and extra environment entries ("K=V").
-Child spawn(std::vector<std::string> args, const std::vector<std::string>& env = {}) {
-    if (std::find(args.begin(), args.end(), "--dump-config") == args.end() &&
-        std::find(args.begin(), args.end(), "--domain") == args.end()) {
-        args.insert(args.end(), {"--domain", processDomain()});
-    }
+/// Start `exe` with `args` and extra environment entries ("K=V"); stdout/stderr piped.
+Child spawnProgram(const std::string& exe, const std::vector<std::string>& args,
+                   const std::vector<std::string>& env = {}) {
     int out[2];
     int err[2];
     EXPECT_EQ(::pipe2(out, O_CLOEXEC), 0);
@@ -58,7 +54,7 @@ Child spawn(std::vector<std::string> args, const std::vector<std::string>& env =
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_adddup2(&fa, out[1], 1);
     posix_spawn_file_actions_adddup2(&fa, err[1], 2);
-    std::vector<std::string> all = {MAGCALD_PATH};
+    std::vector<std::string> all = {exe};
     all.insert(all.end(), args.begin(), args.end());
     std::vector<char*> argv;
     for (auto& a : all) {
@@ -86,6 +82,16 @@ Child spawn(std::vector<std::string> args, const std::vector<std::string>& env =
     c.outFd = out[0];
     c.errFd = err[0];
     return c;
+}
+
+/// Start magcald with `args` (plus `--domain`, except for --dump-config whose output the tests
+/// compare with the defaults) and extra environment entries ("K=V").
+Child spawn(std::vector<std::string> args, const std::vector<std::string>& env = {}) {
+    if (std::find(args.begin(), args.end(), "--dump-config") == args.end() &&
+        std::find(args.begin(), args.end(), "--domain") == args.end()) {
+        args.insert(args.end(), {"--domain", processDomain()});
+    }
+    return spawnProgram(MAGCALD_PATH, args, env);
 }
 
 std::string readAll(int fd) {
@@ -515,3 +521,62 @@ TEST(Magcald, Rm3100DriverFailsAtStartNamingTheDeviceAndTheKey) {
 }
 
 }  // namespace
+
+namespace {
+
+/// The count after "NAME=" in a "rejects by reason:" line, 0 when absent.
+unsigned long long rejectCount(const std::string& out, const std::string& name) {
+    const auto pos = out.find(" " + name + "=");
+    return pos == std::string::npos ? 0ULL : std::stoull(out.substr(pos + name.size() + 2));
+}
+
+}  // namespace
+
+// The hardware path end to end without hardware: sensor.driver = "rm3100-emulated" runs
+// Rm3100Source (poll on the DRDY timerfd + signalfd, CONTINUOUS mode, CLOCK_MONOTONIC edge
+// stamps mapped to UTC) and the shared per-sample pipeline; adcs/orbit and adcs/housekeeping
+// come only from a separate publisher process over DDS.
+TEST(Magcald, HardwarePathRunsOnTheEmulatedChipWithOrbitFromAnotherProcess) {
+    const auto dir = tempDir("hw-emulated");
+    NotifySocket sock("hw");
+    const std::string domain = processDomain();
+    Child pub = spawnProgram(MAGCALD_ADCS_PUBLISHER_PATH, {domain, "8", "20"});
+    // TMRC 0x94 (150 Hz) at CC 200 (capped at ~147 Hz); status at 5 Hz.
+    std::ofstream(dir / "c.toml") << "[sensor]\ndriver = \"rm3100-emulated\"\ntmrc = 148\n"
+                                     "[dds]\nstatus_rate_hz = 5.0\n";
+    Child c = spawn({"--config", (dir / "c.toml").string(), "--duration", "3", "--state-dir",
+                     (dir / "s").string(), "--domain", domain},
+                    {"NOTIFY_SOCKET=" + sock.path, "WATCHDOG_USEC=200000"});
+    int pets = 0;
+    bool ready = false;
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while (std::chrono::steady_clock::now() < end && !exited(c)) {
+        const std::string m = sock.receive(200);
+        pets += m.find("WATCHDOG=1") != std::string::npos ? 1 : 0;
+        ready = ready || m.find("READY=1") != std::string::npos;
+    }
+    if (c.pid > 0) {
+        ::kill(c.pid, SIGKILL);
+        (void)finish(c);
+        FAIL() << "magcald did not end after --duration";
+    }
+    const Finished f = collect(c);
+    ::kill(pub.pid, SIGTERM);
+    (void)finish(pub);
+    EXPECT_TRUE(ready) << f.err;
+    EXPECT_GE(pets, 3) << "WATCHDOG=1 while samples flow\n" << f.err;
+    EXPECT_NE(f.err.find("DRDY-driven; adcs/orbit and adcs/housekeeping from DDS"),
+              std::string::npos)
+        << f.err;
+    const auto pos = f.out.find("magcald summary: rm3100-emulated, ");
+    ASSERT_NE(pos, std::string::npos) << f.out << f.err;
+    const unsigned long long samples = std::stoull(f.out.substr(pos + 34));
+    // ~147 Hz for 3 s; loose, this machine is shared.
+    EXPECT_GT(samples, 150U) << f.out;
+    EXPECT_NE(f.out.find("sensor faults 0"), std::string::npos) << f.out;
+    // The orbit came from the other process: only the first samples (before discovery) can
+    // lack a position.
+    const unsigned long long noPosition =
+        rejectCount(f.out, "POSITION_MISSING") + rejectCount(f.out, "POSITION_STALE");
+    EXPECT_LT(noPosition, samples / 2) << f.out;
+}

@@ -23,6 +23,9 @@ magcal_add_gtest(NAME daemon_estimator_state_test SOURCES estimator_state_test.c
                  LIBS magcal_daemon_loop magcal_test_counting_allocator LABELS unit)
 magcal_add_gtest(NAME daemon_orbit_frames_test SOURCES orbit_frames_test.cpp
                  LIBS magcal_daemon_loop LABELS unit)
+# The hardware path's sensor source over the emulated chip in real time (no /dev needed).
+magcal_add_gtest(NAME daemon_rm3100_source_test SOURCES rm3100_source_test.cpp
+                 LIBS magcal_daemon_loop magcal_test_counting_allocator LABELS unit TIMEOUT 60)
 # Housekeeping regressors (+hk) in the online estimators, on the payload-heavy scenario.
 magcal_add_gtest(NAME daemon_hk_regressors_test SOURCES hk_regressors_test.cpp
                  LIBS magcal_daemon_loop magcal_test_counting_allocator LABELS unit)

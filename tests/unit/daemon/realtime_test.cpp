@@ -57,6 +57,25 @@ TEST(Realtime, PinToCpuZero) {
     EXPECT_EQ(cpu, 0);
 }
 
+TEST(Realtime, TimerSlackIsSetPerThreadAndZeroIsRefused) {
+    long before = -2;
+    long during = -2;
+    Result<void> r;
+    std::thread t([&] {
+        before = currentTimerSlack();
+        r = setTimerSlack(1);
+        during = currentTimerSlack();
+    });
+    t.join();
+    ASSERT_TRUE(r.has_value()) << r.error().message;
+    EXPECT_GT(before, 1);  // the default (50 000 ns unless the parent changed it)
+    EXPECT_EQ(during, 1);
+    EXPECT_NE(currentTimerSlack(), 1);  // this thread is untouched
+    const auto zero = setTimerSlack(0);
+    ASSERT_FALSE(zero.has_value());
+    EXPECT_NE(zero.error().message.find("0 ns"), std::string::npos) << zero.error().message;
+}
+
 TEST(Realtime, LockAndUnlockMemory) {
     auto r = lockMemory();
     if (!r) {
