@@ -293,19 +293,61 @@ magcal_ModelKind PolicyRunner::modelKind(calib::ModelKind k) noexcept {
     }
 }
 
+policy::VersionedSet withConfiguredHk(const StoredParameterSet& s,
+                                      std::span<const std::uint32_t> channels, std::string* note) {
+    policy::VersionedSet v = policy::fromStored(s);
+    bool identified = !s.hk.empty();
+    for (const auto& t : s.hk) {
+        identified = identified && t.channel != 0;
+    }
+    if (!identified) {
+        return v;  // no terms, or stored before sets recorded channels: terms stay in order
+    }
+    // Term k of the set must multiply configured channel k (SampleInput::hk order).
+    calib::CalibrationParams& p = v.params;
+    p.hk_nT_per_unit.setZero();
+    p.hkCount = static_cast<std::uint8_t>(std::min<std::size_t>(channels.size(), calib::MAX_HK));
+    std::size_t matched = 0;
+    for (std::size_t k = 0; k < p.hkCount; ++k) {
+        for (const auto& t : s.hk) {
+            if (t.channel == channels[k]) {
+                for (int i = 0; i < 3; ++i) {
+                    p.hk_nT_per_unit(i, static_cast<int>(k)) =
+                        t.coeff_S_nT_per_unit[static_cast<std::size_t>(i)];
+                }
+                ++matched;
+            }
+        }
+    }
+    bool sameOrder = s.hk.size() == channels.size();
+    for (std::size_t k = 0; sameOrder && k < s.hk.size(); ++k) {
+        sameOrder = s.hk[k].channel == channels[k];
+    }
+    if (!sameOrder && note != nullptr) {
+        *note += " v" + std::to_string(s.version) + ": " + std::to_string(s.hk.size()) +
+                 " stored hk term(s) mapped onto the " + std::to_string(channels.size()) +
+                 " configured channel(s) by channel (" + std::to_string(matched) + " kept)";
+    }
+    return v;
+}
+
 void PolicyRunner::restore() {
     policy::RestoredState rs;
-    rs.active = m_store.active() ? policy::fromStored(*m_store.active()) : m_policy.active();
+    std::string hkNote;
+    const auto load = [&](const StoredParameterSet& s) {
+        return withConfiguredHk(s, m_opt.hkChannels, &hkNote);
+    };
+    rs.active = m_store.active() ? load(*m_store.active()) : m_policy.active();
     for (const auto& h : m_store.history()) {
-        rs.history.push_back(policy::fromStored(h));
+        rs.history.push_back(load(h));
     }
     if (m_store.candidate()) {
         rs.hasCandidate = true;
-        rs.candidate = policy::fromStored(*m_store.candidate());
+        rs.candidate = load(*m_store.candidate());
     }
     if (m_store.ground()) {
         rs.hasGround = true;
-        rs.ground = policy::fromStored(*m_store.ground());
+        rs.ground = load(*m_store.ground());
     }
     rs.maxVersionSeen = m_store.learned() ? m_store.learned()->version : 0;
     for (const auto& c : m_store.commands()) {
@@ -317,6 +359,9 @@ void PolicyRunner::restore() {
         rs.mode = static_cast<policy::Mode>(*mode);
     }
     m_policy.restore(rs);
+    if (!hkNote.empty()) {
+        m_log.warning("calibration.hk_channels differ from the persisted sets':" + hkNote);
+    }
     m_rls = calib::RlsEstimator(m_opt.spec, m_policy.active().params.matrix);
     std::string text = std::string("policy: mode ") + policy::toString(m_policy.mode()) +
                        (rs.hasMode ? " (persisted)" : " (configured)") + ", active v" +

@@ -45,6 +45,15 @@ calib::Observability gateObservability(const calib::Observability& o, double max
 /// idl Command -> policy Command (ParamSet -> CalibrationParams; hk terms with HK_CHANNEL_NONE
 /// are skipped). Enumerators are cast unchecked: the policy rejects unknown values.
 policy::Command fromIdl(const magcal_Command& c);
+/// A stored set with its hk terms in the configured channel order (`channels`, idl HkChannel
+/// numbering = SampleInput::hk order): a term of a channel no longer configured is dropped, a
+/// configured channel the set has no term for gets 0. Terms stored without channels (0, before
+/// sets recorded them) keep their order. A re-mapping is described in `note` (if given).
+/// restore() applies it to every persisted set, so a changed calibration.hk_channels never
+/// applies a coefficient to another channel's regressor.
+policy::VersionedSet withConfiguredHk(const StoredParameterSet& s,
+                                      std::span<const std::uint32_t> channels,
+                                      std::string* note = nullptr);
 /// idl ParamSet -> CalibrationParams (matrix row-major, offset, hk terms in order).
 calib::CalibrationParams fromIdl(const magcal_ParamSet& s);
 /// CalibrationParams -> idl ParamSet. Term k's channel is hkChannels[k] (idl HkChannel

@@ -28,4 +28,5 @@ magcal_add_gtest(NAME daemon_rm3100_source_test SOURCES rm3100_source_test.cpp
                  LIBS magcal_daemon_loop magcal_test_counting_allocator LABELS unit TIMEOUT 60)
 # Housekeeping regressors (+hk) in the online estimators, on the payload-heavy scenario.
 magcal_add_gtest(NAME daemon_hk_regressors_test SOURCES hk_regressors_test.cpp
-                 LIBS magcal_daemon_loop magcal_test_counting_allocator LABELS unit)
+                 LIBS magcal_daemon_loop magcal_daemon_policy magcal_test_counting_allocator
+                 LABELS unit)

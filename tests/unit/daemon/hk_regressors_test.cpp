@@ -6,7 +6,7 @@
 // the model without hk terms, stale housekeeping is calibrated but not learned, nothing is
 // allocated per sample, the estimator blob keeps the hk terms and their channels, the shadow
 // RLS (no hk terms in lib/calib) skips samples whose regressors are non-zero, and the config
-// keys are validated.
+// keys are validated; persisted sets map their hk terms onto the configured channels.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -20,6 +20,7 @@
 #include "app/estimator_state.hpp"
 #include "app/log.hpp"
 #include "app/orbit_buffer.hpp"
+#include "app/policy_runner.hpp"
 #include "app/sample_loop.hpp"
 #include "app/sim_source.hpp"
 #include "calib/fisher.hpp"
@@ -591,6 +592,38 @@ TEST(HkRegressors, HolderRegressorsFreshStaleMissingInvalid) {
     EXPECT_EQ(hkChannelFromName("sensor_temperature_C"), 6U);
     EXPECT_EQ(hkChannelFromName("nope"), 0U);
     EXPECT_EQ(hkChannelName(PAYLOAD), "payload_current_A");
+}
+
+TEST(HkRegressors, PersistedSetsMapTheirHkTermsOntoTheConfiguredChannels) {
+    StoredParameterSet s;
+    s.version = 7;
+    s.hk = {HkTerm{PAYLOAD, {1.0, 2.0, 3.0}}, HkTerm{ARRAY, {4.0, 5.0, 6.0}}};
+    std::string note;
+    const std::uint32_t same[] = {PAYLOAD, ARRAY};
+    policy::VersionedSet v = withConfiguredHk(s, same, &note);
+    EXPECT_EQ(v.params.hkCount, 2);
+    EXPECT_EQ(v.params.hk_nT_per_unit(2, 1), 6.0);
+    EXPECT_TRUE(note.empty()) << note;
+    // The array current only: its term becomes term 0; the payload term is dropped.
+    const std::uint32_t arrayOnly[] = {ARRAY};
+    v = withConfiguredHk(s, arrayOnly, &note);
+    ASSERT_EQ(v.params.hkCount, 1);
+    EXPECT_EQ(v.params.hk_nT_per_unit(0, 0), 4.0);
+    EXPECT_EQ(v.params.hk_nT_per_unit(0, 1), 0.0);
+    EXPECT_NE(note.find("v7"), std::string::npos) << note;
+    // A new channel without a stored term: 0; no channels: no terms.
+    const std::uint32_t withTemp[] = {TEMP, PAYLOAD};
+    v = withConfiguredHk(s, withTemp);
+    ASSERT_EQ(v.params.hkCount, 2);
+    EXPECT_EQ(v.params.hk_nT_per_unit.col(0).norm(), 0.0);
+    EXPECT_EQ(v.params.hk_nT_per_unit(1, 1), 2.0);
+    EXPECT_EQ(withConfiguredHk(s, {}).params.hkCount, 0);
+    // Terms stored without channels keep their order (sets from before the channels).
+    s.hk[0].channel = 0;
+    s.hk[1].channel = 0;
+    v = withConfiguredHk(s, arrayOnly);
+    EXPECT_EQ(v.params.hkCount, 2);
+    EXPECT_EQ(v.params.hk_nT_per_unit(0, 0), 1.0);
 }
 
 TEST(HkRegressors, ConfigKeysAreValidatedAndDumped) {
