@@ -388,7 +388,8 @@ PolicyRunner::Step PolicyRunner::onSample(const SampleInput& in, SampleOutput& o
     pin.obs.hk = in.hk;
     pin.obs.hkCount = in.hkCount;
     // Stale housekeeping (+hk): the residual of a set with hk terms is not trustworthy.
-    pin.accepted = out.reason == calib::RejectReason::ACCEPTED && !(out.flags & out_flag::HK_STALE);
+    m_hkStale = (out.flags & out_flag::HK_STALE) != 0;
+    pin.accepted = out.reason == calib::RejectReason::ACCEPTED && !m_hkStale;
     pin.learned = &learned;
     const OrbitState& os = out.orbitState;  // as the sample loop interpolated it
     Eigen::Vector3d pos_gcrs = Eigen::Vector3d::Zero();
@@ -644,6 +645,9 @@ void PolicyRunner::fillStatus(magcal_Status& s) const noexcept {
     s.candidate_param_version = c != nullptr ? c->version : 0;
     if (c != nullptr) {
         s.flags |= magcal_STATUS_CANDIDATE_PENDING;
+    }
+    if (m_hkStale) {
+        s.flags |= magcal_STATUS_HK_STALE;
     }
     const auto& r = m_policy.compareResult();
     switch (r.state) {

@@ -165,7 +165,8 @@ public:
     void statusTick();
 
     /// Fill the policy fields of magcal/status: mode, active/candidate version, compare state
-    /// and orbits, last command id, validation RMS, condition number, CANDIDATE_PENDING.
+    /// and orbits, last command id, validation RMS, condition number, CANDIDATE_PENDING, and
+    /// HK_STALE when the latest sample was flagged out_flag::HK_STALE (+hk models).
     void fillStatus(magcal_Status& s) const noexcept;
 
     const policy::Policy& policy() const noexcept { return m_policy; }
@@ -192,6 +193,7 @@ private:
     policy::ObservabilitySummary m_obs{};
     std::uint64_t m_droppedLogged{0};
     bool m_weakLogged{false};
+    bool m_hkStale{false};  ///< the latest sample's housekeeping was not fresh (+hk)
 };
 
 }  // namespace magcal::daemon

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <optional>
 #include <vector>
 
@@ -18,6 +19,7 @@
 
 #include "app/config.hpp"
 #include "app/estimator_state.hpp"
+#include "app/file_system.hpp"
 #include "app/log.hpp"
 #include "app/orbit_buffer.hpp"
 #include "app/policy_runner.hpp"
@@ -592,6 +594,58 @@ TEST(HkRegressors, HolderRegressorsFreshStaleMissingInvalid) {
     EXPECT_EQ(hkChannelFromName("sensor_temperature_C"), 6U);
     EXPECT_EQ(hkChannelFromName("nope"), 0U);
     EXPECT_EQ(hkChannelName(PAYLOAD), "payload_current_A");
+}
+
+TEST(HkRegressors, PolicyRunnerCalibratesWithTheHkTermsAndFlagsStaleHousekeeping) {
+    const std::string dir = std::string(MAGCAL_BINARY_DIR) + "/test-tmp/hk_policy_runner";
+    std::filesystem::remove_all(dir);
+    PosixFileSystem posix;
+    StateStore store(posix, {.dir = dir, .backgroundWrites = false});
+    store.open();
+    Logger log(LogLevel::ERROR);
+    geo::FrameConfig fc;
+    fc.time.allowLeapTableExtrapolation = true;
+    auto frames = geo::FrameTransformer::create(fc);
+    ASSERT_TRUE(frames.has_value());
+    PolicyRunner::Options o;
+    o.spec = {calib::ModelKind::SYM, 1};
+    o.hkChannels = {PAYLOAD};
+    calib::CalibrationParams factory;
+    factory.hkCount = 1;
+    factory.hk_nT_per_unit.col(0) = Eigen::Vector3d(-850.0, 1240.0, 560.0);
+    PolicyRunner runner(o, factory, *frames, store, log, 1.8e9);
+    runner.restore();
+
+    SampleInput in;
+    in.t_unix_s = 1.8e9;
+    in.field_S_nT = {21000.0, -5000.0, 33000.0};
+    in.hk[0] = 1.2;
+    in.hkCount = 1;
+    SampleOutput out;
+    out.refMagnitude_nT = 40000.0;
+    out.reason = calib::RejectReason::ACCEPTED;
+    (void)runner.onSample(in, out, factory);
+    calib::Observation obs{.field_S_nT = in.field_S_nT, .hk = in.hk, .hkCount = 1};
+    const Eigen::Vector3d want = calib::apply(factory, obs);
+    EXPECT_DOUBLE_EQ(out.calibrated_S_nT[0], want.x()) << "the set's payload term applied";
+    EXPECT_DOUBLE_EQ(out.calibrated_S_nT[1], want.y());
+    EXPECT_GT(std::abs(out.calibrated_S_nT[1] - in.field_S_nT[1]), 1000.0);
+    magcal_Status st{};
+    runner.fillStatus(st);
+    EXPECT_FALSE(st.flags & magcal_STATUS_HK_STALE);
+
+    in.t_unix_s += 1.0;
+    out.flags = out_flag::HK_STALE;
+    (void)runner.onSample(in, out, factory);
+    st = magcal_Status{};
+    runner.fillStatus(st);
+    EXPECT_TRUE(st.flags & magcal_STATUS_HK_STALE);
+    in.t_unix_s += 1.0;
+    out.flags = 0;
+    (void)runner.onSample(in, out, factory);
+    st = magcal_Status{};
+    runner.fillStatus(st);
+    EXPECT_FALSE(st.flags & magcal_STATUS_HK_STALE) << "fresh again";
 }
 
 TEST(HkRegressors, PersistedSetsMapTheirHkTermsOntoTheConfiguredChannels) {
