@@ -361,10 +361,54 @@ NormalEquations normalEquations(std::span<const Observation> data, ModelSpec spe
     return NormalEquations{n.a, n.g, n.cost, n.finite};
 }
 
+namespace {
+ResidualStats statsOf(const ObservationSource* src, const CalibrationParams& params);
+template <int P>
+ResidualStats statsFromSums(const FixedSums<P>& sums, std::size_t n) {
+    ResidualStats st;
+    st.n = n;
+    if (n > 0) {
+        const double nn = static_cast<double>(n);
+        st.mean_nT = sums.sum / nn;
+        st.mean_abs_nT = sums.sumAbs / nn;
+        st.rms_nT = std::sqrt(sums.sumSq / nn);
+        st.max_nT = sums.maxAbs;
+    }
+    return st;
+}
+template <int P, ModelKind KIND>
+void normalWithStats(const Data& data, const CalibrationParams& params, ResidualForm form,
+                     double huberK, Normal& n, ResidualStats& st) {
+    FixedSums<P> sums;
+    accumulateFixed<P, KIND, true>(data, params, form, huberK, true, n, &sums);
+    st = statsFromSums(sums, data.size());
+}
+}  // namespace
+
 NormalEquations normalEquations(const ObservationSource& data, ModelSpec spec,
-                                const CalibrationParams& params, ResidualForm form, double huberK) {
+                                const CalibrationParams& params, ResidualForm form, double huberK,
+                                ResidualStats* stats) {
     Normal n;
-    accumulate(Data(data), spec, params, form, huberK, true, n);
+    const Data d(data);
+    if (stats != nullptr && spec.hkCount == 0) {
+        // One pass for both: the report sums of the fixed-size path are residualStats' sums.
+        switch (spec.kind) {
+            case ModelKind::BIAS:
+                normalWithStats<3, ModelKind::BIAS>(d, params, form, huberK, n, *stats);
+                break;
+            case ModelKind::DIAG:
+                normalWithStats<6, ModelKind::DIAG>(d, params, form, huberK, n, *stats);
+                break;
+            case ModelKind::SYM:
+                normalWithStats<9, ModelKind::SYM>(d, params, form, huberK, n, *stats);
+                break;
+        }
+        return NormalEquations{n.a, n.g, n.cost, n.finite};
+    }
+    accumulate(d, spec, params, form, huberK, true, n);
+    if (stats != nullptr) {
+        *stats = statsOf(&data, params);
+    }
     return NormalEquations{n.a, n.g, n.cost, n.finite};
 }
 
@@ -374,7 +418,9 @@ namespace {
 /// increasing (time, field): no duplicates) while streaming; anything else (a failure, data
 /// out of order, too few samples) materialises the set once and asks validateObservations
 /// itself, so the message is the span version's.
-Result<void> validateSource(const ObservationSource& src, ModelSpec spec, const char* what) {
+Result<void> validateSource(const ObservationSource& src, ModelSpec spec, const char* what,
+                            CentredAccumulator* centred, bool& centredComplete) {
+    centredComplete = false;
     const std::size_t n = src.size();
     bool simple = n >= static_cast<std::size_t>(paramCount(spec)) + 1 && spec.hkCount <= MAX_HK;
     std::array<double, 4> last{};
@@ -399,9 +445,13 @@ Result<void> validateSource(const ObservationSource& src, ModelSpec spec, const 
             simple = ok;
             last = key;
             haveLast = true;
+            if (centred != nullptr && ok) {
+                centred->add(o);  // the start's pass, fused with this one
+            }
         }
     });
     if (simple) {
+        centredComplete = centred != nullptr;
         return {};
     }
     std::vector<Observation> all(n);
@@ -449,14 +499,7 @@ bool reportPassFixed(const Data& train, const CalibrationParams& params, Eigen::
     f = n.a;
     chi2 = sums.chi2;
     sumRef = sums.sumRef;
-    st.n = train.size();
-    if (st.n > 0) {
-        const double nn = static_cast<double>(st.n);
-        st.mean_nT = sums.sum / nn;
-        st.mean_abs_nT = sums.sumAbs / nn;
-        st.rms_nT = std::sqrt(sums.sumSq / nn);
-        st.max_nT = sums.maxAbs;
-    }
+    st = statsFromSums(sums, train.size());
     return true;
 }
 
@@ -522,7 +565,11 @@ Result<FitReport> fitNlls(const SourceSplit& split, ModelSpec spec, const NllsCo
     if (split.train == nullptr) {
         return fail(ErrorCode::INVALID_ARGUMENT, "train set is missing");
     }
-    if (auto v = validateSource(*split.train, spec, "train"); !v) {
+    CentredAccumulator acc(spec.kind);
+    bool accumulated = false;
+    if (auto v = validateSource(*split.train, spec, "train", start == nullptr ? &acc : nullptr,
+                                accumulated);
+        !v) {
         return tl::unexpected(v.error());
     }
     CalibrationParams init;
@@ -530,13 +577,15 @@ Result<FitReport> fitNlls(const SourceSplit& split, ModelSpec spec, const NllsCo
     if (start != nullptr) {
         init = project(*start, spec);
     } else {
-        // centredLinearEstimate (twostep.cpp) over the blocks
-        CentredAccumulator acc(spec.kind);
-        Data(*split.train).forEachBlock([&](std::span<const Observation> block) {
-            for (const Observation& o : block) {
-                acc.add(o);
-            }
-        });
+        // centredLinearEstimate (twostep.cpp) over the blocks, summed during validation
+        if (!accumulated) {
+            acc.reset();
+            Data(*split.train).forEachBlock([&](std::span<const Observation> block) {
+                for (const Observation& o : block) {
+                    acc.add(o);
+                }
+            });
+        }
         CalibrationParams lin;
         if (acc.estimate(lin, 5)) {
             init = project(lin, spec);

@@ -31,6 +31,7 @@ public:
     /// Number of observations.
     [[nodiscard]] virtual std::size_t size() const noexcept = 0;
     /// Writes observations [first, first + out.size()) into out; first + out.size() <= size().
+    /// hk entries from each observation's hkCount on need not be written (they are unused).
     virtual void fill(std::size_t first, std::span<Observation> out) const noexcept = 0;
 };
 
@@ -73,8 +74,9 @@ NormalEquations normalEquations(std::span<const Observation> data, ModelSpec spe
                                 double huberK = 0.0, bool generic = false);
 /// The same over a source (the fixed-size path for models without hk terms). With
 /// ResidualForm::MAGNITUDE and no Huber weight, `a` is the Fisher matrix of fisherInformation.
+/// `stats`, when given, receives residualStats(data, params) from the same pass.
 NormalEquations normalEquations(const ObservationSource& data, ModelSpec spec,
                                 const CalibrationParams& params, ResidualForm form,
-                                double huberK = 0.0);
+                                double huberK = 0.0, ResidualStats* stats = nullptr);
 
 }  // namespace magcal::calib

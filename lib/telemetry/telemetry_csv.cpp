@@ -506,6 +506,39 @@ struct CsvReader::Impl {
         bool haveT = false;
         double t = 0.0;
         for (;; ++i) {
+            // Fast path for the numeric columns (time, position, field: 7 of a typical row's
+            // 8): from_chars straight from the row, and the field ends where the number does.
+            // Taken only when that is exactly what parseDouble(trim(field)) would accept (no
+            // leading blank or '+', the number ends at the comma or the row's end); anything
+            // else goes the general way below, with its messages.
+            if (i < ncols && p < e && *p != ' ' && *p != '\t' && *p != '+') {
+                const Role r = roles[i];
+                const bool numeric = r == Role::TIME_UNIX || r == Role::POS0 || r == Role::POS1 ||
+                                     r == Role::POS2 || r == Role::MAG0 || r == Role::MAG1 ||
+                                     r == Role::MAG2;
+                double v = 0.0;
+                if (numeric) {
+                    const auto [ptr, ec] = std::from_chars(p, e, v);
+                    if (ec == std::errc() && (ptr == e || *ptr == ',') &&
+                        (r != Role::TIME_UNIX || std::isfinite(v))) {
+                        if (r == Role::TIME_UNIX) {
+                            t = v;
+                            haveT = true;
+                        } else if (r == Role::POS0 || r == Role::POS1 || r == Role::POS2) {
+                            out.pos[static_cast<std::size_t>(r) -
+                                    static_cast<std::size_t>(Role::POS0)] = v;
+                        } else {
+                            out.mag_nT[static_cast<std::size_t>(r) -
+                                       static_cast<std::size_t>(Role::MAG0)] = v * magScale;
+                        }
+                        if (ptr == e) {
+                            break;
+                        }
+                        p = ptr + 1;
+                        continue;
+                    }
+                }
+            }
             const auto* c =
                 static_cast<const char*>(std::memchr(p, ',', static_cast<std::size_t>(e - p)));
             const char* fe = c != nullptr ? c : e;

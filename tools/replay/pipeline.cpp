@@ -318,6 +318,25 @@ std::uint64_t nameHash(std::string_view s) {
     return h;
 }
 
+/// calib::apply(p, makeObservation(r, row, ..)): the calibrated vector of a row, with apply's
+/// expressions (so the same bits), without building the 128-byte Observation when there are no
+/// --hk terms.
+Eigen::Vector3d applyRow(const ReplayResult& r, std::size_t row,
+                         const calib::CalibrationParams& p) {
+    if (!r.hkNames.empty()) {
+        return calib::apply(p, makeObservation(r, row, r.sensorSigma_nT));
+    }
+    const Row& d = r.data[row];
+    Eigen::Vector3d u(d.mag_nT[0], d.mag_nT[1], d.mag_nT[2]);
+    u -= p.offset_nT;
+    return p.matrix * u;
+}
+
+/// r = |B_C| - |B_ref| of a row.
+double residualOf(const ReplayResult& r, std::size_t row, const calib::CalibrationParams& p) {
+    return applyRow(r, row, p).norm() - r.data[row].ref_nT;
+}
+
 /// The integrated autocorrelation time τ = 1 + 2 Σ ρ_k of the training residuals (in time
 /// order), summed until ρ falls below 0.05 (at most 2000 lags). The reference error along an
 /// orbit is correlated (external fields, model error), so N samples carry only N/τ independent
@@ -329,9 +348,10 @@ double correlationTime(const ObservationRows& data, const calib::CalibrationPara
     }
     std::vector<double> r(n);
     double mean = 0.0;
+    const ReplayResult& res = data.result();
+    const std::span<const std::size_t> rows = data.rows();
     for (std::size_t i = 0; i < n; ++i) {
-        const calib::Observation o = data[i];
-        r[i] = calib::apply(p, o).norm() - o.refMagnitude_nT;
+        r[i] = residualOf(res, rows[i], p);
         mean += r[i];
     }
     mean /= static_cast<double>(n);
@@ -447,9 +467,9 @@ std::uint64_t residualScreen(ReplayResult& res, const calib::CalibrationParams& 
     // r per accepted row, in the order train, val, test (trainValRows then testRows)
     std::vector<double> r;
     r.reserve(res.trainValRows.size() + res.testRows.size());
-    for (const ObservationRows& set : {res.train(), res.val(), res.test()}) {
-        for (const calib::Observation o : set) {
-            r.push_back(calib::apply(fitted, o).norm() - o.refMagnitude_nT);
+    for (const std::vector<std::size_t>* rows : {&res.trainValRows, &res.testRows}) {
+        for (std::size_t row : *rows) {
+            r.push_back(residualOf(res, row, fitted));
         }
     }
     if (r.size() < 8) {
@@ -507,8 +527,8 @@ std::uint64_t residualScreen(ReplayResult& res, const calib::CalibrationParams& 
 calib::ResidualStats statsOf(const ObservationRows& data, const calib::CalibrationParams& p) {
     calib::ResidualStats st;
     double sum = 0.0, sumAbs = 0.0, sumSq = 0.0, mx = 0.0;
-    for (const calib::Observation o : data) {
-        const double r = calib::apply(p, o).norm() - o.refMagnitude_nT;
+    for (std::size_t row : data.rows()) {
+        const double r = residualOf(data.result(), row, p);
         sum += r;
         sumAbs += std::abs(r);
         sumSq += r * r;
@@ -531,9 +551,9 @@ calib::AngleStats anglesOf(const ObservationRows& data, const calib::Calibration
                            const calib::CalibrationParams& b) {
     std::size_t n = 0;
     double sum = 0.0, sumSq = 0.0, mx = 0.0;
-    for (const calib::Observation o : data) {
-        const Eigen::Vector3d va = calib::apply(a, o);
-        const Eigen::Vector3d vb = calib::apply(b, o);
+    for (std::size_t row : data.rows()) {
+        const Eigen::Vector3d va = applyRow(data.result(), row, a);
+        const Eigen::Vector3d vb = applyRow(data.result(), row, b);
         if (va.norm() > 0.0 && vb.norm() > 0.0 && va.allFinite() && vb.allFinite()) {
             const double deg = std::atan2(va.cross(vb).norm(), va.dot(vb)) * units::DEG_PER_RAD;
             ++n;
@@ -576,8 +596,26 @@ calib::Observation ObservationRows::operator[](std::size_t i) const noexcept {
 }
 
 void ObservationRows::fill(std::size_t first, std::span<calib::Observation> out) const noexcept {
+    // makeObservation's fields, written in place: no 128-byte temporary to zero and copy per
+    // sample (this runs once per sample per NLLS pass). hk entries from hkCount on are left as
+    // they were (unused by every estimator).
+    const Row* rows = m_r->data.data();
+    const std::size_t* idx = m_rows.data() + first;
+    const std::size_t nHk = m_r->hkNames.size();
+    const double* hk = m_r->hkValues.data();
+    const double sensorSigma = m_r->sensorSigma_nT;
     for (std::size_t i = 0; i < out.size(); ++i) {
-        out[i] = makeObservation(*m_r, m_rows[first + i], m_r->sensorSigma_nT);
+        const Row& d = rows[idx[i]];
+        calib::Observation& o = out[i];
+        o.field_S_nT = d.mag_nT;
+        o.refMagnitude_nT = d.ref_nT;
+        o.refSigma_nT = d.refSigma_nT;
+        o.sensorSigma_nT = sensorSigma;
+        o.t_unix_s = d.t_unix_s;
+        for (std::size_t k = 0; k < nHk; ++k) {
+            o.hk[k] = hk[idx[i] * nHk + k];
+        }
+        o.hkCount = static_cast<std::uint8_t>(nHk);
     }
 }
 
@@ -825,7 +863,6 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             }
             payload[k] = std::isnan(s.payloadCurrent_A) ? 0.0 : s.payloadCurrent_A;
             pos[k] = s.pos;
-            lat.push_back(0.0);
             for (std::size_t h = 0; h < hkSources->size(); ++h) {
                 const auto& src = (*hkSources)[h];
                 double v = 0.0;
@@ -846,6 +883,7 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                 res.hkValues.push_back(v);
             }
         }
+        lat.resize(res.data.size());  // filled by the reference of the block
         auto tr = Clock::now();
         readS += std::chrono::duration<double>(tr - tb).count();
         if (k == 0) {
@@ -868,6 +906,7 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
         auto tf = Clock::now();
         refS += std::chrono::duration<double>(tf - tr).count();
         // screen in time order (the robust scale is a running estimate)
+        calib::ScreenInput in{};
         for (std::size_t j = 0; j < k; ++j) {
             const std::size_t i = first + j;
             Row& row = res.data[i];
@@ -875,8 +914,18 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                 ++res.rejects[row.reason];
                 continue;
             }
-            calib::ScreenInput in{};
-            in.obs = makeObservation(res, i, opts.sensorSigma_nT);
+            // makeObservation's fields written into one reused input (every other field keeps
+            // its default): no 128-byte Observation to zero and copy per row.
+            calib::Observation& o = in.obs;
+            o.field_S_nT = row.mag_nT;
+            o.refMagnitude_nT = row.ref_nT;
+            o.refSigma_nT = row.refSigma_nT;
+            o.sensorSigma_nT = opts.sensorSigma_nT;
+            o.t_unix_s = row.t_unix_s;
+            for (std::size_t h = 0; h < nHk; ++h) {
+                o.hk[h] = res.hkValues[i * nHk + h];
+            }
+            o.hkCount = nHk;
             in.payloadCurrent_A = payload[j];
             const calib::RejectReason why = screen.check(in, screenSet);
             row.reason = static_cast<std::uint8_t>(why);
@@ -1221,15 +1270,16 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             sr.test = sr.fit->test;
             sr.observability = sr.fit->observability;
         } else {
-            sr.train = statsOf(trainRows, sr.params);
             sr.val = statsOf(valRows, sr.params);
             sr.test = statsOf(testRows, sr.params);
             // The Fisher matrix Σ JᵀJ/σ² is NLLS's normal matrix with unit weights; its
             // fixed-size accumulation is several times cheaper than fisherInformation's
-            // generic one (same sums, tests/unit/replay/nlls_fast_path_test.cpp).
+            // generic one (same sums, tests/unit/replay/nlls_fast_path_test.cpp), and the same
+            // pass gives the training figures.
             const calib::ModelSpec ospec{spec.kind, 0};
             const Eigen::MatrixXd fisher =
-                calib::normalEquations(trainRows, ospec, sr.params, calib::ResidualForm::MAGNITUDE)
+                calib::normalEquations(trainRows, ospec, sr.params, calib::ResidualForm::MAGNITUDE,
+                                       0.0, &sr.train)
                     .a;
             sr.observability = calib::observability(fisher, ospec, meanField);
         }

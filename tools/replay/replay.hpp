@@ -120,6 +120,8 @@ public:
     [[nodiscard]] std::vector<calib::Observation> materialise() const;
     /// Indices into ReplayResult::data.
     [[nodiscard]] std::span<const std::size_t> rows() const noexcept { return m_rows; }
+    /// The result whose rows these are.
+    [[nodiscard]] const ReplayResult& result() const noexcept { return *m_r; }
 
     class Iterator {
     public:

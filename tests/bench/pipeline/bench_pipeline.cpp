@@ -168,7 +168,7 @@ BENCHMARK(BM_ReplayVsBareWmm_OneThread_Nlls)
 /// The single-thread replay alone (no bare pass, no point conversion): the profile target,
 /// e.g. `perf record -g build/DIR/bench/bench_pipeline --benchmark_filter=ReplayOnly`.
 void BM_ReplayOnly_OneThread_Nlls(benchmark::State& state) {
-    double repC = 0, readS = 0, refS = 0, fitS = 0, iters = 0;
+    double repC = 0, readS = 0, refS = 0, fitS = 0, iters = 0, tau = 0;
     for (auto _ : state) {
         magcal::replay::ReplayOptions o;
         o.file = inputFile();
@@ -189,6 +189,7 @@ void BM_ReplayOnly_OneThread_Nlls(benchmark::State& state) {
         for (const auto& set : r->sets) {
             if (set.fit) {
                 iters += set.fit->iterations;
+                tau += set.sigmaInflation * set.sigmaInflation;
             }
         }
     }
@@ -199,6 +200,8 @@ void BM_ReplayOnly_OneThread_Nlls(benchmark::State& state) {
     state.counters["reference_s"] = refS / it;
     state.counters["fit_s"] = fitS / it;
     state.counters["nlls_iterations"] = iters / it;
+    // autocorrelation time of the training residuals (the lags the replay sums)
+    state.counters["nlls_tau"] = tau / it;
 }
 BENCHMARK(BM_ReplayOnly_OneThread_Nlls)->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
 

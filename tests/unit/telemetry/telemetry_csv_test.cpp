@@ -3,11 +3,14 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <sstream>
+#include <vector>
 
 namespace {
 
@@ -327,6 +330,54 @@ TEST(TelemetryCsv, CarriesUnknownColumnsAndCrlf) {
     EXPECT_TRUE(std::isnan(rows[0].hk[0]));
     ASSERT_EQ(rows[0].extra.size(), 1u);
     EXPECT_EQ(rows[0].extra[0], "hello");
+}
+
+// The numeric fast path (from_chars straight from the row) must accept and reject exactly
+// what the general path does: blanks, '+', '\r' inside a row, inf/nan, exponents, a trailing
+// comma, an empty or half-numeric field, a non-finite time.
+TEST(TelemetryCsv, NumericFastPathMatchesTheGeneralParse) {
+    const std::string header = "t_unix_s,eci_x_m,eci_y_m,eci_z_m,mag_x,mag_y,mag_z\n";
+    struct Case {
+        std::string row;
+        bool ok;
+        std::array<double, 7> v;  // t, pos, mag (nT)
+        std::string error;
+    };
+    const double inf = std::numeric_limits<double>::infinity();
+    const std::vector<Case> cases{
+        {"100,1,2,3,4,5,6", true, {100, 1, 2, 3, 4, 5, 6}, ""},
+        {" 100, 1 ,+2,3\t,4 , 5,6 ", true, {100, 1, 2, 3, 4, 5, 6}, ""},
+        {"1e2,-1.5e6,2.25,0,7E1,-0,6", true, {100, -1.5e6, 2.25, 0, 70, 0, 6}, ""},
+        {"100,inf,2,3,4,5,6", true, {100, inf, 2, 3, 4, 5, 6}, ""},
+        {"100,1\r,2,3,4,5,6", true, {100, 1, 2, 3, 4, 5, 6}, ""},
+        {"100,1,2,3,4,5,6,", false, {}, "8 fields"},
+        {"100,1,2,3,4,5x,6", false, {}, "bad mag_y '5x'"},
+        {"100,1,,3,4,5,6", false, {}, "bad eci_y_m ''"},
+        {"inf,1,2,3,4,5,6", false, {}, "bad t_unix_s 'inf'"},
+        {"100,1,2,3,4,5,6 7", false, {}, "bad mag_z '6 7'"},
+        {"100,1,2,3,4,5", false, {}, "6 fields"},
+    };
+    for (const Case& c : cases) {
+        SCOPED_TRACE(c.row);
+        ReaderOptions o;
+        o.strict = true;
+        auto r = CsvReader::fromString(header + c.row + "\n", o, "t.csv");
+        ASSERT_TRUE(r) << r.error().message;
+        Sample s;
+        auto got = r->next(s);
+        if (!c.ok) {
+            ASSERT_FALSE(got.has_value());
+            EXPECT_NE(got.error().message.find(c.error), std::string::npos) << got.error().message;
+            continue;
+        }
+        ASSERT_TRUE(got.has_value()) << got.error().message;
+        ASSERT_TRUE(*got);
+        const std::array<double, 7> v{s.t_unix_s,  s.pos[0],    s.pos[1],   s.pos[2],
+                                      s.mag_nT[0], s.mag_nT[1], s.mag_nT[2]};
+        for (std::size_t k = 0; k < 7; ++k) {
+            EXPECT_EQ(v[k], c.v[k]) << "column " << k;
+        }
+    }
 }
 
 }  // namespace
