@@ -756,7 +756,11 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     res.hkValues.reserve(guessRows * nHk);
     std::vector<double>
         lat;  // sign of the geodetic latitude per row (the orbit split): z_itrs or lat
-    lat.reserve(guessRows);
+    // Only the orbit split reads it: other splits keep no per-row latitude (8 MB per 1M rows).
+    const bool keepLat = split->kind == SplitSpec::Kind::ORBIT;
+    if (keepLat) {
+        lat.reserve(guessRows);
+    }
     adviseHugePages(lat);
     std::vector<std::size_t> acceptedRow;
     acceptedRow.reserve(guessRows);
@@ -805,7 +809,9 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                     continue;
                 }
                 itrs = *x;
-                lat[first + k] = itrs.z();
+                if (keepLat) {
+                    lat[first + k] = itrs.z();
+                }
             } else {
                 auto g = ft.toGeodetic(frame, row.t_unix_s, p);
                 if (!g) {
@@ -813,7 +819,9 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                     continue;
                 }
                 point = *g;
-                lat[first + k] = g->lat_deg;
+                if (keepLat) {
+                    lat[first + k] = g->lat_deg;
+                }
             }
             double year = 0.0;
             if (!years.at(row.t_unix_s, year)) {
@@ -883,7 +891,9 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                 res.hkValues.push_back(v);
             }
         }
-        lat.resize(res.data.size());  // filled by the reference of the block
+        if (keepLat) {
+            lat.resize(res.data.size());  // filled by the reference of the block
+        }
         auto tr = Clock::now();
         readS += std::chrono::duration<double>(tr - tb).count();
         if (k == 0) {
@@ -974,9 +984,8 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     // ---- split: 0 train, 1 val, 2 test
     const std::size_t n = acceptedRow.size();
     std::vector<std::uint8_t> part(n, 0);
-    auto randomAssign = [&](const std::vector<std::size_t>& members, double fa, double fb,
+    auto randomAssign = [&](std::vector<std::size_t> order, double fa, double fb,
                             std::uint64_t seed, bool withTest) {
-        std::vector<std::size_t> order = members;
         std::mt19937_64 rng(seed);
         std::shuffle(order.begin(), order.end(), rng);
         const double tot = withTest ? 1.0 : fa + fb;
@@ -993,7 +1002,7 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             res.splitKind = "random";
             std::vector<std::size_t> all(n);
             std::iota(all.begin(), all.end(), std::size_t{0});
-            randomAssign(all, split->a, split->b, split->seed, true);
+            randomAssign(std::move(all), split->a, split->b, split->seed, true);
             break;
         }
         case SplitSpec::Kind::DATE: {
@@ -1006,7 +1015,7 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                     part[k] = 2;
                 }
             }
-            randomAssign(before, 1.0 - split->b, split->b, split->seed, false);
+            randomAssign(std::move(before), 1.0 - split->b, split->b, split->seed, false);
             break;
         }
         case SplitSpec::Kind::ORBIT: {
