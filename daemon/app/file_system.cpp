@@ -111,6 +111,10 @@ Result<void> PosixFileSystem::makeDirs(const std::string& dir) {
     if (dir.empty()) {
         return fail(ErrorCode::INVALID_ARGUMENT, "empty state directory path");
     }
+    struct stat existing {};
+    if (::stat(dir.c_str(), &existing) == 0 && S_ISDIR(existing.st_mode)) {
+        return {};  // the usual case (every state write): no allocation, one syscall
+    }
     std::size_t pos = 0;
     while (pos != std::string::npos) {
         pos = dir.find('/', pos + 1);

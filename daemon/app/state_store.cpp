@@ -11,8 +11,14 @@ namespace magcal::daemon {
 namespace {
 
 constexpr std::uint8_t MAGIC[8] = {'M', 'A', 'G', 'C', 'A', 'L', 'S', 'T'};
-constexpr std::size_t HEADER_SIZE = 32;
-constexpr std::size_t TRAILER_SIZE = 4;
+constexpr std::size_t HEADER_SIZE = STATE_FILE_HEADER_SIZE;
+constexpr std::size_t TRAILER_SIZE = STATE_FILE_TRAILER_SIZE;
+
+void putLe(std::span<std::uint8_t> out, std::size_t at, std::uint64_t v, int n) noexcept {
+    for (int i = 0; i < n; ++i) {
+        out[at + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
+    }
+}
 
 std::uint16_t kindOf(RecordId id) noexcept {
     return static_cast<std::uint16_t>(id) + 1;
@@ -135,19 +141,29 @@ std::string_view toString(LoadOutcome o) noexcept {
     return "?";
 }
 
+void sealStateFile(std::span<std::uint8_t> file, std::uint16_t formatVersion, std::uint16_t kind,
+                   std::uint64_t generation) noexcept {
+    if (file.size() < HEADER_SIZE + TRAILER_SIZE) {
+        return;  // not a framed buffer (a caller bug); checkStateFile would refuse it
+    }
+    const std::size_t body = file.size() - TRAILER_SIZE;
+    std::copy(std::begin(MAGIC), std::end(MAGIC), file.begin());
+    putLe(file, 8, formatVersion, 2);
+    putLe(file, 10, kind, 2);
+    putLe(file, 12, 0, 4);
+    putLe(file, 16, generation, 8);
+    putLe(file, 24, body - HEADER_SIZE, 8);
+    putLe(file, body, crc32(file.first(body)), 4);
+}
+
 std::vector<std::uint8_t> encodeStateFile(std::uint16_t formatVersion, std::uint16_t kind,
                                           std::uint64_t generation,
                                           std::span<const std::uint8_t> payload) {
-    ByteWriter w;
-    w.raw(MAGIC);
-    w.u16(formatVersion);
-    w.u16(kind);
-    w.u32(0);
-    w.u64(generation);
-    w.u64(payload.size());
-    w.raw(payload);
-    w.u32(crc32(w.data()));
-    return w.take();
+    std::vector<std::uint8_t> file(HEADER_SIZE + payload.size() + TRAILER_SIZE);
+    std::copy(payload.begin(), payload.end(),
+              file.begin() + static_cast<std::ptrdiff_t>(HEADER_SIZE));
+    sealStateFile(file, formatVersion, kind, generation);
+    return file;
 }
 
 FileFault checkStateFile(std::span<const std::uint8_t> file, std::uint16_t expectedKind,
@@ -315,7 +331,9 @@ void StateStore::clear(RecordId id) {
 }
 
 void StateStore::encode(RecordId id, std::vector<std::uint8_t>& out) const {
+    static constexpr std::uint8_t HEADER_ROOM[HEADER_SIZE] = {};
     ByteWriter w(std::move(out));
+    w.raw(HEADER_ROOM);  // framed in place by the I/O thread (sealStateFile), without a copy
     switch (id) {
         case RecordId::PARAMS:
             w.boolean(m_active.has_value());
@@ -357,6 +375,7 @@ void StateStore::encode(RecordId id, std::vector<std::uint8_t>& out) const {
             }
             break;
     }
+    w.u32(0);  // the CRC's room
     out = w.take();
 }
 
@@ -445,7 +464,7 @@ Result<void> StateStore::persist(RecordId id, double now_s, bool ignoreBackoff) 
     encode(id, m_encoded[i]);
     (void)m_writer->submit(i, m_encoded[i], now_s);
     m_unsubmitted[i] = false;
-    absorb(i);
+    absorb(i, !m_options.backgroundWrites);  // inline: the write's result is there already
     if (!m_options.backgroundWrites) {
         if (st.failedWrites > 0) {  // the inline write's own error, as before
             return fail(m_lastErrorCode[i], st.lastError);
@@ -463,10 +482,10 @@ Result<void> StateStore::persist(RecordId id, double now_s, bool ignoreBackoff) 
     return {};
 }
 
-void StateStore::absorb(std::size_t i) const {
+void StateStore::absorb(std::size_t i, bool wait) const {
     auto& st = m_status[i];
     WriteResult r;
-    if (m_writer->poll(i, m_seenSeq[i], r)) {
+    if (m_writer->poll(i, m_seenSeq[i], r, wait)) {
         m_seenSeq[i] = r.seq;
         st.generation = r.generation;
         st.failedWrites = r.consecutiveFailures;
@@ -493,9 +512,9 @@ void StateStore::absorb(std::size_t i) const {
     st.writePending = m_writer->busy(i);
 }
 
-void StateStore::absorbAll() const {
+void StateStore::absorbAll(bool wait) const {
     for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
-        absorb(i);
+        absorb(i, wait);
     }
 }
 
@@ -590,7 +609,7 @@ bool StateStore::flush(double now_s) {
     }
     const bool drained = m_writer->waitIdle(m_options.flushTimeout_s);
     m_flushTimedOut = !drained;
-    absorbAll();
+    absorbAll(true);
     return drained && std::none_of(m_status.begin(), m_status.end(),
                                    [](const RecordStatus& s) { return s.dirty; });
 }
@@ -598,7 +617,7 @@ bool StateStore::flush(double now_s) {
 bool StateStore::waitForWrites(double timeout_s) {
     const bool idle = m_writer->waitIdle(timeout_s);
     m_flushTimedOut = m_flushTimedOut && !idle;
-    absorbAll();
+    absorbAll(true);
     return idle;
 }
 

@@ -243,7 +243,8 @@ public:
     static constexpr std::uint16_t MIN_FORMAT_VERSION = 1;
 
 private:
-    /// Serialise a record's payload into `out` (cleared; its capacity is reused).
+    /// Serialise a record into `out` (cleared; its capacity is reused) as an unsealed state
+    /// file: header room, payload, CRC room (sealStateFile fills them).
     void encode(RecordId id, std::vector<std::uint8_t>& out) const;
     bool decode(RecordId id, std::span<const std::uint8_t> payload, std::uint16_t formatVersion);
     void clear(RecordId id);
@@ -252,8 +253,9 @@ private:
     void load(RecordId id);
     /// Take in the writer's newest result of a record (owner thread; const accessors call it,
     /// hence the mutable status).
-    void absorb(std::size_t i) const;
-    void absorbAll() const;
+    /// `wait`: also when the I/O thread is posting a result right now (flush, tests).
+    void absorb(std::size_t i, bool wait = false) const;
+    void absorbAll(bool wait = false) const;
 
     FileSystem& m_fs;
     StoreOptions m_options;
@@ -275,6 +277,16 @@ private:
     bool m_flushTimedOut{false};     ///< the last flush() ran out of time
     std::unique_ptr<StateWriter> m_writer;  ///< last: destroyed (drained, joined) first
 };
+
+/// Bytes before and after the payload in a state file.
+inline constexpr std::size_t STATE_FILE_HEADER_SIZE = 32;
+inline constexpr std::size_t STATE_FILE_TRAILER_SIZE = 4;
+
+/// Frame a state file in place: `file` is STATE_FILE_HEADER_SIZE bytes of room, the payload and
+/// STATE_FILE_TRAILER_SIZE bytes of room; the header (magic, versions, generation, length) and
+/// the CRC-32 are written into the room. No allocation (the I/O thread's write path).
+void sealStateFile(std::span<std::uint8_t> file, std::uint16_t formatVersion, std::uint16_t kind,
+                   std::uint64_t generation) noexcept;
 
 /// Encode a whole state file (header + payload + CRC). Exposed for tests and tools.
 std::vector<std::uint8_t> encodeStateFile(std::uint16_t formatVersion, std::uint16_t kind,

@@ -5,8 +5,10 @@
 //   Inline:   the former synchronous store (two durable writes: temp, fsync, rename, dir fsync)
 //   Handover: the background store (encode + swap into the I/O thread's slot), with the I/O
 //             thread writing flat out behind it (every hand-over while one is pending coalesces)
-// Each reports the median per call from the benchmark and p99/max per call as counters
-// (steady_clock around each call). Run: build/<dir>/bench/bench_state_store
+//   HandoverNullFs: the hand-over with a file system that does nothing (no I/O behind it)
+//   TailControlEncodeOnly: CPU work of the same duration, no store (what scheduling alone gives)
+// Each reports the median per iteration from the benchmark and p50/p99/max per call as counters
+// (steady_clock around the two calls only). Run: build/<dir>/bench/bench_state_store
 // --benchmark_repetitions=5 --benchmark_report_aggregates_only=true (README "State store").
 #include <benchmark/benchmark.h>
 
@@ -16,6 +18,7 @@
 #include <random>
 #include <vector>
 
+#include "app/bytes.hpp"
 #include "app/state_store.hpp"
 
 namespace {
@@ -49,11 +52,29 @@ std::vector<EstimatorBlob> blobs() {
     return {{"sgd", 2, sgd}, {"rls", 1, rls}};
 }
 
-void checkpointCost(benchmark::State& state, bool background) {
+/// Succeeds at everything and does nothing: the hand-over's cost without any I/O behind it.
+class NullFileSystem final : public FileSystem {
+public:
+    magcal::Result<std::vector<std::uint8_t>> readFile(const std::string& path) override {
+        return magcal::fail(magcal::ErrorCode::NOT_FOUND, path);
+    }
+    magcal::Result<void> writeFileSynced(const std::string&,
+                                         std::span<const std::uint8_t>) override {
+        return {};
+    }
+    magcal::Result<void> rename(const std::string&, const std::string&) override { return {}; }
+    magcal::Result<void> syncDir(const std::string&) override { return {}; }
+    magcal::Result<void> makeDirs(const std::string&) override { return {}; }
+    magcal::Result<void> remove(const std::string&) override { return {}; }
+};
+
+void checkpointCost(benchmark::State& state, bool background, bool nullFs = false) {
     const auto dir = std::filesystem::path(MAGCAL_BINARY_DIR) / "bench-tmp" /
                      (background ? "store-handover" : "store-inline");
     std::filesystem::remove_all(dir);
-    PosixFileSystem fs;
+    PosixFileSystem posix;
+    NullFileSystem null;
+    FileSystem& fs = nullFs ? static_cast<FileSystem&>(null) : posix;
     StateStore store(fs, {.dir = dir.string(), .historyLen = 16, .backgroundWrites = background});
     store.open();
     StateStore::PolicySnapshot snap;  // a full params record: active + 16 history sets
@@ -88,9 +109,18 @@ void checkpointCost(benchmark::State& state, bool background) {
         state.counters["p50_us"] = perCall_us[perCall_us.size() / 2];
         state.counters["p99_us"] = perCall_us[perCall_us.size() * 99 / 100];
         state.counters["max_us"] = perCall_us.back();
+        state.counters["calls_over_1ms"] = static_cast<double>(
+            perCall_us.end() - std::upper_bound(perCall_us.begin(), perCall_us.end(), 1000.0));
+    }
+    if (!nullFs) {
+        state.counters["params_bytes"] =
+            static_cast<double>(std::filesystem::file_size(dir / "params.bin"));
+        state.counters["estimators_bytes"] =
+            static_cast<double>(std::filesystem::file_size(dir / "estimators.bin"));
     }
     const auto& p = store.status(RecordId::PARAMS);
     state.counters["params_written"] = static_cast<double>(p.generation);
+    state.counters["calls"] = static_cast<double>(perCall_us.size());
     state.counters["params_coalesced"] = static_cast<double>(p.coalescedWrites);
     std::filesystem::remove_all(dir);
 }
@@ -104,6 +134,46 @@ void BM_CheckpointHandover(benchmark::State& state) {
     checkpointCost(state, true);
 }
 BENCHMARK(BM_CheckpointHandover)->Unit(benchmark::kMicrosecond);
+
+void BM_CheckpointHandoverNullFs(benchmark::State& state) {
+    checkpointCost(state, true, true);
+}
+BENCHMARK(BM_CheckpointHandoverNullFs)->Unit(benchmark::kMicrosecond);
+
+// Control for the tail: the same loop timing only CPU work (encode ~240 KB, no lock, no store,
+// no I/O thread) that takes about as long as a hand-over, so preemption on the loaded machine
+// lands in its timed window about as often. Its p99/max is what scheduling alone gives.
+void BM_TailControlEncodeOnly(benchmark::State& state) {
+    const std::vector<EstimatorBlob> est = blobs();
+    std::vector<std::uint8_t> buf;
+    std::vector<double> perCall_us;
+    perCall_us.reserve(1 << 20);
+    for (auto _ : state) {
+        std::vector<EstimatorBlob> e = est;
+        const auto t0 = std::chrono::steady_clock::now();
+        ByteWriter w(std::move(buf));
+        for (int k = 0; k < 60; ++k) {
+            for (const auto& b : e) {
+                w.str(b.name);
+                w.bytes(b.data);
+            }
+        }
+        buf = w.take();
+        benchmark::DoNotOptimize(buf.data());
+        const auto t1 = std::chrono::steady_clock::now();
+        if (perCall_us.size() < perCall_us.capacity()) {
+            perCall_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+        }
+    }
+    std::sort(perCall_us.begin(), perCall_us.end());
+    state.counters["p50_us"] = perCall_us[perCall_us.size() / 2];
+    state.counters["p99_us"] = perCall_us[perCall_us.size() * 99 / 100];
+    state.counters["max_us"] = perCall_us.back();
+    state.counters["calls_over_1ms"] = static_cast<double>(
+        perCall_us.end() - std::upper_bound(perCall_us.begin(), perCall_us.end(), 1000.0));
+    state.counters["calls"] = static_cast<double>(perCall_us.size());
+}
+BENCHMARK(BM_TailControlEncodeOnly)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

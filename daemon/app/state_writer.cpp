@@ -2,6 +2,7 @@
 #include "app/state_writer.hpp"
 
 #include <chrono>
+#include <span>
 #include <system_error>
 #include <utility>
 
@@ -14,33 +15,36 @@ namespace magcal::daemon {
 
 StateWriter::StateWriter(FileSystem& fs, std::string dir, std::vector<WriteTarget> targets,
                          bool background)
-    : m_fs(fs), m_dir(std::move(dir)), m_background(background), m_slots(targets.size()) {
-    for (std::size_t i = 0; i < targets.size(); ++i) {
-        m_slots[i].target = std::move(targets[i]);
-        m_slots[i].result.generation = m_slots[i].target.generation;
+    : m_fs(fs), m_dir(std::move(dir)), m_background(background) {
+    for (auto& t : targets) {
+        t.tmpPath = t.path + ".tmp";
+        t.prevPath = t.path + ".prev";
+        auto slot = std::make_unique<Slot>();
+        slot->result.generation = t.generation;
+        slot->target = std::move(t);
+        m_slots.push_back(std::move(slot));
     }
 }
 
 StateWriter::~StateWriter() {
-    {
-        const std::lock_guard lock(m_mutex);
-        m_stop = true;
-    }
-    m_work.notify_all();
     if (m_thread.joinable()) {
+        m_stop = true;
+        wake();
         m_thread.join();  // the thread writes what is pending first
     }
 }
 
 void StateWriter::setTarget(std::size_t slot, WriteTarget target) {
-    std::unique_lock lock(m_mutex);
-    m_idle.wait(lock, [&] { return !m_slots[slot].hasPending && !m_slots[slot].inFlight; });
-    m_slots[slot].target = std::move(target);
-    m_slots[slot].result.generation = m_slots[slot].target.generation;
+    (void)waitIdle(3600.0);  // open() only: nothing is in flight then
+    Slot& s = *m_slots[slot];
+    target.tmpPath = target.path + ".tmp";
+    target.prevPath = target.path + ".prev";
+    s.target = std::move(target);
+    const std::lock_guard lock(s.resultMutex);
+    s.result.generation = s.target.generation;
 }
 
 void StateWriter::start() {
-    const std::lock_guard lock(m_mutex);
     if (!m_background || m_thread.joinable()) {
         return;
     }
@@ -51,49 +55,59 @@ void StateWriter::start() {
     }
 }
 
+void StateWriter::wake() {
+    // At most one post outstanding (the semaphore is binary); the I/O thread clears the flag
+    // before it scans, so a payload published before a skipped post is still seen.
+    if (!m_wakePending.exchange(true)) {
+        m_wake.release();
+    }
+}
+
 bool StateWriter::submit(std::size_t slot, std::vector<std::uint8_t>& payload, double now_s) {
     start();
-    std::unique_lock lock(m_mutex);
-    Slot& s = m_slots[slot];
-    const bool replaced = s.hasPending;
+    Slot& s = *m_slots[slot];
+    Buffer& mine = s.buffers[s.ownerIdx];
+    std::swap(mine.bytes, payload);
+    mine.submitted_s = now_s;
+    // Publish: the owner's buffer becomes the middle one; the old middle becomes the owner's.
+    const std::uint8_t prev = s.middle.exchange(static_cast<std::uint8_t>(s.ownerIdx | NEW));
+    s.ownerIdx = static_cast<std::uint8_t>(prev & 0x3);
+    const bool replaced = (prev & NEW) != 0;
     if (replaced) {
         ++s.coalesced;  // the older payload was never written: only the newest matters
     }
-    std::swap(s.pending, payload);
-    s.hasPending = true;
-    s.pendingSubmitted_s = now_s;
     if (!m_background) {
-        writeOne(slot, lock);
-        return replaced;
+        (void)writeOne(slot);
+    } else {
+        wake();
     }
-    lock.unlock();
-    m_work.notify_one();
     return replaced;
 }
 
-bool StateWriter::poll(std::size_t slot, std::uint64_t seenSeq, WriteResult& out) const {
-    const std::lock_guard lock(m_mutex);
-    const WriteResult& r = m_slots[slot].result;
-    if (r.seq == seenSeq) {
-        return false;
+bool StateWriter::poll(std::size_t slot, std::uint64_t seenSeq, WriteResult& out, bool wait) const {
+    const Slot& s = *m_slots[slot];
+    if (s.resultSeq.load() == seenSeq) {
+        return false;  // the common case: no lock at all
     }
-    out = r;  // copies the error text only when there is one
+    std::unique_lock lock(s.resultMutex, std::defer_lock);
+    if (wait) {
+        lock.lock();
+    } else if (!lock.try_lock()) {
+        return false;  // being posted right now: taken at the next poll
+    }
+    out = s.result;  // copies the error text only when there is one
     return true;
 }
 
-bool StateWriter::busy(std::size_t slot) const {
-    const std::lock_guard lock(m_mutex);
-    return m_slots[slot].hasPending || m_slots[slot].inFlight;
+bool StateWriter::busy(std::size_t slot) const noexcept {
+    const Slot& s = *m_slots[slot];
+    // Order matters: the I/O thread sets inFlight before it takes the middle buffer.
+    return (s.middle.load() & NEW) != 0 || s.inFlight.load();
 }
 
-std::uint64_t StateWriter::coalesced(std::size_t slot) const {
-    const std::lock_guard lock(m_mutex);
-    return m_slots[slot].coalesced;
-}
-
-bool StateWriter::idleLocked() const {
-    for (const Slot& s : m_slots) {
-        if (s.hasPending || s.inFlight) {
+bool StateWriter::idle() const noexcept {
+    for (std::size_t i = 0; i < m_slots.size(); ++i) {
+        if (busy(i)) {
             return false;
         }
     }
@@ -101,9 +115,8 @@ bool StateWriter::idleLocked() const {
 }
 
 bool StateWriter::waitIdle(double timeout_s) {
-    std::unique_lock lock(m_mutex);
-    return m_idle.wait_for(lock, std::chrono::duration<double>(timeout_s),
-                           [&] { return idleLocked(); });
+    std::unique_lock lock(m_idleMutex);
+    return m_idle.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return idle(); });
 }
 
 void StateWriter::run() {
@@ -114,86 +127,79 @@ void StateWriter::run() {
     sp.sched_priority = 0;
     (void)pthread_setschedparam(pthread_self(), SCHED_OTHER, &sp);
     (void)pthread_setname_np(pthread_self(), "magcald-state");
-
-    std::unique_lock lock(m_mutex);
     for (;;) {
-        m_work.wait(lock, [&] {
-            if (m_stop) {
-                return true;
-            }
-            for (const Slot& s : m_slots) {
-                if (s.hasPending) {
-                    return true;
-                }
-            }
-            return false;
-        });
-        // Round robin, so a record written very often cannot starve the others.
-        bool wrote = false;
-        for (std::size_t k = 0; k < m_slots.size(); ++k) {
-            const std::size_t i = (m_next + k) % m_slots.size();
-            if (m_slots[i].hasPending) {
-                m_next = i + 1;
-                writeOne(i, lock);
-                wrote = true;
-                break;
+        m_wake.acquire();
+        m_wakePending = false;
+        // Every slot with a new payload, repeatedly, so a record written very often cannot
+        // starve the others and payloads that arrive meanwhile are taken too.
+        bool wrote = true;
+        while (wrote) {
+            wrote = false;
+            for (std::size_t i = 0; i < m_slots.size(); ++i) {
+                wrote = writeOne(i) || wrote;
             }
         }
-        if (!wrote && m_stop) {
+        if (m_stop) {
             return;  // nothing pending any more: everything handed over has been written
         }
     }
 }
 
-void StateWriter::writeOne(std::size_t i, std::unique_lock<std::mutex>& lock) {
-    Slot& s = m_slots[i];
-    std::swap(s.pending, m_workPayload);  // s.pending keeps the old buffer as the next spare
-    s.hasPending = false;
-    s.inFlight = true;
-    const double submitted_s = s.pendingSubmitted_s;
-    lock.unlock();
-    // Only this thread touches s.target while inFlight (setTarget waits for idle).
-    const Result<void> r = atomicWrite(s.target, m_workPayload);
-    lock.lock();
-    WriteResult& out = s.result;
-    ++out.seq;
-    out.submitted_s = submitted_s;
-    out.generation = s.target.generation;
-    if (r) {
-        out.ok = true;
-        out.error = Error{};
-        out.consecutiveFailures = 0;
-    } else {
-        out.ok = false;
-        out.error = r.error();
-        ++out.consecutiveFailures;
+bool StateWriter::writeOne(std::size_t i) {
+    Slot& s = *m_slots[i];
+    if ((s.middle.load() & NEW) == 0) {
+        return false;
     }
-    s.inFlight = false;
+    s.inFlight = true;  // before the exchange: busy() never sees neither (seq_cst)
+    const std::uint8_t prev = s.middle.exchange(s.workerIdx);
+    s.workerIdx = static_cast<std::uint8_t>(prev & 0x3);
+    Buffer& b = s.buffers[s.workerIdx];
+    const Result<void> r = atomicWrite(s.target, b.bytes);
+    {
+        const std::lock_guard lock(s.resultMutex);
+        WriteResult& out = s.result;
+        out.submitted_s = b.submitted_s;
+        out.generation = s.target.generation;
+        if (r) {
+            out.ok = true;
+            out.error = Error{};
+            out.consecutiveFailures = 0;
+        } else {
+            out.ok = false;
+            out.error = r.error();
+            ++out.consecutiveFailures;
+        }
+        ++out.seq;
+        s.resultSeq.store(out.seq);
+    }
+    {
+        // Under the idle mutex, so a waitIdle() between its check and its wait is woken.
+        const std::lock_guard lock(m_idleMutex);
+        s.inFlight = false;
+    }
     m_idle.notify_all();
+    return true;
 }
 
-Result<void> StateWriter::atomicWrite(WriteTarget& target, std::span<const std::uint8_t> payload) {
+Result<void> StateWriter::atomicWrite(WriteTarget& target, std::span<std::uint8_t> file) {
     // Exactly the synchronous store's sequence (format, CRC, .prev rotation, fsync discipline).
     if (auto r = m_fs.makeDirs(m_dir); !r) {
         return r;
     }
-    m_file =
-        encodeStateFile(StateStore::FORMAT_VERSION, target.kind, target.generation + 1, payload);
-    const std::string& cur = target.path;
-    const std::string tmp = cur + ".tmp";
-    if (auto r = m_fs.writeFileSynced(tmp, m_file); !r) {
-        (void)m_fs.remove(tmp);
+    sealStateFile(file, StateStore::FORMAT_VERSION, target.kind, target.generation + 1);
+    if (auto r = m_fs.writeFileSynced(target.tmpPath, file); !r) {
+        (void)m_fs.remove(target.tmpPath);
         return r;
     }
     if (target.primaryGood) {
         // Keep the last good generation; a known-bad primary is simply overwritten so that it
         // never replaces a good .prev.
-        if (auto r = m_fs.rename(cur, cur + ".prev");
+        if (auto r = m_fs.rename(target.path, target.prevPath);
             !r && r.error().code != ErrorCode::NOT_FOUND) {
             return r;
         }
     }
-    if (auto r = m_fs.rename(tmp, cur); !r) {
+    if (auto r = m_fs.rename(target.tmpPath, target.path); !r) {
         target.primaryGood = false;
         return r;
     }

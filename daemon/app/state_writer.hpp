@@ -5,20 +5,27 @@
 /// encoded record payloads and does the atomic, durable write of each (temp file, fsync, `.prev`
 /// rotation, rename, directory fsync) through the `FileSystem` seam.
 ///
-/// Why: a durable write costs milliseconds (fsyncs; ~6 ms per record on this machine) and
-/// magcald's control work runs on its one sample thread, so an inline write stalls sampling.
-/// Here the caller only hands a payload over: a swap of byte vectors under a mutex that the I/O
-/// thread never holds across I/O. Per record there is one pending slot; a newer hand-over
-/// replaces a pending one that was not taken yet (coalesced, counted): only the newest content
-/// of a file matters. Results (ok or the error, the generation on disk, consecutive failures)
-/// come back as values the owner polls; the retry policy stays with the owner (StateStore).
+/// Why: a durable write costs milliseconds (fsyncs) and magcald's control work runs on its one
+/// sample thread, so an inline write stalls sampling. Here the caller only hands a payload over,
+/// without a lock: per record a triple buffer (the caller's, the I/O thread's and a middle one
+/// exchanged atomically, with a "new" bit), then a semaphore post to wake the thread. A lock the
+/// caller had to take could be held by the lower-priority I/O thread when it is preempted (a
+/// priority inversion of milliseconds measured with a mutex and a SCHED_FIFO caller). A newer
+/// hand-over replaces a pending one that was not taken yet (coalesced, counted): only the newest
+/// content of a file matters. Results (ok or the error, the generation on disk, consecutive
+/// failures) come back as values the owner polls (a try-lock: a busy result is taken next time);
+/// the retry policy stays with the owner (StateStore).
 ///
 /// With `background == false` the same write runs inline in `submit()` (the synchronous store:
 /// the benchmark baseline and the byte-identity test).
 
+#include <array>
+#include <atomic>
 #include <condition_variable>
 #include <cstdint>
+#include <memory>
 #include <mutex>
+#include <semaphore>
 #include <string>
 #include <thread>
 #include <vector>
@@ -34,6 +41,8 @@ struct WriteTarget {
     std::uint16_t kind{0};        ///< record kind in the header
     std::uint64_t generation{0};  ///< of the last good copy on disk (the next write is +1)
     bool primaryGood{false};      ///< the current file is a good copy (rotate it to .prev)
+    std::string tmpPath{};        ///< path + ".tmp" (set by the writer: no allocation per write)
+    std::string prevPath{};       ///< path + ".prev"
 };
 
 /// The outcome of the newest completed write of one record.
@@ -68,51 +77,63 @@ public:
     /// lowers itself to SCHED_OTHER, in case).
     void start();
 
-    /// Hand `payload` over for `slot` (swapped: on return `payload` holds a spare buffer to
-    /// encode the next one into; no allocation once the buffers have grown). Never waits for
-    /// I/O. Returns true when it replaced a pending payload that was not written (coalesced).
+    /// Hand `payload` over for `slot`: an unsealed state file (header room, payload, CRC room;
+    /// StateStore::encode), sealed in place by the I/O thread. Swapped: on return `payload`
+    /// holds a spare buffer to encode the next one into (no allocation once the buffers have
+    /// grown). Takes no lock and
+    /// never waits for I/O. Returns true when it replaced a pending payload that was not taken
+    /// (coalesced). Owner thread only.
     /// @param[in] now_s [s] monotonic time, returned in the result (the retry schedule's origin)
     bool submit(std::size_t slot, std::vector<std::uint8_t>& payload, double now_s);
 
-    /// The newest result of `slot` when its seq differs from `seenSeq`; false if nothing new.
-    bool poll(std::size_t slot, std::uint64_t seenSeq, WriteResult& out) const;
+    /// The newest result of `slot` when its seq differs from `seenSeq`; false if nothing new or
+    /// (unless `wait`) the I/O thread is posting one right now.
+    bool poll(std::size_t slot, std::uint64_t seenSeq, WriteResult& out, bool wait = false) const;
     /// A hand-over of `slot` is pending or being written.
-    bool busy(std::size_t slot) const;
-    /// Payloads of `slot` replaced before they were written.
-    std::uint64_t coalesced(std::size_t slot) const;
+    bool busy(std::size_t slot) const noexcept;
+    /// Payloads of `slot` replaced before they were taken (owner thread).
+    std::uint64_t coalesced(std::size_t slot) const noexcept { return m_slots[slot]->coalesced; }
     /// Wait until nothing is pending or in flight, at most `timeout_s`. True when idle.
     bool waitIdle(double timeout_s);
 
 private:
+    static constexpr std::uint8_t NEW = 0x4;  ///< in `middle`: holds a payload not yet taken
+    struct Buffer {
+        std::vector<std::uint8_t> bytes;
+        double submitted_s{0.0};
+    };
     struct Slot {
-        WriteTarget target;
-        std::vector<std::uint8_t> pending;  ///< the newest handed-over payload (hasPending)
-        bool hasPending{false};
-        bool inFlight{false};
-        double pendingSubmitted_s{0.0};
-        std::uint64_t coalesced{0};
+        std::array<Buffer, 3> buffers;
+        std::uint8_t ownerIdx{0};             ///< the owner's buffer (owner thread only)
+        std::uint8_t workerIdx{1};            ///< the I/O thread's buffer (I/O thread only)
+        std::atomic<std::uint8_t> middle{2};  ///< index | NEW
+        std::atomic<bool> inFlight{false};    ///< taken, write not finished
+        std::uint64_t coalesced{0};           ///< owner thread only
+        WriteTarget target;                   ///< I/O thread while busy, else owner (setTarget)
+        std::atomic<std::uint64_t> resultSeq{0};
+        mutable std::mutex resultMutex;  ///< guards result (never held across I/O)
         WriteResult result;
     };
     void run();
-    /// Take slot `i`'s pending payload and write it (I/O without the lock). Lock held on entry
-    /// and on return.
-    void writeOne(std::size_t i, std::unique_lock<std::mutex>& lock);
-    /// The atomic write itself; updates `target` (generation, primaryGood) like the old inline
-    /// StateStore::persist did.
-    Result<void> atomicWrite(WriteTarget& target, std::span<const std::uint8_t> payload);
-    bool idleLocked() const;
+    /// Wake the I/O thread (a post only when no wake-up is outstanding).
+    void wake();
+    /// Take slot `i`'s newest payload if there is one and write it; true if it wrote.
+    bool writeOne(std::size_t i);
+    /// The atomic write itself (seals `file` first); updates `target` (generation, primaryGood)
+    /// like the old inline StateStore::persist did. No allocation when it succeeds (the no-alloc
+    /// tests of the sample path count every thread's allocations).
+    Result<void> atomicWrite(WriteTarget& target, std::span<std::uint8_t> file);
+    bool idle() const noexcept;
 
     FileSystem& m_fs;
     const std::string m_dir;
     bool m_background;  ///< false also when the thread could not be created (inline then)
-    mutable std::mutex m_mutex;
-    std::condition_variable m_work;  ///< to the I/O thread: a payload is pending, or stop
-    std::condition_variable m_idle;  ///< from the I/O thread: a write completed
-    std::vector<Slot> m_slots;
-    bool m_stop{false};
-    std::size_t m_next{0};                    ///< round-robin start of the slot scan
-    std::vector<std::uint8_t> m_workPayload;  ///< the I/O thread's payload (swapped in)
-    std::vector<std::uint8_t> m_file;         ///< the I/O thread's framed file (header + CRC)
+    std::vector<std::unique_ptr<Slot>> m_slots;
+    std::binary_semaphore m_wake{0};
+    std::atomic<bool> m_wakePending{false};
+    std::atomic<bool> m_stop{false};
+    std::mutex m_idleMutex;  ///< only for waitIdle's condition variable (the I/O thread's side)
+    std::condition_variable m_idle;
     std::thread m_thread;
 };
 
