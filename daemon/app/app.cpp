@@ -270,6 +270,15 @@ int runMagcald(const RunOptions& opt) {
             }
             store.reset();
         });
+    // Shutdown: the state store's I/O thread drains (bounded by StoreOptions::flushTimeout_s,
+    // logged if exceeded) before STOPPING=1; the tear-down's flush() then has nothing left.
+    const auto saveStateThenStopping = [&] {
+        const bool saved = !store || store->flush(monotonic_s());
+        if (!saved) {
+            log.error("state not saved at exit: " + store->summary());
+        }
+        (void)notifier.stopping(saved ? "stopping: state saved" : "stopping: state not saved");
+    };
     lifecycle.add(
         "field",
         [&]() -> Result<void> {
@@ -757,7 +766,7 @@ int runMagcald(const RunOptions& opt) {
             printRejects();
             std::fflush(stdout);
         }
-        (void)notifier.stopping("stopping: saving state");
+        saveStateThenStopping();
         lifecycle.stop();
         log.info("magcald stopped");
         return exitCode;
@@ -964,7 +973,7 @@ int runMagcald(const RunOptions& opt) {
         std::printf("truth:   %s\n", calib::formatSet(truthSet).c_str());
         std::fflush(stdout);
     }
-    (void)notifier.stopping("stopping: saving state");
+    saveStateThenStopping();
     lifecycle.stop();
     log.info("magcald stopped");
     return exitCode;
