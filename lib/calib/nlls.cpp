@@ -76,8 +76,8 @@ struct FixedSums {
 
 /// The per-sample work of `accumulate` for models without housekeeping terms, with the
 /// Jacobian and the normal matrix in fixed-size storage (P = 3, 6, 9): the same arithmetic as
-/// `linearise` (fisher.cpp) and Eigen's rank update, in the same order (tested against the
-/// generic path), without the dynamic-size vector of up to 33 entries per sample. REPORT also
+/// `linearise` (fisher.cpp) and the same rank-one terms as Eigen's rank update (tested against
+/// the generic path), without the dynamic-size vector of up to 33 entries per sample. REPORT also
 /// sums what finishReport needs (χ² = Σ r²/σ², Σ|B_ref| and residualStats' sums), in
 /// fisher.cpp's expressions.
 template <int P, ModelKind KIND, bool REPORT>
@@ -86,6 +86,9 @@ void addBlockFixed(std::span<const Observation> data, const CalibrationParams& p
     Eigen::Matrix<double, P, P>& a = acc.a;
     Eigen::Matrix<double, P, 1>& g = acc.g;
     Eigen::Matrix<double, P, 1> jac;
+    constexpr int CHUNK = 32;
+    Eigen::Matrix<double, P, CHUNK> jb, fb;  // J and alpha J of the pending samples
+    int nb = 0;
     double cost = acc.cost;
     const Eigen::Matrix3d& m = params.matrix;
     const double trMtM = m.squaredNorm();
@@ -148,16 +151,22 @@ void addBlockFixed(std::span<const Observation> data, const CalibrationParams& p
             cost += 0.5 * e * e;
         }
         if (wantNormal) {
-            // Eigen's selfadjoint rankUpdate(v, alpha), lower part: col i += (alpha v_i) v.
+            // The rank-one terms (alpha J)(J)ᵀ, alpha = w/σ², are summed CHUNK samples at a
+            // time as one small matrix product (vectorised) instead of 45 scalar
+            // read-modify-writes of A per sample; each term is the same product, only the
+            // grouping of the sum differs (rounding, tests/unit/replay/nlls_fast_path_test.cpp).
             const double alpha = w / var;
-            for (int c = 0; c < P; ++c) {
-                const double f = alpha * jac(c);
-                for (int rr = c; rr < P; ++rr) {
-                    a(rr, c) += f * jac(rr);
-                }
+            jb.col(nb) = jac;
+            fb.col(nb) = alpha * jac;
+            if (++nb == CHUNK) {
+                a.noalias() += fb * jb.transpose();
+                nb = 0;
             }
             g += jac * (w * r / var);
         }
+    }
+    if (nb > 0) {
+        a.noalias() += fb.leftCols(nb) * jb.leftCols(nb).transpose();
     }
     acc.cost = cost;
 }

@@ -116,7 +116,11 @@ void expectSameReport(const FitReport& a, const FitReport& b) {
     for (Eigen::Index i = 0; i < a.values.size(); ++i) {
         EXPECT_NEAR(a.values(i), b.values(i), 1e-12 * std::max(1.0, std::abs(b.values(i))))
             << a.names[static_cast<std::size_t>(i)];
-        EXPECT_NEAR(a.sigma(i), b.sigma(i), 1e-9 * b.sigma(i));
+        // The span version's covariance comes from finishReport's generic Fisher matrix, the
+        // source version's from the fixed-size one (the same terms, summed in another
+        // grouping); inverting a sym model's Fisher matrix (condition ~1e8 in these units)
+        // turns that last-bit difference into ~1e-8 relative.
+        EXPECT_NEAR(a.sigma(i), b.sigma(i), 1e-6 * b.sigma(i));
     }
     EXPECT_NEAR(a.residualVariance, b.residualVariance, 1e-12 * b.residualVariance);
     for (const auto& [x, y] :
