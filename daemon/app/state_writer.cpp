@@ -9,7 +9,7 @@
 #include <pthread.h>
 #include <sched.h>
 
-#include "app/state_store.hpp"  // encodeStateFile, StateStore::FORMAT_VERSION
+#include "app/state_store.hpp"  // sealStateFile, StateStore::FORMAT_VERSION
 
 namespace magcal::daemon {
 

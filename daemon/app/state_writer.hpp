@@ -9,8 +9,9 @@
 /// sample thread, so an inline write stalls sampling. Here the caller only hands a payload over,
 /// without a lock: per record a triple buffer (the caller's, the I/O thread's and a middle one
 /// exchanged atomically, with a "new" bit), then a semaphore post to wake the thread. A lock the
-/// caller had to take could be held by the lower-priority I/O thread when it is preempted (a
-/// priority inversion of milliseconds measured with a mutex and a SCHED_FIFO caller). A newer
+/// caller had to take could be held by the lower-priority I/O thread while it is preempted (a
+/// priority inversion for a SCHED_FIFO caller); without one that cannot happen, by construction
+/// (the measured tails of the mutex version and this one were alike, daemon/app/README.md). A newer
 /// hand-over replaces a pending one that was not taken yet (coalesced, counted): only the newest
 /// content of a file matters. Results (ok or the error, the generation on disk, consecutive
 /// failures) come back as values the owner polls (a try-lock: a busy result is taken next time);
