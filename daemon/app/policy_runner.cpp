@@ -7,6 +7,8 @@
 #include <cstring>
 #include <limits>
 
+#include <Eigen/Eigenvalues>
+
 #include "calib/params.hpp"
 #include "policy/store_mapping.hpp"
 #include "sim/environment.hpp"
@@ -420,6 +422,17 @@ PolicyRunner::Step PolicyRunner::onSample(const SampleInput& in, SampleOutput& o
         (void)m_rls.update(pin.obs);
         m_sumRef_nT += pin.obs.refMagnitude_nT;
         ++m_nRef;
+        const int k = std::min<int>(pin.obs.hkCount, static_cast<int>(m_opt.hkChannels.size()));
+        if (k > 0) {  // Welford, fixed 4×4: no allocation
+            Eigen::Vector4d h = Eigen::Vector4d::Zero();
+            for (int i = 0; i < std::min(k, 4); ++i) {
+                h(i) = pin.obs.hk[static_cast<std::size_t>(i)];
+            }
+            ++m_hkN;
+            const Eigen::Vector4d d = h - m_hkMean;
+            m_hkMean += d / static_cast<double>(m_hkN);
+            m_hkScatter += d * (h - m_hkMean).transpose();
+        }
     }
     if (std::isfinite(in.t_unix_s)) {
         m_lastT = std::max(m_lastT, in.t_unix_s);
@@ -519,6 +532,9 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
                 m_sumRef_nT = 0.0;
                 m_nRef = 0;
                 m_nRefAtObs = 0;
+                m_hkN = 0;
+                m_hkMean.setZero();
+                m_hkScatter.setZero();
                 m_obs = {};
                 m_policy.setLearnedObservability(m_obs);
                 if (sinks.resetEstimators) {
@@ -608,6 +624,35 @@ calib::Observability gateObservability(const calib::Observability& o, double max
     return g;
 }
 
+void addWeakHkTerms(std::size_t channels, std::uint64_t n, const Eigen::Vector4d& mean,
+                    const Eigen::Matrix4d& scatter, std::vector<std::string>& weakParameters) {
+    const auto c = static_cast<Eigen::Index>(std::min<std::size_t>(channels, 4));
+    if (c == 0 || n < 2) {
+        return;
+    }
+    const Eigen::MatrixXd cov = scatter.topLeftCorner(c, c) / static_cast<double>(n);
+    // Pseudo-inverse through the eigen-decomposition: a singular covariance (a constant or two
+    // proportional channels) gives an infinite (Cov⁻¹)_kk, i.e. no unexplained variation.
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(cov);
+    const double lmax = std::max(es.eigenvalues().maxCoeff(), 0.0);
+    for (Eigen::Index k = 0; k < c; ++k) {
+        const double meanSquare = mean(k) * mean(k) + cov(k, k);
+        if (!(meanSquare > 0.0)) {
+            continue;  // always zero: no effect, not weak
+        }
+        double inv = 0.0;  // (Cov⁻¹)_kk
+        for (Eigen::Index j = 0; j < c; ++j) {
+            const double l = es.eigenvalues()(j);
+            const double v = es.eigenvectors()(k, j);
+            inv += l > 1e-12 * lmax && l > 0.0 ? v * v / l : (v * v > 1e-24 ? 1e300 : 0.0);
+        }
+        const double unexplained = inv > 0.0 ? 1.0 / inv : 0.0;
+        if (unexplained < 1e-3 * meanSquare) {
+            weakParameters.push_back("c" + std::to_string(k));
+        }
+    }
+}
+
 void PolicyRunner::statusTick() {
     // Throttled by trained samples, not by wall time: in an accelerated simulation a 1 Hz status
     // tick would be several orbits apart. A few hundred µs per report (9×9 eigen-decomposition).
@@ -615,9 +660,11 @@ void PolicyRunner::statusTick() {
         return;
     }
     m_nRefAtObs = m_nRef;
-    const calib::Observability o =
+    calib::Observability o =
         gateObservability(m_rls.observabilityNow(m_sumRef_nT / static_cast<double>(m_nRef)),
                           m_opt.policy.maxConditionNumber, WEAK_SIGMA_NT);
+    addWeakHkTerms(std::min<std::size_t>(m_opt.hkChannels.size(), 4), m_hkN, m_hkMean, m_hkScatter,
+                   o.weakParameters);
     m_obs = policy::summarise(o);
     m_policy.setLearnedObservability(m_obs);
     if (m_obs.weakCount > 0 && !m_weakLogged) {

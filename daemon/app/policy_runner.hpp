@@ -14,6 +14,7 @@
 #include <functional>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "app/config.hpp"
 #include "app/log.hpp"
@@ -194,6 +195,20 @@ private:
     std::uint64_t m_droppedLogged{0};
     bool m_weakLogged{false};
     bool m_hkStale{false};  ///< the latest sample's housekeeping was not fresh (+hk)
+    /// +hk: running mean and centred scatter of the trained samples' regressors (Welford), for
+    /// the hk terms' part of the observability gate (the RLS above has no hk terms).
+    std::uint64_t m_hkN{0};
+    Eigen::Vector4d m_hkMean{Eigen::Vector4d::Zero()};
+    Eigen::Matrix4d m_hkScatter{Eigen::Matrix4d::Zero()};
 };
+
+/// The hk terms of a +hk model that the trained samples cannot determine, appended to
+/// `weakParameters` as "c<k>": a channel that was not always zero whose variation not explained
+/// by the other channels and a constant (the offset), 1/(Cov⁻¹)_kk, is below 1e-3 of its mean
+/// square — lib/calib's weak rule (eigenvalue below λ_max/1e3) for a regressor. An always-zero
+/// channel is not weak: its coefficient has no effect and SGD leaves it at its start value.
+/// @param[in] mean, scatter Welford mean and centred scatter Σ(h−h̄)(h−h̄)ᵀ of n samples
+void addWeakHkTerms(std::size_t channels, std::uint64_t n, const Eigen::Vector4d& mean,
+                    const Eigen::Matrix4d& scatter, std::vector<std::string>& weakParameters);
 
 }  // namespace magcal::daemon

@@ -648,6 +648,50 @@ TEST(HkRegressors, PolicyRunnerCalibratesWithTheHkTermsAndFlagsStaleHousekeeping
     EXPECT_FALSE(st.flags & magcal_STATUS_HK_STALE) << "fresh again";
 }
 
+/// Welford mean and centred scatter of the first `c` regressors of `obs` (as PolicyRunner).
+void hkMoments(const std::vector<calib::Observation>& obs, int c, std::uint64_t& n,
+               Eigen::Vector4d& mean, Eigen::Matrix4d& scatter) {
+    n = 0;
+    mean.setZero();
+    scatter.setZero();
+    for (const auto& o : obs) {
+        Eigen::Vector4d h = Eigen::Vector4d::Zero();
+        for (int i = 0; i < c; ++i) {
+            h(i) = o.hk[static_cast<std::size_t>(i)];
+        }
+        ++n;
+        const Eigen::Vector4d d = h - mean;
+        mean += d / static_cast<double>(n);
+        scatter += d * (h - mean).transpose();
+    }
+}
+
+TEST(HkRegressors, ObservabilityGateFlagsHkTermsTheSamplesCannotDetermine) {
+    // payload-heavy: payload current, array current and temperature all vary, and not in
+    // proportion: every term is determined.
+    const FullRun& all = withAllHk();
+    std::uint64_t n = 0;
+    Eigen::Vector4d mean;
+    Eigen::Matrix4d scatter;
+    hkMoments(all.learnedAll, 3, n, mean, scatter);
+    std::vector<std::string> weak;
+    addWeakHkTerms(3, n, mean, scatter, weak);
+    EXPECT_TRUE(weak.empty()) << weak.front();
+    // A constant temperature is the offset again; a channel proportional to another one cannot
+    // be told from it; an always-zero channel has no effect (not weak).
+    std::vector<calib::Observation> synth(all.learnedAll.begin(), all.learnedAll.begin() + 5000);
+    for (auto& o : synth) {
+        o.hk = {o.hk[0], 21.0, 2.5 * o.hk[0], 0.0};
+    }
+    hkMoments(synth, 4, n, mean, scatter);
+    weak.clear();
+    addWeakHkTerms(4, n, mean, scatter, weak);
+    ASSERT_EQ(weak.size(), 3U);
+    EXPECT_EQ(weak[0], "c0");
+    EXPECT_EQ(weak[1], "c1");
+    EXPECT_EQ(weak[2], "c2");
+}
+
 TEST(HkRegressors, PersistedSetsMapTheirHkTermsOntoTheConfiguredChannels) {
     StoredParameterSet s;
     s.version = 7;
