@@ -646,6 +646,20 @@ TEST(HkRegressors, PolicyRunnerCalibratesWithTheHkTermsAndFlagsStaleHousekeeping
     st = magcal_Status{};
     runner.fillStatus(st);
     EXPECT_FALSE(st.flags & magcal_STATUS_HK_STALE) << "fresh again";
+
+    // The per-sample part with hk terms (regressor moments for the gate) allocates nothing.
+    std::size_t allocations = 0;
+    {
+        magcal::test::AllocationScope scope;
+        for (int i = 0; i < 500; ++i) {
+            in.t_unix_s += 1.0;
+            in.hk[0] = (i / 50) % 2 == 0 ? 1.2 : 0.0;
+            (void)runner.learnNext();
+            (void)runner.onSample(in, out, factory);
+        }
+        allocations = scope.allocations();
+    }
+    EXPECT_EQ(allocations, 0U);
 }
 
 /// Welford mean and centred scatter of the first `c` regressors of `obs` (as PolicyRunner).
