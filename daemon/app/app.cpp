@@ -481,6 +481,11 @@ int runMagcald(const RunOptions& opt) {
             if (auto r = setTimerSlack(1); !r) {
                 log.warning("timer slack: " + r.error().message);
             }
+            if (cfg.realtime.cpu >= 0) {
+                if (auto r = pinToCpu(static_cast<int>(cfg.realtime.cpu)); !r) {
+                    log.warning("realtime.cpu: " + r.error().message);
+                }
+            }
             if (cfg.realtime.schedFifo) {
                 if (auto r = setFifoPriority(static_cast<int>(cfg.realtime.priority)); !r) {
                     log.warning("realtime.sched_fifo: " + r.error().message);
@@ -718,6 +723,7 @@ int runMagcald(const RunOptions& opt) {
         // The hardware path: one thread does sample and control work (README "Decisions").
         // Rm3100Source::next polls {DRDY fd, signalfd} up to the next control slot.
         SampleInput in;
+        hw->setSpin(static_cast<std::int64_t>(cfg.realtime.spin_us * 1e3));
         double nextControl = wallStart;
         while (!signals->stopRequested()) {
             const double now = monotonic_s();
@@ -888,15 +894,19 @@ int runMagcald(const RunOptions& opt) {
                 wait = std::min(wait, wallStart + *opt.duration_s - monotonic_s());
             }
             if (wait > 2e-6) {  // with 1 ns timer slack even short waits end on time
-                const SignalEvents ev = signals->waitFor(std::min(0.2, wait));
+                // realtime.spin_us: sleep until that long before the due time, then spin.
+                const double spin_s = cfg.realtime.spin_us * 1e-6;
+                const SignalEvents ev = signals->waitFor(std::min(0.2, wait - spin_s));
                 pendingReload = pendingReload || ev.reload;
                 if (ev.stop) {
                     log.notice("stop requested by signal " + std::to_string(ev.lastSignal));
                     break;
                 }
-                if (monotonic_s() < due) {
+                if (due - monotonic_s() > spin_s) {
                     pendingSample = true;  // woken early: process this sample next time round
                     break;
+                }
+                while (monotonic_s() < due) {
                 }
             }
             if (opt.duration_s && monotonic_s() - wallStart >= *opt.duration_s) {

@@ -247,6 +247,11 @@ const ParamSpec SCHEMA[] = {
     {"realtime", "cpu", ValueType::INT, "-", -1, 1023, ANY, I{-1},
      "CPU the sample loop is pinned to; -1 = no pinning", MAGCAL_BIND(std::int64_t, realtime.cpu),
      false},
+    {"realtime", "spin_us", ValueType::FLOAT, "us", 0.0, 1000.0, ANY, 0.0,
+     "busy-poll this long before a sample is due (the DRDY edge, or the emulator's pacing) instead "
+     "of sleeping through it: less wake-up latency for up to 2 x spin_us of CPU per sample; "
+     "0 = sleep",
+     MAGCAL_BIND(double, realtime.spin_us), false},
     // [log]
     {"log", "level", ValueType::STRING, "-", 0, 0, LEVELS, std::string_view{"info"},
      "lowest level logged", MAGCAL_BIND(std::string, log.level), true},

@@ -137,6 +137,7 @@ struct RealtimeConfig {
     std::int64_t priority{};  ///< SCHED_FIFO priority
     bool mlockall{};          ///< mlockall(MCL_CURRENT|MCL_FUTURE|MCL_ONFAULT)
     std::int64_t cpu{};       ///< CPU to pin the sample loop to; -1 = no pinning
+    double spin_us{};         ///< [µs] busy-poll this long before a sample is due; 0 = sleep
 };
 
 /// `[log]`.

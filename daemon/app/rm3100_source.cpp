@@ -179,20 +179,45 @@ Rm3100Source::Next Rm3100Source::next(SampleInput& in, std::int64_t maxWait_ns,
                            m_dev->statusFallback() || m_line->fd() < 0;
     if (!selfPaced) {
         const std::int64_t deadline = m_lastRead_ns + m_dev->drdyTimeout_ns();
-        const std::int64_t wait = std::min(maxWait_ns, deadline - now);
-        if (wait > 0) {
-            pollfd fds[2] = {{m_line->fd(), POLLIN, 0}, {wakeFd, POLLIN, 0}};
+        const std::int64_t waitEnd = std::min(now + maxWait_ns, deadline);
+        pollfd fds[2] = {{m_line->fd(), POLLIN, 0}, {wakeFd, POLLIN, 0}};
+        const nfds_t nfds = wakeFd >= 0 ? 2 : 1;
+        // 0: nothing, 1: an edge is pending, 2: the wake fd is readable.
+        const auto pollFor = [&](std::int64_t t_ns) noexcept {
             timespec ts{};
-            ts.tv_sec = static_cast<time_t>(wait / 1'000'000'000);
-            ts.tv_nsec = static_cast<long>(wait % 1'000'000'000);
-            const int n = ::ppoll(fds, wakeFd >= 0 ? 2 : 1, &ts, nullptr);
+            t_ns = std::max<std::int64_t>(t_ns, 0);
+            ts.tv_sec = static_cast<time_t>(t_ns / 1'000'000'000);
+            ts.tv_nsec = static_cast<long>(t_ns % 1'000'000'000);
+            const int n = ::ppoll(fds, nfds, &ts, nullptr);
             if (n > 0 && wakeFd >= 0 && (fds[1].revents & POLLIN) != 0) {
-                return Next::WAKE;
+                return 2;
             }
-            const bool edge = n > 0 && (fds[0].revents & POLLIN) != 0;
-            if (!edge && m_line->now_ns() < deadline) {
-                return Next::IDLE;
+            return n > 0 && (fds[0].revents & POLLIN) != 0 ? 1 : 0;
+        };
+        int got = 0;
+        if (m_spin_ns > 0 && m_lastEdge_ns > 0) {
+            // Sleep until `spin` before the expected edge, then poll without blocking until it
+            // comes (at most `spin` after it is due): the wake-up latency of a blocking wait
+            // (~50 µs p50 on this VM even with 1 ns timer slack) leaves the DRDY → publish path.
+            const std::int64_t expected = m_lastEdge_ns + m_dev->expectedPeriod_ns();
+            const std::int64_t sleepEnd = std::min(expected - m_spin_ns, waitEnd);
+            if (now < sleepEnd) {
+                got = pollFor(sleepEnd - now);
             }
+            const std::int64_t spinEnd = std::min(expected + m_spin_ns, waitEnd);
+            while (got == 0 && m_line->now_ns() < spinEnd) {
+                got = pollFor(0);
+            }
+        }
+        if (got == 0) {
+            const std::int64_t left = waitEnd - m_line->now_ns();
+            got = left > 0 ? pollFor(left) : 0;
+        }
+        if (got == 2) {
+            return Next::WAKE;
+        }
+        if (got == 0 && m_line->now_ns() < deadline) {
+            return Next::IDLE;
         }
         // An edge, or DRDY is overdue: read() takes it or runs the timeout path.
     }

@@ -81,6 +81,11 @@ public:
     /// Real-time: no allocation; blocks at most maxWait_ns, or the driver's bounded read().
     Next next(SampleInput& in, std::int64_t maxWait_ns, int wakeFd) noexcept;
 
+    /// [ns] spin window (`realtime.spin_us`): sleep until this long before the expected edge,
+    /// then poll the DRDY fd without blocking until the edge comes (at most this long after it
+    /// is due). 0 (default): block in poll. Costs up to 2 × spin of CPU per sample.
+    void setSpin(std::int64_t spin_ns) noexcept { m_spin_ns = spin_ns; }
+
     rm3100::Rm3100& device() noexcept { return *m_dev; }
     const rm3100::Rm3100& device() const noexcept { return *m_dev; }
     rm3100::DeviceError lastError() const noexcept { return m_lastError; }
@@ -109,6 +114,7 @@ private:
     std::int64_t m_emulatedEpoch_ns{0};  ///< [ns Unix] line time 0 for an EMULATED-clock line
     std::int64_t m_lastRead_ns{0};       ///< [ns, line clock] end of the last read() call
     std::int64_t m_lastEdge_ns{0};
+    std::int64_t m_spin_ns{0};
     rm3100::DeviceError m_lastError{};
 };
 

@@ -233,6 +233,19 @@ TEST(Rm3100Source, SamplesFlowWithUtcStampsOfTheirEdges) {
     EXPECT_NEAR(in.field_S_nT[2], 30000.0, 30.0);
 }
 
+TEST(Rm3100Source, SpinningBeforeTheExpectedEdgeStillTakesEveryEdge) {
+    EmulatedChip c = makeChip();
+    ASSERT_TRUE(c.source);
+    c.source->setSpin(300'000);  // 0.3 ms of a 3.5 ms period
+    const double period_s = static_cast<double>(c.source->device().expectedPeriod_ns()) * 1e-9;
+    const RunResult r = runFor(*c.source, 0.3);
+    EXPECT_GT(r.samples, static_cast<int>(0.5 * 0.3 / period_s));
+    EXPECT_EQ(r.faults, 0);
+    EXPECT_TRUE(r.increasing);
+    EXPECT_EQ(c.source->device().health().drdyTimeouts, 0U);
+    EXPECT_EQ(c.source->device().health().missedSamples, 0U);
+}
+
 TEST(Rm3100Source, StuckDrdyIsCountedAndSamplesContinueByStatusPolling) {
     EmulatedChip c = makeChip();
     ASSERT_TRUE(c.source);
