@@ -110,7 +110,9 @@ void BM_StateStoreActivateDurable(benchmark::State& state) {
     const auto dir = std::filesystem::path(MAGCAL_BINARY_DIR) / "bench-tmp" / "state";
     std::filesystem::remove_all(dir);
     PosixFileSystem fs;
-    StateStore store(fs, {.dir = dir.string(), .historyLen = 16});
+    // Inline writes: this measures the durable write itself (the I/O thread's work), not the
+    // hand-over (bench_state_store measures that).
+    StateStore store(fs, {.dir = dir.string(), .historyLen = 16, .backgroundWrites = false});
     store.open();
     StoredParameterSet set;
     set.model = "diag";
