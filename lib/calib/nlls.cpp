@@ -19,11 +19,19 @@ namespace magcal::calib {
 
 namespace {
 
+/// finishReport's training sums at the pass's point (χ², Σ|B_ref|, residualStats' sums), filled
+/// by the fixed-size path's magnitude passes so the report can reuse the LM's last pass.
+struct ReportSums {
+    bool valid{false};
+    double chi2{0.0}, sumRef{0.0}, sum{0.0}, sumAbs{0.0}, sumSq{0.0}, maxAbs{0.0};
+};
+
 struct Normal {
     ParamMat a;
     ParamVec g;
     double cost{0.0};
     bool finite{true};
+    ReportSums report;
 };
 
 /// Observations per block when a fit reads an ObservationSource: 256 KB of Observations,
@@ -184,6 +192,11 @@ void accumulateFixed(const Data& data, const CalibrationParams& params, Residual
         out.a = acc.a.template selfadjointView<Eigen::Lower>();
         out.g = acc.g;
     }
+    out.report = ReportSums{};
+    if constexpr (REPORT) {
+        out.report =
+            ReportSums{true, acc.chi2, acc.sumRef, acc.sum, acc.sumAbs, acc.sumSq, acc.maxAbs};
+    }
     if (report != nullptr) {
         *report = acc;
     }
@@ -245,18 +258,28 @@ void accumulateGeneric(const Data& data, ModelSpec spec, const CalibrationParams
 void accumulate(const Data& data, ModelSpec spec, const CalibrationParams& params,
                 ResidualForm form, double huberK, bool wantNormal, Normal& out) {
     if (spec.hkCount == 0) {
+        // Magnitude passes also sum finishReport's training figures (a few flops per sample):
+        // the fit's report then takes them from the LM's last pass instead of one more pass.
+        const bool report = form == ResidualForm::MAGNITUDE;
         switch (spec.kind) {
             case ModelKind::BIAS:
-                return accumulateFixed<3, ModelKind::BIAS, false>(data, params, form, huberK,
-                                                                  wantNormal, out);
+                return report ? accumulateFixed<3, ModelKind::BIAS, true>(data, params, form,
+                                                                          huberK, wantNormal, out)
+                              : accumulateFixed<3, ModelKind::BIAS, false>(data, params, form,
+                                                                           huberK, wantNormal, out);
             case ModelKind::DIAG:
-                return accumulateFixed<6, ModelKind::DIAG, false>(data, params, form, huberK,
-                                                                  wantNormal, out);
+                return report ? accumulateFixed<6, ModelKind::DIAG, true>(data, params, form,
+                                                                          huberK, wantNormal, out)
+                              : accumulateFixed<6, ModelKind::DIAG, false>(data, params, form,
+                                                                           huberK, wantNormal, out);
             case ModelKind::SYM:
-                return accumulateFixed<9, ModelKind::SYM, false>(data, params, form, huberK,
-                                                                 wantNormal, out);
+                return report ? accumulateFixed<9, ModelKind::SYM, true>(data, params, form, huberK,
+                                                                         wantNormal, out)
+                              : accumulateFixed<9, ModelKind::SYM, false>(data, params, form,
+                                                                          huberK, wantNormal, out);
         }
     }
+    out.report = ReportSums{};
     accumulateGeneric(data, spec, params, form, huberK, wantNormal, out);
 }
 
@@ -280,12 +303,12 @@ ParamVec dampedStep(const ParamMat& a, const ParamVec& g, double lambda) {
 }  // namespace
 
 namespace {
-GnOutcome gaussNewtonImpl(const Data& data, ModelSpec spec, const CalibrationParams& start,
-                          ResidualForm form, bool levenberg, const NllsConfig& config) {
+GnOutcome gaussNewtonLoop(const Data& data, ModelSpec spec, const CalibrationParams& start,
+                          ResidualForm form, bool levenberg, const NllsConfig& config,
+                          Normal& cur) {
     GnOutcome out;
     out.params = project(start, spec);
     ParamVec theta = pack(out.params, spec);
-    Normal cur;
     accumulate(data, spec, out.params, form, config.huberK, true, cur);
     if (!cur.finite) {
         out.reason = "non-finite cost at the start";
@@ -348,6 +371,19 @@ GnOutcome gaussNewtonImpl(const Data& data, ModelSpec spec, const CalibrationPar
         }
     }
     out.reason = "iteration limit " + std::to_string(config.maxIterations) + " reached";
+    return out;
+}
+/// `last`, when given, receives the normal equations (and report sums) at the returned params:
+/// every exit leaves `cur` at out.params (an accepted step swaps the trial pass in).
+GnOutcome gaussNewtonImpl(const Data& data, ModelSpec spec, const CalibrationParams& start,
+                          ResidualForm form, bool levenberg, const NllsConfig& config,
+                          Normal* last = nullptr) {
+    GnOutcome out;
+    Normal cur;
+    out = gaussNewtonLoop(data, spec, start, form, levenberg, config, cur);
+    if (last != nullptr) {
+        *last = std::move(cur);
+    }
     return out;
 }
 }  // namespace
@@ -512,8 +548,11 @@ bool reportPassFixed(const Data& train, const CalibrationParams& params, Eigen::
     return true;
 }
 
+/// `last`: the LM's final pass at `params` when it used plain (non-Huber) magnitude weights;
+/// its Fisher matrix and report sums are then the report pass's own (the same sums in the same
+/// order over the same data), so that pass is skipped.
 void finishReportSource(const SourceSplit& split, ModelSpec spec, const CalibrationParams& params,
-                        FitReport& report) {
+                        FitReport& report, const Normal* last = nullptr) {
     report.model = spec;
     report.params = project(params, spec);
     report.params.hkCount = spec.hkCount;
@@ -524,7 +563,19 @@ void finishReportSource(const SourceSplit& split, ModelSpec spec, const Calibrat
     Eigen::MatrixXd f;
     double chi2 = 0.0, sumRef = 0.0;
     bool done = false;
-    if (spec.hkCount == 0) {
+    if (spec.hkCount == 0 && last != nullptr && last->report.valid) {
+        f = last->a;
+        chi2 = last->report.chi2;
+        sumRef = last->report.sumRef;
+        FixedSums<1> sums;
+        sums.sum = last->report.sum;
+        sums.sumAbs = last->report.sumAbs;
+        sums.sumSq = last->report.sumSq;
+        sums.maxAbs = last->report.maxAbs;
+        report.train = statsFromSums(sums, train.size());
+        done = true;
+    }
+    if (!done && spec.hkCount == 0) {
         switch (spec.kind) {
             case ModelKind::BIAS:
                 done = reportPassFixed<3, ModelKind::BIAS>(train, report.params, f, chi2, sumRef,
@@ -601,11 +652,12 @@ Result<FitReport> fitNlls(const SourceSplit& split, ModelSpec spec, const NllsCo
         }
     }
     init.hkCount = spec.hkCount;
-    GnOutcome gn =
-        gaussNewtonImpl(Data(*split.train), spec, init, ResidualForm::MAGNITUDE, true, config);
+    Normal last;
+    GnOutcome gn = gaussNewtonImpl(Data(*split.train), spec, init, ResidualForm::MAGNITUDE, true,
+                                   config, &last);
     FitReport rep;
     rep.method = "nlls";
-    finishReportSource(split, spec, gn.params, rep);
+    finishReportSource(split, spec, gn.params, rep, config.huberK == 0.0 ? &last : nullptr);
     rep.iterations = gn.iterations;
     rep.converged = gn.converged;
     rep.reason = gn.reason;

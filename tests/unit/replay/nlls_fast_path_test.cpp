@@ -201,5 +201,49 @@ TEST(NllsSource, InvalidDataGivesTheSpanVersionsMessage) {
     EXPECT_EQ(ns.cost, nv.cost);
 }
 
+TEST(NllsSource, ReportFromTheLastLmPassEqualsAFreshReportPass) {
+    // fitNlls over a source takes the report's Fisher matrix, chi^2 and training figures from
+    // the LM's last pass (no extra pass); they must be, bit for bit, what a separate pass at
+    // the fitted parameters gives (normalEquations with stats is that pass).
+    for (ModelSpec spec : {ModelSpec{ModelKind::BIAS, 0}, ModelSpec{ModelKind::SYM, 0}}) {
+        SCOPED_TRACE(toString(spec.kind));
+        test::SynthConfig cfg;
+        cfg.n = 6000;
+        cfg.refSigma_nT = 20.0;
+        std::mt19937_64 rng(33);
+        const std::vector<Observation> train =
+            test::synthesize(test::standardTruth(spec), cfg, rng);
+        const VectorSource tr(train);
+        auto rep = fitNlls(SourceSplit{&tr, nullptr, nullptr}, spec);
+        ASSERT_TRUE(rep.has_value()) << rep.error().message;
+        ResidualStats st;
+        const NormalEquations ne =
+            normalEquations(tr, spec, rep->params, ResidualForm::MAGNITUDE, 0.0, &st);
+        EXPECT_EQ(rep->train.n, st.n);
+        EXPECT_EQ(rep->train.mean_nT, st.mean_nT);
+        EXPECT_EQ(rep->train.mean_abs_nT, st.mean_abs_nT);
+        EXPECT_EQ(rep->train.rms_nT, st.rms_nT);
+        EXPECT_EQ(rep->train.max_nT, st.max_nT);
+        // covariance = F^-1 * chi^2/(n-p): the inverse of the fresh pass's Fisher matrix,
+        // scaled by the report's own residual variance, is the report's covariance (to the
+        // ~1e-8 that a different inversion of a sym Fisher matrix, condition ~1e8, gives).
+        const Eigen::MatrixXd fInv = Eigen::MatrixXd(ne.a).inverse() * rep->residualVariance;
+        EXPECT_NEAR((fInv - rep->covariance).norm(), 0.0, 1e-6 * rep->covariance.norm());
+        // With a Huber weight the LM's normal matrix is not the Fisher matrix: the report
+        // then makes its own pass, and its training figures are still residualStats'.
+        NllsConfig huber;
+        huber.huberK = 1.5;
+        auto rh = fitNlls(SourceSplit{&tr, nullptr, nullptr}, spec, huber);
+        ASSERT_TRUE(rh.has_value()) << rh.error().message;
+        ResidualStats sh;
+        const NormalEquations nh =
+            normalEquations(tr, spec, rh->params, ResidualForm::MAGNITUDE, 0.0, &sh);
+        EXPECT_EQ(rh->train.rms_nT, sh.rms_nT);
+        EXPECT_EQ(rh->train.max_nT, sh.max_nT);
+        const Eigen::MatrixXd hInv = Eigen::MatrixXd(nh.a).inverse() * rh->residualVariance;
+        EXPECT_NEAR((hInv - rh->covariance).norm(), 0.0, 1e-6 * rh->covariance.norm());
+    }
+}
+
 }  // namespace
 }  // namespace magcal::calib
