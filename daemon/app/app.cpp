@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -60,20 +61,19 @@ std::int64_t toNs(double t_s) {
     return static_cast<std::int64_t>(std::llround(t_s * 1e9));
 }
 
-calib::CalibrationParams fromStored(const StoredParameterSet& s) {
-    calib::CalibrationParams p;
-    for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 3; ++c) {
-            p.matrix(r, c) = s.matrix[static_cast<std::size_t>(3 * r + c)];
-        }
-        p.offset_nT[r] = s.offset_S_nT[static_cast<std::size_t>(r)];
-    }
-    return p;
+/// A stored set with its hk terms matched to the configured channels by channel id
+/// (withConfiguredHk, as the policy's restore does), so a changed calibration.hk_channels never
+/// applies a coefficient to another channel's regressor.
+calib::CalibrationParams fromStored(const StoredParameterSet& s,
+                                    std::span<const std::uint32_t> hkChannels) {
+    return withConfiguredHk(s, hkChannels).params;
 }
 
+/// hkChannels[k] (idl HkChannel) is recorded with hk term k, for fromStored on the next start.
 StoredParameterSet toStored(const calib::CalibrationParams& p, std::uint64_t version,
                             std::uint32_t sensorId, const std::string& model, ParamOrigin origin,
-                            const std::string& reason, double t_unix_s) {
+                            const std::string& reason, double t_unix_s,
+                            std::span<const std::uint32_t> hkChannels) {
     StoredParameterSet s;
     s.version = version;
     s.sensorId = sensorId;
@@ -83,6 +83,15 @@ StoredParameterSet toStored(const calib::CalibrationParams& p, std::uint64_t ver
             s.matrix[static_cast<std::size_t>(3 * r + c)] = p.matrix(r, c);
         }
         s.offset_S_nT[static_cast<std::size_t>(r)] = p.offset_nT[r];
+    }
+    for (int k = 0; k < p.hkCount; ++k) {
+        HkTerm t;
+        const auto ku = static_cast<std::size_t>(k);
+        t.channel = ku < hkChannels.size() ? hkChannels[ku] : 0U;
+        for (int i = 0; i < 3; ++i) {
+            t.coeff_S_nT_per_unit[static_cast<std::size_t>(i)] = p.hk_nT_per_unit(i, k);
+        }
+        s.hk.push_back(t);
     }
     s.origin = origin;
     s.reason = reason;
@@ -108,6 +117,8 @@ using Stats = ResidualTally;  // Table 2 columns (sample_pipeline.hpp)
 /// What the summary evaluates: the accepted samples of the last orbit. Preallocated.
 struct EvalSample {
     std::array<double, 3> raw{};
+    std::array<double, calib::MAX_HK> hk{};  ///< +hk: the sample's regressors (SampleInput::hk)
+    std::uint8_t hkCount{0};
     double ref{0.0};
     double trueMag{0.0};  ///< |B_true| in the sensor frame, noise-free [nT]
 };
@@ -224,6 +235,8 @@ int runMagcald(const RunOptions& opt) {
                                                  : calib::ModelKind::DIAG;
     // +hk (calibration.hk_channels): one bias term per channel, in the list's order.
     spec.hkCount = static_cast<std::uint8_t>(cfg.calibration.hkChannels.size());
+    // Their idl HkChannel ids: recorded with stored sets and labelling the terms on magcal/params.
+    const std::vector<std::uint32_t> hkIds = PolicyRunner::optionsFrom(cfg, spec).hkChannels;
     calib::CalibrationParams activeSet;   // factory: identity
     calib::CalibrationParams learnedSet;  // where learning starts (or resumes)
     std::uint64_t activeVersion = 1;
@@ -246,7 +259,7 @@ int runMagcald(const RunOptions& opt) {
             (clean ? log.info("state dir " + so.dir + ": " + store->summary())
                    : log.warning("state dir " + so.dir + ": " + store->summary()));
             if (store->active()) {
-                activeSet = fromStored(*store->active());
+                activeSet = fromStored(*store->active(), hkIds);
                 activeVersion = store->active()->version;
                 log.info("active parameter set v" + std::to_string(activeVersion) + " (" +
                          store->active()->model + ")");
@@ -256,7 +269,7 @@ int runMagcald(const RunOptions& opt) {
             learnedSet = activeSet;
             nextVersion = activeVersion + 1;
             if (store->learned()) {
-                learnedSet = fromStored(*store->learned());
+                learnedSet = fromStored(*store->learned(), hkIds);
                 nextVersion = std::max(nextVersion, store->learned()->version + 1);
                 resumed = true;
                 log.notice("resuming learning from persisted set v" +
@@ -514,7 +527,8 @@ int runMagcald(const RunOptions& opt) {
     {
         magcal_CalibrationParams m;
         toIdl(policyRunner->policy().active(), sensorId, toIdl(spec.kind),
-              resumed || store->active() ? magcal_ORIGIN_RESTORED : magcal_ORIGIN_FACTORY, m);
+              resumed || store->active() ? magcal_ORIGIN_RESTORED : magcal_ORIGIN_FACTORY, m,
+              hkIds);
         m.parent_version = 0;
         m.created_time_unix_ns = m.activated_time_unix_ns = toNs(t0);
         m.estimator = magcal_ESTIMATOR_NONE;
@@ -564,8 +578,9 @@ int runMagcald(const RunOptions& opt) {
             return;
         }
         learnedVersion = nextVersion++;
-        auto st = toStored(loop->learned(), learnedVersion, sensorId, cfg.calibration.model,
-                           ParamOrigin::LEARNED, "online sgd", wallclock_s());
+        auto st = toStored(loop->learned(), learnedVersion, sensorId,
+                           cfg.calibration.model + (spec.hkCount > 0 ? "+hk" : ""),
+                           ParamOrigin::LEARNED, "online sgd", wallclock_s(), hkIds);
         if (auto r = store->setLearned(st, now); !r) {
             log.warning("state: learned set v" + std::to_string(learnedVersion) +
                         " not persisted yet: " + r.error().message);
@@ -577,7 +592,7 @@ int runMagcald(const RunOptions& opt) {
     PolicyRunner::Sinks policySinks;
     policySinks.publishActive = [&](const policy::VersionedSet& v, magcal_ParamOrigin origin) {
         magcal_CalibrationParams m;
-        toIdl(v, sensorId, toIdl(spec.kind), origin, m);
+        toIdl(v, sensorId, toIdl(spec.kind), origin, m, hkIds);
         (void)paramsWriter->write(m);
         activeVersion = v.version;
     };
@@ -811,6 +826,18 @@ int runMagcald(const RunOptions& opt) {
         calib::CalibrationParams p;
         p.matrix = source->simulator().truth().matrix;
         p.offset_nT = source->simulator().truth().offset_nT;
+        // +hk: the simulator's coefficient of each configured channel (0 for one it does not
+        // drive), so the truth row is scored with the same model as the learned set.
+        const sim::TruthParams& tr = source->simulator().truth();
+        p.hkCount = spec.hkCount;
+        for (std::size_t k = 0; k < spec.hkCount; ++k) {
+            const std::string& ch = cfg.calibration.hkChannels[k];
+            const Eigen::Vector3d c = ch == "payload_current_A"      ? tr.payload_nT_per_A
+                                      : ch == "array_current_A"      ? tr.array_nT_per_A
+                                      : ch == "sensor_temperature_C" ? tr.temp_nT_per_C
+                                                                     : Eigen::Vector3d::Zero();
+            p.hk_nT_per_unit.col(static_cast<int>(k)) = c;
+        }
         return p;
     }();
     // The simulator side publishes the ADCS inputs of a sample as soon as it has computed it,
@@ -915,9 +942,12 @@ int runMagcald(const RunOptions& opt) {
             }
             const PipelineStep& step = pipeline.process(in, monotonic_s());
             const SampleOutput& out = step.out;
-            if (out.reason == calib::RejectReason::ACCEPTED) {
+            // What the policy treats as accepted: a HK_STALE sample's regressors are held values.
+            if (out.reason == calib::RejectReason::ACCEPTED && !(out.flags & out_flag::HK_STALE)) {
                 EvalSample& e = eval[evalHead];
                 e.raw = in.field_S_nT;
+                e.hk = in.hk;
+                e.hkCount = in.hkCount;
                 e.ref = out.refMagnitude_nT;
                 e.trueMag = truth.fieldTrue_S_nT.norm();
                 evalHead = (evalHead + 1) % evalCap;
@@ -951,11 +981,15 @@ int runMagcald(const RunOptions& opt) {
         const bool haveRls = loop->shadowRls().estimate(rlsSet);
         for (std::size_t i = 0; i < evalCount; ++i) {
             const EvalSample& e = eval[i];
-            const Eigen::Vector3d raw(e.raw[0], e.raw[1], e.raw[2]);
-            sInit.add(calib::apply(initialSet, raw).norm() - e.ref);
-            sLearned.add(calib::apply(loop->learned(), raw).norm() - e.ref);
-            sTruth.add(calib::apply(truthSet, raw).norm() - e.ref);
-            sRls.add(calib::apply(rlsSet, raw).norm() - e.ref);
+            // Every set with its hk terms on the sample's regressors (none: the raw field).
+            calib::Observation o;
+            o.field_S_nT = e.raw;
+            o.hk = e.hk;
+            o.hkCount = e.hkCount;
+            sInit.add(calib::apply(initialSet, o).norm() - e.ref);
+            sLearned.add(calib::apply(loop->learned(), o).norm() - e.ref);
+            sTruth.add(calib::apply(truthSet, o).norm() - e.ref);
+            sRls.add(calib::apply(rlsSet, o).norm() - e.ref);
             sFloor.add(e.trueMag - e.ref);
         }
         std::printf(

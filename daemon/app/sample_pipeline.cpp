@@ -26,6 +26,14 @@ double norm3(const std::array<double, 3>& v) noexcept {
 
 }  // namespace
 
+std::uint32_t calibratedQualityFlags(std::uint32_t policyQuality, std::uint8_t outFlags,
+                                     bool saturated) noexcept {
+    return policyQuality | (outFlags & out_flag::REJECTED ? magcal_QUALITY_REJECTED : 0) |
+           (outFlags & out_flag::POSITION_INVALID ? magcal_QUALITY_NO_REFERENCE : 0) |
+           (outFlags & out_flag::HK_STALE ? magcal_QUALITY_HK_STALE : 0) |
+           (saturated ? magcal_QUALITY_SATURATED : 0);
+}
+
 SamplePipeline::SamplePipeline(const PipelineParts& parts) noexcept
     : m_p(parts),
       m_rlsFeedsPolicy(!parts.cfg.calibration.estimators.empty() &&
@@ -110,10 +118,7 @@ const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noex
     cal.ref_sigma_nT = out.refSigma_nT;
     cal.residual_nT = out.refMagnitude_nT > 0 ? residual : std::nan("");
     cal.param_version = pstep.paramVersion;
-    cal.quality_flags = pstep.qualityFlags |
-                        (out.flags & out_flag::REJECTED ? magcal_QUALITY_REJECTED : 0) |
-                        (out.flags & out_flag::POSITION_INVALID ? magcal_QUALITY_NO_REFERENCE : 0) |
-                        (in.saturated ? magcal_QUALITY_SATURATED : 0);
+    cal.quality_flags = calibratedQualityFlags(pstep.qualityFlags, out.flags, in.saturated);
     cal.reject_reason = static_cast<magcal_RejectReason>(out.reason);
     (void)m_p.calWriter.write(cal);
     if (m_p.cfg.dds.publishRaw) {

@@ -58,6 +58,12 @@ struct PipelineParts {
     std::uint16_t cycleCount{0};  ///< the driver's cycle count, on magcal/raw
 };
 
+/// magcal/calibrated quality_flags of one sample: the policy's (QUALITY_COMPARE_B) and the
+/// loop's flags (SampleOutput::flags: REJECTED, NO_REFERENCE, HK_STALE = +hk terms applied on
+/// held housekeeping) and the driver's saturation. Allocation-free.
+std::uint32_t calibratedQualityFlags(std::uint32_t policyQuality, std::uint8_t outFlags,
+                                     bool saturated) noexcept;
+
 /// One sample's result, for the caller's own bookkeeping (summary, progress line).
 struct PipelineStep {
     SampleOutput out{};
