@@ -24,6 +24,7 @@
 #include "app/orbit_buffer.hpp"
 #include "app/policy_runner.hpp"
 #include "app/sample_loop.hpp"
+#include "app/sample_pipeline.hpp"
 #include "app/sim_source.hpp"
 #include "calib/fisher.hpp"
 #include "calib/params.hpp"
@@ -439,11 +440,15 @@ TEST(HkRegressors, StaleHousekeepingIsCalibratedWithTheActiveSetButNotLearned) {
     int stale = 0;
     for (int i = 0; i < 30; ++i) {
         ASSERT_TRUE(rig.step(out, false));
+        // magcal/calibrated's quality flags, as SamplePipeline composes them for this sample.
+        const std::uint32_t quality = calibratedQualityFlags(0, out.flags, rig.in.saturated);
         if (!(out.flags & out_flag::HK_STALE)) {
+            EXPECT_FALSE(quality & magcal_QUALITY_HK_STALE);
             freshAccepted += out.reason == calib::RejectReason::ACCEPTED ? 1 : 0;
             continue;
         }
         ++stale;
+        EXPECT_TRUE(quality & magcal_QUALITY_HK_STALE) << "stale housekeeping on the sample";
         EXPECT_FALSE(rig.in.hkFresh);
         // Calibrated with the active set on the held (last known) regressor.
         calib::Observation o = rig.observation(out);
@@ -464,6 +469,24 @@ TEST(HkRegressors, StaleHousekeepingIsCalibratedWithTheActiveSetButNotLearned) {
         ASSERT_TRUE(rig.step(out));
     }
     EXPECT_GT(rig.loop->sgd().samples(), learnedBefore);
+}
+
+TEST(HkRegressors, CalibratedQualityFlagsCarryEachSourceBit) {
+    EXPECT_EQ(calibratedQualityFlags(0, 0, false), 0U);
+    EXPECT_EQ(calibratedQualityFlags(0, out_flag::HK_STALE, false), magcal_QUALITY_HK_STALE);
+    EXPECT_EQ(calibratedQualityFlags(0, out_flag::REJECTED, false), magcal_QUALITY_REJECTED);
+    EXPECT_EQ(calibratedQualityFlags(0, out_flag::POSITION_INVALID, false),
+              magcal_QUALITY_NO_REFERENCE);
+    EXPECT_EQ(calibratedQualityFlags(0, 0, true), magcal_QUALITY_SATURATED);
+    EXPECT_EQ(calibratedQualityFlags(magcal_QUALITY_COMPARE_B,
+                                     out_flag::HK_STALE | out_flag::REJECTED, true),
+              magcal_QUALITY_COMPARE_B | magcal_QUALITY_HK_STALE | magcal_QUALITY_REJECTED |
+                  magcal_QUALITY_SATURATED);
+    // The new bit is distinct from every other QUALITY_ bit (additive IDL change).
+    EXPECT_EQ(magcal_QUALITY_HK_STALE & (magcal_QUALITY_SATURATED | magcal_QUALITY_REJECTED |
+                                         magcal_QUALITY_NO_REFERENCE | magcal_QUALITY_UNCALIBRATED |
+                                         magcal_QUALITY_COMPARE_B | magcal_QUALITY_DEVICE_FAULT),
+              0U);
 }
 
 TEST(HkRegressors, WithoutHkTermsStaleHousekeepingChangesNothing) {
