@@ -23,6 +23,9 @@
 #include <gtest/gtest.h>
 
 #include "app/config.hpp"
+#include "app/file_system.hpp"
+#include "app/orbit_buffer.hpp"
+#include "app/state_store.hpp"
 
 extern char** environ;
 
@@ -579,4 +582,73 @@ TEST(Magcald, HardwarePathRunsOnTheEmulatedChipWithOrbitFromAnotherProcess) {
     const unsigned long long noPosition =
         rejectCount(f.out, "POSITION_MISSING") + rejectCount(f.out, "POSITION_STALE");
     EXPECT_LT(noPosition, samples / 2) << f.out;
+}
+
+/// The rms [nT] column of the summary table's row whose name starts with `row` (which must
+/// hold every '|' of the name), or -1 if absent.
+double summaryRms_nT(const std::string& out, const std::string& row) {
+    const auto at = out.find("| " + row);
+    if (at == std::string::npos) {
+        return -1.0;
+    }
+    // | name | mean abs | rms | max abs |: the rms follows the second bar after the name.
+    std::size_t p = at + 2 + row.size();
+    for (int bar = 0; bar < 2; ++bar) {
+        p = out.find('|', p + 1);
+        if (p == std::string::npos) {
+            return -1.0;
+        }
+    }
+    return std::stod(out.substr(p + 1));
+}
+
+// +hk (issue 7) at process level, payload-heavy with its three bias-driving channels (~1.2 s
+// per run): the summary scores the sets with their hk terms (without them the learned set read
+// ~900 nT; measured with them 28.5 nT learned, 29.0 nT truth, 24.4 nT floor), and the learned-set
+// record keeps the hk terms with their channels, so a restart resumes from them.
+TEST(Magcald, HkRunScoresTheSummaryWithHkTermsAndRecordsThemInTheLearnedSet) {
+    const auto dir = tempDir("hk");
+    const fs::path config = dir / "hk.toml";
+    std::ofstream(config) << "[calibration]\nhk_channels = [\"payload_current_A\", "
+                             "\"array_current_A\", \"sensor_temperature_C\"]\n";
+    const std::string state = (dir / "s").string();
+    const std::vector<std::string> args = {
+        "--config", config.string(), "--sim",       "payload-heavy",
+        "--speed",  "100000",        "--state-dir", state};
+    const auto f = runMagcald(args);
+    ASSERT_EQ(f.status, 0) << f.err;
+    const double learned = summaryRms_nT(f.out, "learned set");
+    const double truth = summaryRms_nT(f.out, "truth set");
+    const double floor = summaryRms_nT(f.out, "floor (|B_true| - |B_ref|)");
+    ASSERT_GT(floor, 0.0) << f.out;
+    // Bound: twice the floor (measured 1.2x); the summary without hk terms is > 30x.
+    EXPECT_GT(learned, 0.0) << f.out;
+    EXPECT_LT(learned, 2.0 * floor) << f.out;
+    EXPECT_GT(truth, 0.0) << f.out;
+    EXPECT_LT(truth, 2.0 * floor) << f.out;
+
+    PosixFileSystem posix;
+    {
+        StateStore store(posix, {.dir = state, .backgroundWrites = false});
+        (void)store.open();
+        ASSERT_TRUE(store.learned().has_value()) << store.summary();
+        const StoredParameterSet& s = *store.learned();
+        EXPECT_EQ(s.model, "sym+hk");
+        ASSERT_EQ(s.hk.size(), 3U);
+        EXPECT_EQ(s.hk[0].channel, hkChannelFromName("payload_current_A"));
+        EXPECT_EQ(s.hk[1].channel, hkChannelFromName("array_current_A"));
+        EXPECT_EQ(s.hk[2].channel, hkChannelFromName("sensor_temperature_C"));
+        // payload-heavy's payload coefficient (lib/sim truth) -850, 1240, 560 nT/A; the unit
+        // test's learned value is within 6 nT/A (hk_regressors_test), 50 is generous.
+        EXPECT_NEAR(s.hk[0].coeff_S_nT_per_unit[0], -850.0, 50.0);
+        EXPECT_NEAR(s.hk[0].coeff_S_nT_per_unit[1], 1240.0, 50.0);
+        EXPECT_NEAR(s.hk[0].coeff_S_nT_per_unit[2], 560.0, 50.0);
+    }
+    // Restart on the same state: resumes from the recorded set and still scores at the floor.
+    const auto g = runMagcald(args);
+    ASSERT_EQ(g.status, 0) << g.err;
+    EXPECT_NE(g.err.find("resuming learning from persisted set"), std::string::npos) << g.err;
+    EXPECT_LT(summaryRms_nT(g.out, "learned set"),
+              2.0 * summaryRms_nT(g.out, "floor (|B_true| - |B_ref|)"))
+        << g.out;
 }
