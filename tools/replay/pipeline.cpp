@@ -8,6 +8,7 @@
 #include <charconv>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <random>
 #include <string_view>
@@ -494,8 +495,8 @@ std::uint64_t residualScreen(ReplayResult& res, const calib::CalibrationParams& 
         std::size_t w = b;
         for (std::size_t i = b; i < e; ++i, ++at) {
             const Row& row = res.data[rows[i]];
-            const double floor = std::sqrt(row.refSigma_nT * row.refSigma_nT +
-                                           res.sensorSigma_nT * res.sensorSigma_nT);
+            const double sr = res.refSigma_nT(row);
+            const double floor = std::sqrt(sr * sr + res.sensorSigma_nT * res.sensorSigma_nT);
             const double limit = k * std::max(sigmaHat, std::max(floor, minSigma_nT));
             const bool out = !std::isfinite(r[at]) || std::abs(r[at] - med) > limit;
             if (out) {
@@ -580,7 +581,7 @@ calib::Observation makeObservation(const ReplayResult& r, std::size_t row, doubl
     calib::Observation o{};
     o.field_S_nT = d.mag_nT;
     o.refMagnitude_nT = d.ref_nT;
-    o.refSigma_nT = d.refSigma_nT;
+    o.refSigma_nT = r.refSigma_nT(d);
     o.sensorSigma_nT = sensorSigma_nT;
     o.t_unix_s = d.t_unix_s;
     const std::size_t nHk = r.hkNames.size();
@@ -609,7 +610,7 @@ void ObservationRows::fill(std::size_t first, std::span<calib::Observation> out)
         calib::Observation& o = out[i];
         o.field_S_nT = d.mag_nT;
         o.refMagnitude_nT = d.ref_nT;
-        o.refSigma_nT = d.refSigma_nT;
+        o.refSigma_nT = m_r->refSigma_nT(d);
         o.sensorSigma_nT = sensorSigma;
         o.t_unix_s = d.t_unix_s;
         for (std::size_t k = 0; k < nHk; ++k) {
@@ -744,6 +745,9 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     const auto& modelList = models->models();
     for (const auto& m : modelList) {
         res.modelNames.push_back(m.info().name);
+        // the figure each row's reference carries (FieldMagnitude::sigmaF_nT is the model's)
+        res.modelSigma_nT.push_back(opts.refSigma_nT >= 0.0 ? opts.refSigma_nT
+                                                            : m.info().sigmaF_nT);
     }
     std::error_code sizeErr;
     const auto fileBytes = std::filesystem::file_size(opts.file, sizeErr);
@@ -836,7 +840,6 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                 continue;
             }
             row.ref_nT = fs.F_nT;
-            row.refSigma_nT = opts.refSigma_nT >= 0.0 ? opts.refSigma_nT : fs.sigmaF_nT;
             for (std::size_t m = 0; m < modelList.size(); ++m) {
                 if (&modelList[m].info() == fs.model) {
                     row.model = static_cast<std::uint8_t>(m);
@@ -858,9 +861,14 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                 eof = true;
                 break;
             }
+            if (s.line > std::numeric_limits<std::uint32_t>::max()) {
+                return fail(ErrorCode::INVALID_ARGUMENT,
+                            file + ":" + std::to_string(s.line) +
+                                ": more lines than the replay supports (2^32 - 1)");
+            }
             Row& row = res.data.emplace_back();
             row.t_unix_s = s.t_unix_s;
-            row.line = s.line;
+            row.line = static_cast<std::uint32_t>(s.line);
             if (existing) {
                 // The downlink is B_C = M(B_M - o): B_M = M^-1 B_C + o.
                 const Eigen::Vector3d bc(s.mag_nT[0], s.mag_nT[1], s.mag_nT[2]);
@@ -929,7 +937,7 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             calib::Observation& o = in.obs;
             o.field_S_nT = row.mag_nT;
             o.refMagnitude_nT = row.ref_nT;
-            o.refSigma_nT = row.refSigma_nT;
+            o.refSigma_nT = res.refSigma_nT(row);
             o.sensorSigma_nT = opts.sensorSigma_nT;
             o.t_unix_s = row.t_unix_s;
             for (std::size_t h = 0; h < nHk; ++h) {
@@ -942,7 +950,7 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             ++res.rejects[row.reason];
             if (why == calib::RejectReason::ACCEPTED) {
                 acceptedRow.push_back(i);
-                sumRefVar += row.refSigma_nT * row.refSigma_nT;
+                sumRefVar += o.refSigma_nT * o.refSigma_nT;
             }
         }
         readS += secondsSince(tf);

@@ -65,16 +65,17 @@ inline constexpr std::uint8_t RESIDUAL_OUTLIER_REASON =
     static_cast<std::uint8_t>(calib::REJECT_REASON_COUNT);
 
 /// A reference-evaluated telemetry row (what screening and the plots need). Kept compact
-/// (64 bytes): 1M rows are 64 MB; the --hk values are in ReplayResult::hkValues.
+/// (48 bytes): 1M rows are 48 MB; the --hk values are in ReplayResult::hkValues. σ of |B_ref|
+/// is a figure per model (ReplayResult::refSigma_nT(row)), not stored per row.
 struct Row {
     double t_unix_s{0.0};
     std::array<double, 3> mag_nT{};  ///< raw (after --uncalibrate) field, sensor frame [nT]
     double ref_nT{0.0};              ///< |B_ref| [nT]; 0 when the reference failed
-    double refSigma_nT{0.0};         ///< σ of |B_ref| [nT]
-    std::uint64_t line{0};           ///< CSV line number
+    std::uint32_t line{0};           ///< CSV line number (a file of more lines is refused)
     std::uint8_t reason{0};          ///< calib::RejectReason, or RESIDUAL_OUTLIER_REASON
     std::uint8_t model{0};           ///< index into ReplayResult::modelNames
 };
+static_assert(sizeof(Row) == 48, "Row is kept at 48 bytes (1M rows: 48 MB)");
 
 /// One compared parameter set and its figures.
 struct SetResult {
@@ -164,7 +165,13 @@ struct ReplayResult {
     std::vector<std::string> skippedMessages;
     std::uint64_t accepted{0};
     std::vector<std::string> modelNames;  ///< reference models used, oldest first
-    std::vector<std::uint64_t> rejects;   ///< count per calib::RejectReason
+    std::vector<double> modelSigma_nT;    ///< σ of |B_ref| per model (--ref-sigma or its figure)
+    /// σ of the row's |B_ref| [nT]: its model's figure; 0 when the reference failed.
+    [[nodiscard]] double refSigma_nT(const Row& row) const noexcept {
+        return row.ref_nT > 0.0 && row.model < modelSigma_nT.size() ? modelSigma_nT[row.model]
+                                                                    : 0.0;
+    }
+    std::vector<std::uint64_t> rejects;  ///< count per calib::RejectReason
     std::string splitKind;
     std::vector<Row> data;                  ///< every row, in time order
     std::vector<double> hkValues;           ///< --hk values, hkNames.size() per row, row-major
