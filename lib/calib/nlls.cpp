@@ -163,21 +163,18 @@ void addBlockFixed(std::span<const Observation> data, const CalibrationParams& p
             // time as one small matrix product (vectorised) instead of 45 scalar
             // read-modify-writes of A per sample; each term is the same product, only the
             // grouping of the sum differs (rounding, tests/unit/replay/nlls_fast_path_test.cpp).
-            // lazyProduct: Eigen's coefficient-based product, unrolled for these fixed sizes;
-            // the default product sent a 9×32·32×9 through the general GEMM kernel with its
-            // packing (~2.5 % of a 1M-row replay, more than the arithmetic).
             const double alpha = w / var;
             jb.col(nb) = jac;
             fb.col(nb) = alpha * jac;
             if (++nb == CHUNK) {
-                a.noalias() += fb.lazyProduct(jb.transpose());
+                a.noalias() += fb * jb.transpose();
                 nb = 0;
             }
             g += jac * (w * r / var);
         }
     }
     if (nb > 0) {
-        a.noalias() += fb.leftCols(nb).lazyProduct(jb.leftCols(nb).transpose());
+        a.noalias() += fb.leftCols(nb) * jb.leftCols(nb).transpose();
     }
     acc.cost = cost;
 }
