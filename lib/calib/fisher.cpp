@@ -60,24 +60,11 @@ bool linearise(ModelSpec spec, const CalibrationParams& params, const Observatio
 
 ResidualStats residualStats(std::span<const Observation> data,
                             const CalibrationParams& params) noexcept {
-    ResidualStats st;
-    double sum = 0.0, sumAbs = 0.0, sumSq = 0.0, mx = 0.0;
+    ResidualAccumulator acc;
     for (const Observation& o : data) {
-        const double r = apply(params, o).norm() - o.refMagnitude_nT;
-        sum += r;
-        sumAbs += std::abs(r);
-        sumSq += r * r;
-        mx = std::max(mx, std::abs(r));
+        acc.add(apply(params, o).norm() - o.refMagnitude_nT);
     }
-    st.n = data.size();
-    if (st.n > 0) {
-        const double n = static_cast<double>(st.n);
-        st.mean_nT = sum / n;
-        st.mean_abs_nT = sumAbs / n;
-        st.rms_nT = std::sqrt(sumSq / n);
-        st.max_nT = mx;
-    }
-    return st;
+    return acc.stats();
 }
 
 Eigen::MatrixXd fisherInformation(std::span<const Observation> data, ModelSpec spec,

@@ -17,27 +17,6 @@ double angleBetween(const Eigen::Vector3d& a, const Eigen::Vector3d& b) noexcept
     return std::atan2(a.cross(b).norm(), a.dot(b));
 }
 
-struct AngleAcc {
-    std::size_t n{0};
-    double sum{0.0}, sumSq{0.0}, mx{0.0};
-    void add(double deg) noexcept {
-        ++n;
-        sum += deg;
-        sumSq += deg * deg;
-        mx = std::max(mx, deg);
-    }
-    AngleStats done() const noexcept {
-        AngleStats s;
-        s.n = n;
-        if (n > 0) {
-            const double nn = static_cast<double>(n);
-            s.mean_deg = sum / nn;
-            s.max_deg = mx;
-            s.std_deg = std::sqrt(std::max(0.0, sumSq / nn - s.mean_deg * s.mean_deg));
-        }
-        return s;
-    }
-};
 }  // namespace
 
 ResidualStats magnitudeError(std::span<const Observation> data,
@@ -47,7 +26,7 @@ ResidualStats magnitudeError(std::span<const Observation> data,
 
 AngleStats angularChange(std::span<const Observation> data, const CalibrationParams& a,
                          const CalibrationParams& b) noexcept {
-    AngleAcc acc;
+    AngleAccumulator acc;
     for (const Observation& o : data) {
         const Eigen::Vector3d va = apply(a, o);
         const Eigen::Vector3d vb = apply(b, o);
@@ -55,12 +34,12 @@ AngleStats angularChange(std::span<const Observation> data, const CalibrationPar
             acc.add(angleBetween(va, vb) * units::DEG_PER_RAD);
         }
     }
-    return acc.done();
+    return acc.stats();
 }
 
 AngleStats sunMagAngleError(std::span<const SunMagSample> data,
                             const CalibrationParams& params) noexcept {
-    AngleAcc acc;
+    AngleAccumulator acc;
     for (const SunMagSample& s : data) {
         const Eigen::Vector3d sun(s.sun_S[0], s.sun_S[1], s.sun_S[2]);
         const Eigen::Vector3d b = apply(params, s.obs);
@@ -69,7 +48,7 @@ AngleStats sunMagAngleError(std::span<const SunMagSample> data,
             acc.add(std::abs(angleBetween(sun, b) - s.refSunMagAngle_rad) * units::DEG_PER_RAD);
         }
     }
-    return acc.done();
+    return acc.stats();
 }
 
 }  // namespace magcal::calib

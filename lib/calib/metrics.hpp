@@ -3,7 +3,9 @@
 /// @brief The paper's figures: mean magnitude error (Table 2), angular change between vectors
 /// calibrated by two sets (Fig. 11), and sun–mag angle error (Table 4).
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <span>
 
 #include "calib/types.hpp"
@@ -20,6 +22,30 @@ struct AngleStats {
     double mean_deg{0.0};
     double max_deg{0.0};
     double std_deg{0.0};  ///< population standard deviation
+};
+
+/// Running sums of angles [deg] → AngleStats (one definition for angularChange and the
+/// replay's row store).
+struct AngleAccumulator {
+    std::size_t n{0};
+    double sum{0.0}, sumSq{0.0}, maxDeg{0.0};
+    void add(double deg) noexcept {
+        ++n;
+        sum += deg;
+        sumSq += deg * deg;
+        maxDeg = std::max(maxDeg, deg);
+    }
+    AngleStats stats() const noexcept {
+        AngleStats s;
+        s.n = n;
+        if (n > 0) {
+            const double nn = static_cast<double>(n);
+            s.mean_deg = sum / nn;
+            s.max_deg = maxDeg;
+            s.std_deg = std::sqrt(std::max(0.0, sumSq / nn - s.mean_deg * s.mean_deg));
+        }
+        return s;
+    }
 };
 
 /// Angle between apply(a, obs) and apply(b, obs), per sample. Samples where either vector is

@@ -508,29 +508,16 @@ Result<void> validateSource(const ObservationSource& src, ModelSpec spec, const 
 
 /// residualStats over a source, summed in the same order.
 ResidualStats statsOf(const ObservationSource* src, const CalibrationParams& params) {
-    ResidualStats st;
     if (src == nullptr) {
-        return st;
+        return ResidualStats{};
     }
-    double sum = 0.0, sumAbs = 0.0, sumSq = 0.0, mx = 0.0;
+    ResidualAccumulator acc;
     Data(*src).forEachBlock([&](std::span<const Observation> block) {
         for (const Observation& o : block) {
-            const double r = apply(params, o).norm() - o.refMagnitude_nT;
-            sum += r;
-            sumAbs += std::abs(r);
-            sumSq += r * r;
-            mx = std::max(mx, std::abs(r));
+            acc.add(apply(params, o).norm() - o.refMagnitude_nT);
         }
     });
-    st.n = src->size();
-    if (st.n > 0) {
-        const double nn = static_cast<double>(st.n);
-        st.mean_nT = sum / nn;
-        st.mean_abs_nT = sumAbs / nn;
-        st.rms_nT = std::sqrt(sumSq / nn);
-        st.max_nT = mx;
-    }
-    return st;
+    return acc.stats();
 }
 
 /// finishReport (fisher.cpp) over sources. Models without hk terms get the Fisher matrix, χ²,

@@ -7,7 +7,9 @@
 /// The paper's form is B_C = g ∘ (B_M + b) (M = diag(g), o = −b); its GD form is
 /// B_C = g ∘ B_M + b_NN with b_NN = g ∘ b.
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -78,6 +80,33 @@ struct ResidualStats {
     double mean_abs_nT{0.0};  ///< the paper's "average error" (Table 2)
     double rms_nT{0.0};
     double max_nT{0.0};  ///< max |r|
+};
+
+/// Running sums of residuals r = |B_C| − |B_ref| → ResidualStats. One definition of the
+/// figures for every caller (residualStats, the NLLS report, the replay's row store), so they
+/// agree to the last bit when they see the same residuals in the same order.
+struct ResidualAccumulator {
+    std::size_t n{0};
+    double sum{0.0}, sumAbs{0.0}, sumSq{0.0}, maxAbs{0.0};
+    void add(double r) noexcept {
+        ++n;
+        sum += r;
+        sumAbs += std::abs(r);
+        sumSq += r * r;
+        maxAbs = std::max(maxAbs, std::abs(r));
+    }
+    ResidualStats stats() const noexcept {
+        ResidualStats st;
+        st.n = n;
+        if (n > 0) {
+            const double nn = static_cast<double>(n);
+            st.mean_nT = sum / nn;
+            st.mean_abs_nT = sumAbs / nn;
+            st.rms_nT = std::sqrt(sumSq / nn);
+            st.max_nT = maxAbs;
+        }
+        return st;
+    }
 };
 
 /// A poorly observed direction of the parameter space.

@@ -550,52 +550,26 @@ std::uint64_t residualScreen(ReplayResult& res, const calib::CalibrationParams& 
 /// calib::residualStats (what calib::magnitudeError returns) over rows, in the same order and
 /// with the same expressions.
 calib::ResidualStats statsOf(const ObservationRows& data, const calib::CalibrationParams& p) {
-    calib::ResidualStats st;
-    double sum = 0.0, sumAbs = 0.0, sumSq = 0.0, mx = 0.0;
+    calib::ResidualAccumulator acc;
     for (std::size_t row : data.rows()) {
-        const double r = residualOf(data.result(), row, p);
-        sum += r;
-        sumAbs += std::abs(r);
-        sumSq += r * r;
-        mx = std::max(mx, std::abs(r));
+        acc.add(residualOf(data.result(), row, p));
     }
-    st.n = data.size();
-    if (st.n > 0) {
-        const double n = static_cast<double>(st.n);
-        st.mean_nT = sum / n;
-        st.mean_abs_nT = sumAbs / n;
-        st.rms_nT = std::sqrt(sumSq / n);
-        st.max_nT = mx;
-    }
-    return st;
+    return acc.stats();
 }
 
 /// calib::angularChange over rows: the angle atan2(|a × b|, a · b) between the two sets'
 /// calibrated vectors, accumulated as lib/calib/metrics.cpp does.
 calib::AngleStats anglesOf(const ObservationRows& data, const calib::CalibrationParams& a,
                            const calib::CalibrationParams& b) {
-    std::size_t n = 0;
-    double sum = 0.0, sumSq = 0.0, mx = 0.0;
+    calib::AngleAccumulator acc;
     for (std::size_t row : data.rows()) {
         const Eigen::Vector3d va = applyRow(data.result(), row, a);
         const Eigen::Vector3d vb = applyRow(data.result(), row, b);
         if (va.norm() > 0.0 && vb.norm() > 0.0 && va.allFinite() && vb.allFinite()) {
-            const double deg = std::atan2(va.cross(vb).norm(), va.dot(vb)) * units::DEG_PER_RAD;
-            ++n;
-            sum += deg;
-            sumSq += deg * deg;
-            mx = std::max(mx, deg);
+            acc.add(std::atan2(va.cross(vb).norm(), va.dot(vb)) * units::DEG_PER_RAD);
         }
     }
-    calib::AngleStats st;
-    st.n = n;
-    if (n > 0) {
-        const double nn = static_cast<double>(n);
-        st.mean_deg = sum / nn;
-        st.max_deg = mx;
-        st.std_deg = std::sqrt(std::max(0.0, sumSq / nn - st.mean_deg * st.mean_deg));
-    }
-    return st;
+    return acc.stats();
 }
 
 }  // namespace
