@@ -32,12 +32,17 @@ done
 # clock and the pacing is anchored to it), so a sample's sample_time_unix_ns is the wall-clock
 # instant of its emulated DRDY edge (the pacing due time); the scenario is tumbling-leo with
 # sample_interval_s = 1/rate. magcald_latency_subscriber (tests/bench/daemon/) takes each
-# magcal/calibrated sample on a waitset and records receive wall clock - sample time, over
-# SECONDS after skipping the first 2 s (start-up catch-up burst); it also counts seq gaps and
-# reads magcal/status samples_total. In the same run, Cyclone's ddsperf ping/pong (size 100,
-# same default UDP loopback transport, own domain) gives the transport's own one-way latency:
+# magcal/calibrated sample and records receive wall clock - sample time, over SECONDS after
+# skipping the first 2 s (start-up catch-up burst); it also counts seq gaps and reads
+# magcal/status samples_total. In the same run, Cyclone's ddsperf ping/pong (size 100, same
+# default UDP loopback transport, own domain) gives the transport's own one-way latency:
 # ddsperf reports (t_pong_received - t_ping_sent) / 2 (ddsperf.c process_pong). Set RUNS
-# (default 3); each run prints one line per rate, then the medians are printed.
+# (default 3); each run prints one line per rate and subscriber mode, then the medians.
+# SUB_MODES (default "listener waitset"): how the subscriber and ddsperf take the data, like for
+# like. listener: in the reader's on_data_available callback on Cyclone's receive thread
+# (ddsperf's default: `ping R size 100 listener`, `pong listener`); waitset: in the process's
+# own thread woken by a waitset (one more thread wake-up; `ping R size 100 waitset`,
+# `pong waitset`). Each mode is its own magcald run and its own ddsperf pair.
 # RT=1 runs all four processes (magcald, subscriber, ddsperf ping and pong) under chrt -f 50
 # (SCHED_FIFO for every thread, DDS's included; needs root or CAP_SYS_NICE): on a loaded machine
 # the normal-priority tails are the scheduler's, not the code's.
@@ -67,8 +72,10 @@ if [ ! -x "$sub" ]; then
 fi
 src=$(cd "$(dirname "$0")/../../.." && pwd)
 results=$(mktemp)
+modes=${SUB_MODES:-listener waitset}
 for run in $(seq 1 "$runs"); do
     for rate in $rates; do
+      for mode in $modes; do
         dir=$(mktemp -d)
         domain=$((214 + run % 4))
         pubpid=""
@@ -94,41 +101,44 @@ for run in $(seq 1 "$runs"); do
                 --duration "$((secs + 5))" --no-summary > "$dir/out" 2> "$dir/err" &
         fi
         pid=$!
-        lat=$($rt "$sub" "$domain" "$secs" 2 || true)
+        lat=$($rt "$sub" "$domain" "$secs" 2 "$mode" || true)
         wait "$pid" || true
         if [ -n "$pubpid" ]; then
             kill "$pubpid" 2>/dev/null || true
             wait "$pubpid" 2>/dev/null || true
         fi
         # ddsperf ping/pong at the same rate on another domain of the same transport.
-        $rt ddsperf -i $((domain + 4)) -D $((secs + 2)) pong > "$dir/pong" 2>&1 &
+        $rt ddsperf -i $((domain + 4)) -D $((secs + 2)) pong "$mode" > "$dir/pong" 2>&1 &
         ppid=$!
-        ping=$($rt ddsperf -i $((domain + 4)) -D "$secs" ping "${rate}Hz" size 100 2>&1 |
+        ping=$($rt ddsperf -i $((domain + 4)) -D "$secs" ping "${rate}Hz" size 100 "$mode" 2>&1 |
             awk '/ 50% / { for (i = 1; i <= NF; i++) { if ($i == "50%") p50 = $(i+1);
                   if ($i == "99%") p99 = $(i+1) } } END { gsub("us", "", p50); gsub("us", "", p99);
                   print p50, p99 }')
         kill "$ppid" 2>/dev/null || true
         wait "$ppid" 2>/dev/null || true
-        echo "run $run rate $rate: magcald $lat | ddsperf one-way p50_us p99_us $ping"
+        echo "run $run rate $rate [$mode] load $(cut -d" " -f1 /proc/loadavg): magcald $lat | ddsperf ($mode) one-way p50_us p99_us $ping"
         case "$lat" in
-            n\ *) echo "$rate $lat DDSPERF $ping" >> "$results" ;;
+            n\ *) echo "$rate $mode $lat DDSPERF $ping" >> "$results" ;;
             *) echo "  (run left out of the medians; magcald stderr tail:)"; tail -n 3 "$dir/err" ;;
         esac
         rm -rf "$dir"
+      done
     done
 done
 # Medians over the runs (per rate) of p50/p99 and the differences to ddsperf's.
 for rate in $rates; do
-    awk -v r="$rate" -v pfx="${rt:+[$rt] }${pubpid:+[hw path] }[spin_us $spin] " '
+  for mode in $modes; do
+    awk -v r="$rate" -v m="$mode" -v pfx="${rt:+[$rt] }${pubpid:+[hw path] }[spin_us $spin] [$mode] " '
         function med(a, n,   i, j, t) { for (i = 1; i <= n; i++) for (j = i + 1; j <= n; j++)
             if (a[j] < a[i]) { t = a[i]; a[i] = a[j]; a[j] = t }
             return n % 2 ? a[(n + 1) / 2] : (a[n / 2] + a[n / 2 + 1]) / 2 }
-        $1 == r { n++; for (i = 2; i <= NF; i++) { if ($i == "p50_us") m50[n] = $(i+1);
+        $1 == r && $2 == m { n++; for (i = 2; i <= NF; i++) { if ($i == "p50_us") m50[n] = $(i+1);
                   if ($i == "p99_us") m99[n] = $(i+1); if ($i == "seq_gaps") g[n] = $(i+1);
                   if ($i == "received") rc[n] = $(i+1); if ($i == "daemon_samples") ds[n] = $(i+1);
                   if ($i == "DDSPERF") { d50[n] = $(i+1); d99[n] = $(i+2) } } }
         END { if (n == 0) exit; a = med(m50, n); b = med(m99, n); c = med(d50, n); d = med(d99, n);
               printf "%srate %s Hz, median of %d runs: DRDY->subscriber p50 %.1f us p99 %.1f us; ddsperf one-way p50 %.1f us p99 %.1f us; difference p50 %.1f us p99 %.1f us; seq gaps (median) %s\n",
                      pfx, r, n, a, b, c, d, a - c, b - d, med(g, n) }' "$results"
+  done
 done
 rm -f "$results"
