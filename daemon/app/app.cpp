@@ -913,6 +913,8 @@ int runMagcald(const RunOptions& opt) {
             }
             if (fresh) {
                 publishSimInputs();
+                // Take them now, off the DRDY → published path (SamplePipeline::prefetchInputs).
+                pipeline.prefetchInputs();
             }
             // Pace to the requested acceleration.
             const double due = paceStart + (in.t_unix_s - t0) / cfg.sim.speed;

@@ -54,10 +54,18 @@ void SampleLoop::resetLearning(const calib::CalibrationParams& start) noexcept {
     m_sgd.reset(start);
     m_learned = start;
     m_rls = ShadowRls(m_cfg.model, m_cfg.shadowRls);
+    m_learnPending = false;  // a sample evaluated before the reset is not learned into it
 }
 
 SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
+    SampleOutput out = evaluate(in);
+    learn(out);
+    return out;
+}
+
+SampleOutput SampleLoop::evaluate(const SampleInput& in) noexcept {
     SampleOutput out;
+    m_learnPending = false;
     ++m_counters.samples;
     calib::ScreenInput si;
     si.obs.field_S_nT = in.field_S_nT;
@@ -146,15 +154,24 @@ SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
     if (!in.learn) {
         return out;  // held out for validation, or frozen: screened and calibrated only
     }
+    m_toLearn = si.obs;
+    m_learnPending = true;
+    return out;
+}
+
+void SampleLoop::learn(SampleOutput& out) noexcept {
+    if (!m_learnPending) {
+        return;
+    }
+    m_learnPending = false;
     const std::uint64_t before = m_sgd.steps();
-    (void)m_sgd.update(si.obs);
-    m_rls.update(si.obs);
+    (void)m_sgd.update(m_toLearn);
+    m_rls.update(m_toLearn);
     if (m_sgd.steps() != before) {
         m_learned = m_sgd.params();
         ++m_counters.sgdSteps;
         out.learnedChanged = true;
     }
-    return out;
 }
 
 }  // namespace magcal::daemon

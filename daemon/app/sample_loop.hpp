@@ -98,8 +98,18 @@ public:
                const calib::CalibrationParams& active,
                const calib::CalibrationParams& learnedStart);
 
-    /// Process one sample. noexcept, no allocation.
+    /// Process one sample: evaluate() then learn(). noexcept, no allocation.
     SampleOutput process(const SampleInput& in) noexcept;
+
+    /// The first part of process(): reference, screening, calibrated vectors with the active
+    /// and the (not yet updated) learned set, counters; no estimator update. What is learned
+    /// from this sample is kept for learn(). noexcept, no allocation.
+    SampleOutput evaluate(const SampleInput& in) noexcept;
+    /// The second part: the estimator updates (SGD step, shadow RLS) of the last evaluate()d
+    /// sample, if it is to be learned from; sets out.learnedChanged. A second call (or one
+    /// without an evaluate() before) does nothing. The daemon calls it after publishing the
+    /// sample, so the updates are off the DRDY → published path. noexcept, no allocation.
+    void learn(SampleOutput& out) noexcept;
 
     const calib::CalibrationParams& active() const noexcept { return m_active; }
     const calib::CalibrationParams& learned() const noexcept { return m_learned; }
@@ -128,6 +138,8 @@ private:
     calib::CalibrationParams m_learned;
     SampleCounters m_counters{};
     double m_lastT{-1e300};
+    calib::Observation m_toLearn{};  ///< evaluate()'s sample for learn()
+    bool m_learnPending{false};
 };
 
 }  // namespace magcal::daemon

@@ -80,8 +80,18 @@ void SamplePipeline::consumeInputs() noexcept {
         64);
 }
 
-const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noexcept {
+void SamplePipeline::prefetchInputs() noexcept {
     consumeInputs();
+    m_p.commands.takeSun(m_p.policy);
+    m_inputsTaken = true;
+}
+
+const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noexcept {
+    if (!m_inputsTaken) {
+        consumeInputs();
+        m_p.commands.takeSun(m_p.policy);
+    }
+    m_inputsTaken = false;
     HousekeepingSample hs;
     in.payloadCurrent_A =
         m_p.hk.get(in.t_unix_s, hs) == LatestStatus::FRESH ? hs.payloadCurrent_A : 0.0;
@@ -91,10 +101,12 @@ const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noex
         in.hkCount = reg.count;
         in.hkFresh = reg.fresh;
     }
-    m_p.commands.takeSun(m_p.policy);
     in.learn = m_p.policy.learnNext();
     SampleOutput& out = m_step.out;
-    out = m_p.loop.process(in);
+    // Screen and calibrate only; the estimator updates (SGD step, shadow RLS) wait until the
+    // sample is published (SampleLoop::learn below). The policy does not see the difference: it
+    // reads the learned set only on a held-out sample, on which nothing is learned.
+    out = m_p.loop.evaluate(in);
     if (m_rlsFeedsPolicy && !in.learn) {
         (void)m_p.loop.shadowRls().estimate(m_rlsForPolicy);  // unchanged while too few
     }
@@ -140,6 +152,10 @@ const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noex
         dds::toRosMagneticField(cal, "magnetometer", m_ros);
         (void)m_p.rosWriter.write(m_ros);
     }
+    // Bookkeeping after the outputs: the estimator updates of this sample, then the watchdog
+    // and the residual tallies (learned_S_nT was computed with the set before the update, as
+    // SampleLoop::process has it).
+    m_p.loop.learn(out);
     if (m_p.watchdog.onSample(mono_s)) {
         (void)m_p.notifier.watchdog();
     }

@@ -5,8 +5,9 @@
 /// simulator, and the DRDY-driven hardware loop): take the ADCS inputs from their DDS readers
 /// (`adcs/orbit` → OrbitBuffer, `adcs/housekeeping` → HousekeepingHolder, `adcs/sun_vector` →
 /// policy) → `SampleLoop::process` → policy → publish `magcal/calibrated` (first: it is what the
-/// latency target is about), then `magcal/raw`, `rt/magcal/magnetic_field` at its rate →
-/// `WATCHDOG=1` after a sample → residual statistics. One copy, so both paths publish the same
+/// latency target is about), then `magcal/raw`, `rt/magcal/magnetic_field` at its rate → the
+/// estimator updates (SGD, shadow RLS: after the outputs) → `WATCHDOG=1` after a sample →
+/// residual statistics. One copy, so both paths publish the same
 /// thing. Real-time: noexcept, no allocation (the DDS writes use preallocated samples).
 
 #include <cmath>
@@ -78,6 +79,13 @@ public:
     /// Drain the orbit and housekeeping readers into their buffers (also done by process()).
     void consumeInputs() noexcept;
 
+    /// Take the ADCS inputs (orbit, housekeeping, sun vector) now, so that the next process()
+    /// does not: the simulation path calls it after its simulator side has published a sample's
+    /// inputs and before the pacing wait, which takes ~7 µs of DDS takes off the DRDY →
+    /// published path. Same result as taking them in process() when nothing else publishes
+    /// inputs in between (in simulation nothing does).
+    void prefetchInputs() noexcept;
+
     /// The whole daemon side of one sample (see the file comment). `in.learn` and
     /// `in.payloadCurrent_A` are set here. `mono_s` [s, CLOCK_MONOTONIC] is "now" for the ROS 2
     /// rate and the watchdog. noexcept, no allocation.
@@ -104,6 +112,7 @@ private:
     ResidualTally m_recentLearned;
     OrbitStatus m_lastOrbit{OrbitStatus::MISSING};
     double m_nextRos_s{0.0};
+    bool m_inputsTaken{false};  ///< prefetchInputs() ran since the last process()
     magcal_MagCalibrated m_cal{};
     sensor_msgs_msg_dds__MagneticField_ m_ros{};
 };
