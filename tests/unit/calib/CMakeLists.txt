@@ -8,3 +8,5 @@ magcal_add_gtest(NAME calib_no_alloc_test SOURCES no_alloc_test.cpp
                  LIBS magcal_calib magcal_test_counting_allocator LABELS unit)
 # SgdConfig::recordLoss (per-epoch loss for the replay's plot); own target: builds in seconds.
 magcal_add_gtest(NAME calib_sgd_loss_test SOURCES sgd_loss_test.cpp LIBS magcal_calib LABELS unit)
+# rls with housekeeping terms (RlsHk::ESTIMATE, rls_hk.hpp): truth, NEES, bias without hk.
+magcal_add_gtest(NAME calib_rls_hk_test SOURCES rls_hk_test.cpp LIBS magcal_calib LABELS unit)

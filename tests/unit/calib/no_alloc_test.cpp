@@ -67,5 +67,34 @@ TEST(NoAlloc, StreamingUpdatesDoNotAllocate) {
     EXPECT_GE(allocationsSoFar() - b2, 2);
 }
 
+TEST(NoAlloc, RlsWithHkTermsDoesNotAllocate) {
+    // The daemon's shadow RLS with housekeeping channels: update, estimate, state and restore.
+    std::mt19937_64 rng(2);
+    test::SynthConfig cfg;
+    cfg.n = 500;
+    cfg.hkCount = 3;
+    const ModelSpec spec{ModelKind::SYM, 3};
+    const std::vector<Observation> data = test::synthesize(test::standardTruth(spec), cfg, rng);
+    RlsEstimator rls(spec, Eigen::Matrix3d::Identity(), RlsHk::ESTIMATE);
+    RlsEstimator copy(spec, Eigen::Matrix3d::Identity(), RlsHk::ESTIMATE);
+    RlsEstimator bias(ModelSpec{ModelKind::BIAS, 1}, Eigen::Matrix3d::Identity(), RlsHk::ESTIMATE);
+    CalibrationParams est;
+    CalibrationParams estBias;
+    const long before = allocationsSoFar();
+    for (const Observation& o : data) {
+        rls.update(o);
+        bias.update(o);
+    }
+    const bool ok = rls.estimate(est);
+    const bool okBias = bias.estimate(estBias);
+    const bool restored = copy.restore(rls.state());
+    const long after = allocationsSoFar();
+    EXPECT_EQ(after - before, 0) << "allocations on the +hk rls path";
+    EXPECT_TRUE(ok);
+    EXPECT_TRUE(okBias);
+    EXPECT_TRUE(restored);
+    EXPECT_EQ(est.hkCount, 3);
+}
+
 }  // namespace
 }  // namespace magcal::calib

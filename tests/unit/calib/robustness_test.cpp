@@ -162,9 +162,10 @@ TEST(BadInput, HousekeepingModelsNeedChannelsAndUnsupportedEstimatorsSaySo) {
     auto ts = fitTwoStep(DataSplit{d, {}, {}}, ModelSpec{ModelKind::DIAG, 1});
     ASSERT_FALSE(ts);
     EXPECT_EQ(ts.error().code, ErrorCode::UNSUPPORTED);
+    // rls estimates hk terms (RlsHk::ESTIMATE): like nlls it needs the channels in the data.
     auto rl = fitRls(DataSplit{d, {}, {}}, ModelSpec{ModelKind::DIAG, 1});
     ASSERT_FALSE(rl);
-    EXPECT_EQ(rl.error().code, ErrorCode::UNSUPPORTED);
+    EXPECT_NE(rl.error().message.find("housekeeping"), std::string::npos);
 }
 
 TEST(BadInput, StreamingEstimatorsIgnoreBadSamplesWithACode) {
