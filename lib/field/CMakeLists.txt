@@ -3,6 +3,7 @@
 # I/O is reading model files.
 add_library(magcal_field STATIC
   reference_field.cpp
+  one_pass_sum.cpp
   reference_error.cpp
   model_catalogue.cpp
   coefficient_import.cpp)

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <optional>
 #include <system_error>
 #include <utility>
 
@@ -14,6 +15,7 @@
 #include <GeographicLib/MagneticModel.hpp>
 
 #include "core/units.hpp"
+#include "field/one_pass_sum.hpp"
 #include "field/reference_error.hpp"
 #include "geo/geodetic.hpp"
 
@@ -25,6 +27,7 @@ struct ReferenceField::Impl {
     Impl(const std::string& name, const std::string& dir) : model(name, dir) {}
     GeographicLib::MagneticModel model;
     ModelInfo info;
+    std::optional<OnePassSum> onePass;  ///< set when it agreed with `model` at load
 };
 
 namespace {
@@ -51,6 +54,36 @@ std::string fmt(double v) {
 bool fileExists(const fs::path& p) {
     std::error_code ec;
     return fs::is_regular_file(p, ec);
+}
+
+/// The load self-check of the one-pass sum: points from 1 km below the ellipsoid to 850 km
+/// above, over both hemispheres, at the first, middle and last valid times (every epoch
+/// interval of a multi-epoch model is crossed by the 13 time steps of IGRF only at its
+/// boundaries; the unit test covers every interval). Agreement to 1e-6 nT or 1e-12 of |B|.
+bool agreesWithMagneticModel(const GeographicLib::MagneticModel& model, const OnePassSum& sum,
+                             const ModelInfo& info) {
+    const double a = GeographicLib::Constants::WGS84_a();
+    constexpr int TIMES = 13;
+    for (int it = 0; it < TIMES; ++it) {
+        const double t =
+            info.minTime_year + (info.maxTime_year - info.minTime_year) * it / (TIMES - 1.0);
+        for (int ip = 0; ip < 8; ++ip) {
+            const double r = a - 1000.0 + 851000.0 * ip / 7.0;
+            const double lat = -1.4 + 0.4 * ip, lon = 0.8 * ip - 3.0;
+            const double x = r * std::cos(lat) * std::cos(lon),
+                         y = r * std::cos(lat) * std::sin(lon), z = r * std::sin(lat);
+            double bx = 0, by = 0, bz = 0, bxt = 0, byt = 0, bzt = 0;
+            model.FieldGeocentric(t, x, y, z, bx, by, bz, bxt, byt, bzt);
+            double cx = 0, cy = 0, cz = 0;
+            sum.fieldGeocentric(t, x, y, z, cx, cy, cz);
+            const double d = std::hypot(std::hypot(bx - cx, by - cy), bz - cz);
+            const double f = std::hypot(std::hypot(bx, by), bz);
+            if (!(d <= 1e-6 || d <= 1e-12 * f)) {
+                return false;
+            }
+        }
+    }
+    return true;
 }
 
 }  // namespace
@@ -152,6 +185,13 @@ Result<ReferenceField> ReferenceField::load(const fs::path& dir, std::string_vie
                                             " has no valid MinHeight/MaxHeight (" +
                                             fmt(info.minHeight_m) + ", " + fmt(info.maxHeight_m) +
                                             ")");
+    }
+    // The one-pass sum reads the files GeographicLib just read; it is kept only when it agrees
+    // with GeographicLib (a file our reader takes differently falls back to FieldGeocentric).
+    if (auto sum = OnePassSum::load(dir, nameStr);
+        sum && agreesWithMagneticModel(impl->model, *sum, info)) {
+        impl->onePass.emplace(std::move(*sum));
+        info.onePassSum = true;
     }
     return ReferenceField(std::move(impl));
 }
@@ -282,9 +322,15 @@ FieldStatus ReferenceField::magnitudeAtItrs(double t_year, const Eigen::Vector3d
             return status;
         }
     }
-    double bx = 0.0, by = 0.0, bz = 0.0, bxt = 0.0, byt = 0.0, bzt = 0.0;  // geocentric X, Y, Z
-    m_impl->model.FieldGeocentric(t_year, pos_itrs_m.x(), pos_itrs_m.y(), pos_itrs_m.z(), bx, by,
-                                  bz, bxt, byt, bzt);
+    double bx = 0.0, by = 0.0, bz = 0.0;  // geocentric X, Y, Z
+    if (m_impl->onePass) {
+        m_impl->onePass->fieldGeocentric(t_year, pos_itrs_m.x(), pos_itrs_m.y(), pos_itrs_m.z(), bx,
+                                         by, bz);
+    } else {
+        double bxt = 0.0, byt = 0.0, bzt = 0.0;
+        m_impl->model.FieldGeocentric(t_year, pos_itrs_m.x(), pos_itrs_m.y(), pos_itrs_m.z(), bx,
+                                      by, bz, bxt, byt, bzt);
+    }
     out.F_nT = std::sqrt(bx * bx + by * by + bz * bz);
     out.sigmaF_nT = info.sigmaF_nT;
     out.warnings = warnings;

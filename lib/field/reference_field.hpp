@@ -107,6 +107,10 @@ struct ModelInfo {
     double maxHeight_m{0.0};     ///< [m] MaxHeight
     int degree{0};               ///< largest spherical-harmonic degree
     double sigmaF_nT{0.0};       ///< [nT] 1σ error of F given to every sample
+    /// True when `magnitudeAtItrs` evaluates with the one-pass sum (one_pass_sum.hpp): it
+    /// loaded from the same files and agreed with GeographicLib's FieldGeocentric at the load
+    /// self-check. False: `magnitudeAtItrs` uses FieldGeocentric itself.
+    bool onePassSum{false};
 };
 
 /// One geomagnetic model. Move-only; `at()` is const and thread-safe.
@@ -146,12 +150,14 @@ public:
                             const ExtrapolationPolicy& policy = {}) const noexcept;
 
     /// |B| only, at an ITRS (Earth-fixed) position, without the geodetic conversion: the model
-    /// is evaluated in geocentric Cartesian axes (GeographicLib `FieldGeocentric`, the sum that
-    /// `at()` runs after converting the point back to Cartesian) and |B| does not depend on the
-    /// axes. F agrees with `at()` at `geo::itrsToGeodetic(pos)` to rounding (< 1e-9 nT,
-    /// tested). The checks are `at()`'s: the height test uses the bounds r − a ≤ h ≤ r − b
-    /// (WGS84 semi-axes, r = |pos|) and converts to geodetic only when they straddle a limit,
-    /// so the status is the same as `at()`'s at that point.
+    /// is evaluated in geocentric Cartesian axes and |B| does not depend on the axes. The sum is
+    /// GeographicLib's, in one pass over the main + t·secular-variation coefficients
+    /// (`OnePassSum`, one_pass_sum.hpp; `info().onePassSum`) instead of FieldGeocentric's two
+    /// passes — the same field to rounding, about half the cost. F agrees with `at()` at
+    /// `geo::itrsToGeodetic(pos)` to rounding (< 1e-8 nT, tested). The checks are `at()`'s: the
+    /// height test uses the bounds r − a ≤ h ≤ r − b (WGS84 semi-axes, r = |pos|) and converts to
+    /// geodetic only when they straddle a limit, so the status is the same as `at()`'s at that
+    /// point.
     /// @param[in] t_year decimal year [yr]
     /// @param[in] pos_itrs_m ITRS position [m]; |pos| below geo::MIN_GEODETIC_RADIUS_M or a
     ///            non-finite component is NON_FINITE_INPUT

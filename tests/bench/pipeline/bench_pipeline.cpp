@@ -22,6 +22,8 @@
 
 #include "../../integration/replay/sim_csv.hpp"
 #include "core/time.hpp"
+#include "field/one_pass_sum.hpp"
+#include "geo/geodetic.hpp"
 #include "geo/transformer.hpp"
 #include "replay/replay.hpp"
 #include "telemetry/telemetry_csv.hpp"
@@ -117,6 +119,56 @@ Rates bareWmmPass() {
     return {n / c, n / w};
 }
 
+/// The same points in ITRS [m] (from the geodetic ones, never timed).
+const std::vector<std::array<double, 4>>& fileItrsPoints() {
+    static const std::vector<std::array<double, 4>> pts = [] {
+        std::vector<std::array<double, 4>> out;
+        out.reserve(filePoints().size());
+        for (const auto& p : filePoints()) {
+            const auto x = magcal::geo::geodeticToItrs({p[1], p[2], p[3]});
+            if (x) {
+                out.push_back({p[0], x->x(), x->y(), x->z()});
+            }
+        }
+        return out;
+    }();
+    return pts;
+}
+
+/// The two other bare evaluations, over the ITRS points: MagneticModel::FieldGeocentric (two
+/// sums, no geodetic conversion) and lib/field's OnePassSum (GeographicLib's SphericalEngine in
+/// one pass over main + t·SV, what the replay's magnitudeAtItrs runs).
+Rates geocentricPass(bool onePass) {
+    static const auto dir = magcal::replay_test::sourceDir() / "data/wmm";
+    static const GeographicLib::MagneticModel wmm("wmm2025", dir.string());
+    static const auto sum = [] {
+        auto s = magcal::field::OnePassSum::load(dir, "wmm2025");
+        if (!s) {
+            std::fprintf(stderr, "%s\n", s.error().message.c_str());
+            std::abort();
+        }
+        return std::move(*s);
+    }();
+    const auto& pts = fileItrsPoints();
+    double bx = 0, by = 0, bz = 0, bxt = 0, byt = 0, bzt = 0, acc = 0;
+    const double c0 = cpuNow_s(), w0 = wallNow_s();
+    if (onePass) {
+        for (const auto& p : pts) {
+            sum.fieldGeocentric(p[0], p[1], p[2], p[3], bx, by, bz);
+            acc += bx + by + bz;
+        }
+    } else {
+        for (const auto& p : pts) {
+            wmm.FieldGeocentric(p[0], p[1], p[2], p[3], bx, by, bz, bxt, byt, bzt);
+            acc += bx + by + bz;
+        }
+    }
+    const double c = cpuNow_s() - c0, w = wallNow_s() - w0;
+    benchmark::DoNotOptimize(acc);
+    const auto n = static_cast<double>(pts.size());
+    return {n / c, n / w};
+}
+
 /// One whole replay (read, reference, screen incl. the second pass, split, fit, figures).
 Rates replayPass(unsigned threads, const char* methods, std::uint64_t& rows) {
     magcal::replay::ReplayOptions o;
@@ -140,11 +192,18 @@ Rates replayPass(unsigned threads, const char* methods, std::uint64_t& rows) {
 /// in the same iteration on the same 1M-row file (so machine load hits both alike).
 /// vs_wmm_cpu uses process CPU time (the meaningful figure on a shared machine), vs_wmm_wall
 /// the wall time.
+///
+/// Two more baselines in the same iteration, so the share of the replay beyond the reference
+/// evaluation stays visible: geocentric_cpu_per_s = MagneticModel::FieldGeocentric (two sums),
+/// onepass_cpu_per_s = OnePassSum (the one-pass sum the replay uses); vs_onepass_cpu = replay
+/// rows/s over one-pass evaluations/s, i.e. 1 − (everything but the sum's share of the time).
 void BM_ReplayVsBareWmm_OneThread_Nlls(benchmark::State& state) {
-    filePoints();
-    double bareC = 0, bareW = 0, repC = 0, repW = 0;
+    fileItrsPoints();
+    double bareC = 0, bareW = 0, repC = 0, repW = 0, geoC = 0, oneC = 0;
     for (auto _ : state) {
         const Rates bare = bareWmmPass();
+        geoC += geocentricPass(false).cpu_per_s;
+        oneC += geocentricPass(true).cpu_per_s;
         std::uint64_t rows = 0;
         const Rates rep = replayPass(1, "nlls", rows);
         bareC += bare.cpu_per_s;
@@ -152,6 +211,9 @@ void BM_ReplayVsBareWmm_OneThread_Nlls(benchmark::State& state) {
         repC += rep.cpu_per_s;
         repW += rep.wall_per_s;
     }
+    state.counters["geocentric_cpu_per_s"] = geoC / static_cast<double>(state.iterations());
+    state.counters["onepass_cpu_per_s"] = oneC / static_cast<double>(state.iterations());
+    state.counters["vs_onepass_cpu"] = repC / oneC;
     const double it = static_cast<double>(state.iterations());
     state.counters["wmm_cpu_per_s"] = bareC / it;
     state.counters["replay_cpu_per_s"] = repC / it;

@@ -17,3 +17,5 @@ if(TARGET magcal AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/field_cli_test.cpp)
   target_compile_definitions(field_cli_test PRIVATE MAGCAL_CLI="$<TARGET_FILE:magcal>")
   add_dependencies(field_cli_test magcal)
 endif()
+magcal_add_gtest(NAME field_one_pass_test SOURCES one_pass_sum_test.cpp
+                 LIBS magcal_field magcal_geo PkgConfig::GeographicLib LABELS unit)
