@@ -5,9 +5,11 @@
 //   f64 fisher[n×n] (column-major) | u32 inBatch | u64 samples | u64 steps | u64 fisherCount |
 //   u64 learnedVersion | u32 hkChannel[hkCount] (idl HkChannel numbering)
 // Schema 2 is the same without the trailing channel list (read when hkCount = 0).
-// "rls" schema 1 payload:
-//   u8 kind | u32 d | u64 count | f64 sumW | f64 mean[d] | f64 meanZ | f64 scatter[d×d] |
-//   f64 crossZ[d] | f64 scatterZ
+// "rls" schema 2 payload (d = calib::rlsRegressorCount(kind + hkCount)):
+//   u8 kind | u8 hkCount | u32 d | u64 count | f64 sumW | f64 mean[d] | f64 meanZ |
+//   f64 scatter[d×d] (column-major) | f64 crossZ[d] | f64 scatterZ |
+//   u32 hkChannel[hkCount] (idl HkChannel numbering)
+// Schema 1 is the same without hkCount and the channel list (hkCount = 0, d = 3, 6 or 9).
 #include "app/estimator_state.hpp"
 
 #include <string>
@@ -44,8 +46,6 @@ Result<void> checkHeader(const EstimatorBlob& blob, std::string_view name, std::
     }
     return {};
 }
-
-constexpr int MAX_RLS_DIM = 9;
 
 std::string channelText(std::span<const std::uint32_t> channels, std::size_t n) {
     std::string t = "[";
@@ -153,7 +153,8 @@ Result<SgdCheckpoint> decodeSgdBlob(const EstimatorBlob& blob, calib::ModelSpec 
 
 EstimatorBlob encodeRlsBlob(const RlsCheckpoint& c) {
     ByteWriter w;
-    w.u8(static_cast<std::uint8_t>(c.kind));
+    w.u8(static_cast<std::uint8_t>(c.model.kind));
+    w.u8(c.model.hkCount);
     w.u32(static_cast<std::uint32_t>(c.state.mean.size()));
     w.u64(c.state.count);
     w.f64(c.state.sumW);
@@ -162,28 +163,44 @@ EstimatorBlob encodeRlsBlob(const RlsCheckpoint& c) {
     putAll(w, c.state.scatter);
     putAll(w, c.state.crossZ);
     w.f64(c.state.scatterZ);
+    for (std::size_t k = 0; k < c.model.hkCount; ++k) {
+        w.u32(k < c.hkChannels.size() ? c.hkChannels[k] : 0U);
+    }
     return EstimatorBlob{"rls", RLS_BLOB_SCHEMA, w.take()};
 }
 
-Result<RlsCheckpoint> decodeRlsBlob(const EstimatorBlob& blob, calib::ModelKind expected) {
-    if (auto h = checkHeader(blob, "rls", RLS_BLOB_SCHEMA); !h) {
-        return tl::unexpected(h.error());
+Result<RlsCheckpoint> decodeRlsBlob(const EstimatorBlob& blob, calib::ModelSpec expected,
+                                    std::span<const std::uint32_t> expectedChannels) {
+    const bool oldSchema = blob.name == "rls" && blob.schemaVersion == RLS_BLOB_SCHEMA_NO_HK;
+    if (!oldSchema) {
+        if (auto h = checkHeader(blob, "rls", RLS_BLOB_SCHEMA); !h) {
+            return tl::unexpected(h.error());
+        }
     }
     ByteReader r(blob.data);
     RlsCheckpoint c;
-    c.kind = static_cast<calib::ModelKind>(r.u8());
+    c.model.kind = static_cast<calib::ModelKind>(r.u8());
+    c.model.hkCount = oldSchema ? std::uint8_t{0} : r.u8();
     const std::uint32_t d = r.u32();
     if (!r.ok()) {
         return fail(ErrorCode::CORRUPT, "estimator blob 'rls': truncated header");
     }
-    if (c.kind != expected) {
-        return fail(ErrorCode::INVALID_ARGUMENT, std::string("estimator blob 'rls' is for model ") +
-                                                     calib::toString(c.kind) + ", configured " +
-                                                     calib::toString(expected));
+    if (oldSchema && expected.hkCount > 0 && c.model.kind == expected.kind) {
+        return fail(ErrorCode::UNSUPPORTED,
+                    "estimator blob 'rls' has schema 1 (no hk terms), the configured model has " +
+                        std::to_string(expected.hkCount) + " hk terms");
     }
-    if (d == 0 || d > static_cast<std::uint32_t>(MAX_RLS_DIM)) {
-        return fail(ErrorCode::CORRUPT,
-                    "estimator blob 'rls': dimension " + std::to_string(d) + " out of 1..9");
+    if (c.model.kind != expected.kind || c.model.hkCount != expected.hkCount) {
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    std::string("estimator blob 'rls' is for model ") +
+                        calib::toString(c.model.kind) + "+" + std::to_string(c.model.hkCount) +
+                        ", configured " + calib::toString(expected.kind) + "+" +
+                        std::to_string(expected.hkCount));
+    }
+    const int want = calib::rlsRegressorCount(expected);
+    if (d != static_cast<std::uint32_t>(want)) {
+        return fail(ErrorCode::CORRUPT, "estimator blob 'rls': dimension " + std::to_string(d) +
+                                            ", the model has " + std::to_string(want));
     }
     const int di = static_cast<int>(d);
     c.state.count = r.u64();
@@ -196,12 +213,28 @@ Result<RlsCheckpoint> decodeRlsBlob(const EstimatorBlob& blob, calib::ModelKind 
     c.state.crossZ.resize(di);
     getAll(r, c.state.crossZ);
     c.state.scatterZ = r.f64();
+    for (std::size_t k = 0; k < c.model.hkCount; ++k) {
+        c.hkChannels.push_back(r.u32());
+    }
     if (!r.finished()) {
         return fail(ErrorCode::CORRUPT, "estimator blob 'rls': payload of " +
                                             std::to_string(blob.data.size()) +
                                             " bytes does not match dimension " + std::to_string(d));
     }
+    for (std::size_t k = 0; k < c.model.hkCount; ++k) {
+        const std::uint32_t wantChannel = k < expectedChannels.size() ? expectedChannels[k] : 0U;
+        if (c.hkChannels[k] != wantChannel) {
+            return fail(ErrorCode::INVALID_ARGUMENT,
+                        "estimator blob 'rls' has hk channels " +
+                            channelText(c.hkChannels, c.model.hkCount) + ", configured " +
+                            channelText(expectedChannels, c.model.hkCount));
+        }
+    }
     return c;
+}
+
+Result<RlsCheckpoint> decodeRlsBlob(const EstimatorBlob& blob, calib::ModelKind expected) {
+    return decodeRlsBlob(blob, calib::ModelSpec{expected, 0});
 }
 
 const EstimatorBlob* findBlob(const std::vector<EstimatorBlob>& blobs, std::string_view name) {
@@ -221,7 +254,8 @@ std::vector<EstimatorBlob> estimatorBlobs(const SampleLoop& loop, calib::ModelSp
     c.hkChannels.assign(ch.channel.begin(), ch.channel.begin() + ch.count);
     blobs.push_back(encodeSgdBlob(c));
     if (loop.shadowRls().enabled()) {
-        blobs.push_back(encodeRlsBlob(RlsCheckpoint{spec.kind, loop.shadowRls().state()}));
+        RlsCheckpoint r{loop.shadowRls().spec(), loop.shadowRls().state(), c.hkChannels};
+        blobs.push_back(encodeRlsBlob(r));
     }
     return blobs;
 }
@@ -253,7 +287,9 @@ int restoreEstimators(SampleLoop& loop, const std::vector<EstimatorBlob>& blobs,
     }
     if (const EstimatorBlob* b = findBlob(blobs, "rls");
         b != nullptr && loop.shadowRls().enabled()) {
-        auto c = decodeRlsBlob(*b, spec.kind);
+        const HkChannelList& ch = loop.config().hkChannels;
+        auto c = decodeRlsBlob(*b, loop.shadowRls().spec(),
+                               std::span<const std::uint32_t>(ch.channel.data(), ch.count));
         if (!c) {
             log.warning("estimator state: " + c.error().message + "; rls starts empty");
         } else if (!loop.restoreRls(c->state)) {

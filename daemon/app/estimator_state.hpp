@@ -3,7 +3,9 @@
 /// @brief The persisted estimator state (StateStore estimator blobs): the whole streaming SGD
 /// state ("sgd", schema 3: G, b_NN, d_k, base G, open batch gradient, Fisher diagonal and full
 /// Fisher, counters, learned-set version, and the housekeeping channel of every hk term) and
-/// the shadow RLS statistics ("rls", schema 1; RLS has no hk terms). A restart that restores
+/// the shadow RLS statistics ("rls", schema 2: the +hk model's statistics and the channel of
+/// every hk term; schema 1, written before RLS had hk terms, is still read for a model without
+/// them and refused, naming the reason, for one with them). A restart that restores
 /// both continues exactly as an uninterrupted run (tests/unit/daemon/estimator_state_test.cpp,
 /// hk_regressors_test.cpp). Schema 2 of "sgd" (the same without the channel list) is still read
 /// when it has no hk terms — magcald never wrote one with hk terms — and refused, naming the
@@ -18,6 +20,7 @@
 #include "app/log.hpp"
 #include "app/sample_loop.hpp"
 #include "app/state_store.hpp"
+#include "calib/rls_hk.hpp"
 #include "calib/sgd.hpp"
 #include "calib/twostep.hpp"
 #include "calib/types.hpp"
@@ -28,7 +31,9 @@ namespace magcal::daemon {
 inline constexpr std::uint32_t SGD_BLOB_SCHEMA = 3;
 /// The previous "sgd" schema, still read without hk terms.
 inline constexpr std::uint32_t SGD_BLOB_SCHEMA_NO_CHANNELS = 2;
-inline constexpr std::uint32_t RLS_BLOB_SCHEMA = 1;
+inline constexpr std::uint32_t RLS_BLOB_SCHEMA = 2;
+/// The previous "rls" schema (no hk terms, no channel list), still read without hk terms.
+inline constexpr std::uint32_t RLS_BLOB_SCHEMA_NO_HK = 1;
 
 /// What the "sgd" blob holds.
 struct SgdCheckpoint {
@@ -41,8 +46,10 @@ struct SgdCheckpoint {
 
 /// What the "rls" blob holds.
 struct RlsCheckpoint {
-    calib::ModelKind kind{calib::ModelKind::SYM};
-    calib::CentredAccumulator::State state{};
+    calib::ModelSpec model{calib::ModelKind::SYM, 0};
+    calib::RlsStatistics state{};  ///< calib::rlsRegressorCount(model) regressors
+    /// Housekeeping channel (idl HkChannel numbering) of each of the model.hkCount terms.
+    std::vector<std::uint32_t> hkChannels;
 };
 
 EstimatorBlob encodeSgdBlob(const SgdCheckpoint& c);
@@ -53,13 +60,19 @@ Result<SgdCheckpoint> decodeSgdBlob(const EstimatorBlob& blob, calib::ModelSpec 
                                     std::span<const std::uint32_t> expectedChannels = {});
 
 EstimatorBlob encodeRlsBlob(const RlsCheckpoint& c);
+/// Fails naming the problem, as decodeSgdBlob: another name or schema, another model or hk
+/// channels, a dimension other than the model's, a truncated or oversized payload. Schema 1
+/// is read as a model without hk terms.
+Result<RlsCheckpoint> decodeRlsBlob(const EstimatorBlob& blob, calib::ModelSpec expected,
+                                    std::span<const std::uint32_t> expectedChannels = {});
+/// The model without hk terms (schema 1's content).
 Result<RlsCheckpoint> decodeRlsBlob(const EstimatorBlob& blob, calib::ModelKind expected);
 
 /// The blob called `name` in `blobs`, or nullptr.
 const EstimatorBlob* findBlob(const std::vector<EstimatorBlob>& blobs, std::string_view name);
 
-/// The blobs of the loop's estimators: "sgd" (hk channels from loop.config().hkChannels), plus
-/// "rls" when the shadow RLS runs.
+/// The blobs of the loop's estimators: "sgd" and, when the shadow RLS runs, "rls" (hk channels
+/// of both from loop.config().hkChannels).
 std::vector<EstimatorBlob> estimatorBlobs(const SampleLoop& loop, calib::ModelSpec spec,
                                           std::uint64_t learnedVersion);
 
@@ -67,7 +80,8 @@ std::vector<EstimatorBlob> estimatorBlobs(const SampleLoop& loop, calib::ModelSp
 /// only when its blob was written with the restored candidate set (`candidateVersion`, 0 =
 /// none restored): otherwise its state belongs to another set and SGD restarts from the
 /// candidate with a fresh Fisher; also when its hk channels are not the loop's
-/// (loop.config().hkChannels). RLS statistics are restored whenever they fit the model.
+/// (loop.config().hkChannels). RLS statistics are restored whenever they fit the model and its
+/// hk channels.
 /// Returns how many estimators were restored.
 int restoreEstimators(SampleLoop& loop, const std::vector<EstimatorBlob>& blobs,
                       calib::ModelSpec spec, std::uint64_t candidateVersion, Logger& log);

@@ -124,7 +124,7 @@ public:
     /// Exact resume (app/estimator_state.hpp): continue SGD from a checkpointed state; the
     /// learned set follows it. False (nothing changed) when the state does not fit the model.
     bool restoreSgd(const calib::SgdStreamState& s) noexcept;
-    bool restoreRls(const calib::CentredAccumulator::State& s) noexcept { return m_rls.restore(s); }
+    bool restoreRls(const calib::RlsStatistics& s) noexcept { return m_rls.restore(s); }
 
 private:
     const field::ModelSet& m_models;
