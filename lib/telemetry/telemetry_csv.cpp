@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <system_error>
 
@@ -129,6 +130,50 @@ std::string_view trim(std::string_view s) noexcept {
         s.remove_suffix(1);
     }
     return s;
+}
+
+/// Clinger's fast path for the plain decimals telemetry is made of: `-?[0-9]+(\.[0-9]+)?` with
+/// at most 19 digits whose integer mantissa m is at most 2^53 and with k ≤ 22 fraction digits.
+/// Then m and 10^k are exact doubles and m / 10^k is one correctly rounded division: the same
+/// double from_chars returns (tested against it). Anything else (exponent, more digits, 'inf',
+/// a bad character) returns nullptr and the caller asks from_chars. Stops at ',' or `e`.
+const char* plainDecimal(const char* p, const char* e, double& v) noexcept {
+    static constexpr double POW10[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+                                         1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+                                         1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+    const bool negative = p < e && *p == '-';
+    p += negative ? 1 : 0;
+    std::uint64_t m = 0;
+    int digits = 0, fraction = 0;
+    const char* q = p;
+    for (; q < e && *q >= '0' && *q <= '9'; ++q, ++digits) {
+        m = m * 10U + static_cast<std::uint64_t>(*q - '0');
+        if (digits >= 19) {
+            return nullptr;
+        }
+    }
+    if (q == p) {
+        return nullptr;
+    }
+    if (q < e && *q == '.') {
+        const char* f = ++q;
+        for (; q < e && *q >= '0' && *q <= '9'; ++q, ++digits) {
+            m = m * 10U + static_cast<std::uint64_t>(*q - '0');
+            if (digits >= 19) {
+                return nullptr;
+            }
+        }
+        fraction = static_cast<int>(q - f);
+        if (fraction == 0) {
+            return nullptr;
+        }
+    }
+    if ((q < e && *q != ',') || m > (std::uint64_t{1} << 53) || fraction > 22) {
+        return nullptr;
+    }
+    const double x = static_cast<double>(m) / POW10[fraction];
+    v = negative ? -x : x;
+    return q;
 }
 
 bool parseDouble(std::string_view s, double& v) noexcept {
@@ -518,7 +563,13 @@ struct CsvReader::Impl {
                                      r == Role::MAG2;
                 double v = 0.0;
                 if (numeric) {
-                    const auto [ptr, ec] = std::from_chars(p, e, v);
+                    const char* ptr = plainDecimal(p, e, v);
+                    std::errc ec{};
+                    if (ptr == nullptr) {
+                        const auto r2 = std::from_chars(p, e, v);
+                        ptr = r2.ptr;
+                        ec = r2.ec;
+                    }
                     if (ec == std::errc() && (ptr == e || *ptr == ',') &&
                         (r != Role::TIME_UNIX || std::isfinite(v))) {
                         if (r == Role::TIME_UNIX) {

@@ -4,7 +4,11 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <bit>
+#include <charconv>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -347,7 +351,7 @@ TEST(TelemetryCsv, NumericFastPathMatchesTheGeneralParse) {
     const std::vector<Case> cases{
         {"100,1,2,3,4,5,6", true, {100, 1, 2, 3, 4, 5, 6}, ""},
         {" 100, 1 ,+2,3\t,4 , 5,6 ", true, {100, 1, 2, 3, 4, 5, 6}, ""},
-        {"1e2,-1.5e6,2.25,0,7E1,-0,6", true, {100, -1.5e6, 2.25, 0, 70, 0, 6}, ""},
+        {"1e2,-1.5e6,2.25,0,7E1,-0,6", true, {100, -1.5e6, 2.25, 0, 70, -0.0, 6}, ""},
         {"100,inf,2,3,4,5,6", true, {100, inf, 2, 3, 4, 5, 6}, ""},
         {"100,1\r,2,3,4,5,6", true, {100, 1, 2, 3, 4, 5, 6}, ""},
         {"100,1,2,3,4,5,6,", false, {}, "8 fields"},
@@ -356,6 +360,15 @@ TEST(TelemetryCsv, NumericFastPathMatchesTheGeneralParse) {
         {"inf,1,2,3,4,5,6", false, {}, "bad t_unix_s 'inf'"},
         {"100,1,2,3,4,5,6 7", false, {}, "bad mag_z '6 7'"},
         {"100,1,2,3,4,5", false, {}, "6 fields"},
+        // the plain-decimal (Clinger) path and what it must leave to from_chars
+        {"100,00012.50,-0.0,9007199254740992,9007199254740993,1.,-7",
+         true,
+         {100, 12.5, -0.0, 9007199254740992.0, 9007199254740992.0, 1, -7},
+         ""},
+        {"100,.5,2,3,4,5,6", true, {100, 0.5, 2, 3, 4, 5, 6}, ""},  // from_chars takes it
+        {"100,1.5.2,2,3,4,5,6", false, {}, "bad eci_x_m '1.5.2'"},
+        {"100,-,2,3,4,5,6", false, {}, "bad eci_x_m '-'"},
+        {"100,--1,2,3,4,5,6", false, {}, "bad eci_x_m '--1'"},
     };
     for (const Case& c : cases) {
         SCOPED_TRACE(c.row);
@@ -376,8 +389,59 @@ TEST(TelemetryCsv, NumericFastPathMatchesTheGeneralParse) {
                                       s.mag_nT[0], s.mag_nT[1], s.mag_nT[2]};
         for (std::size_t k = 0; k < 7; ++k) {
             EXPECT_EQ(v[k], c.v[k]) << "column " << k;
+            EXPECT_EQ(std::signbit(v[k]), std::signbit(c.v[k])) << "column " << k;
         }
     }
+}
+
+// Every plain decimal the reader takes must be the very double std::from_chars gives for the
+// same text (the reader has its own exact fast path for short mantissas): 1-19 significant
+// digits, 0-22 fraction digits, both signs, magnitudes 1e-6 .. 1e9.
+TEST(TelemetryCsv, PlainDecimalsAreBitIdenticalToFromChars) {
+    std::mt19937_64 rng(42);
+    std::uniform_real_distribution<double> mag(-6.0, 9.0);
+    std::uniform_int_distribution<int> frac(0, 22), sign(0, 1);
+    std::string text = "t_unix_s,eci_x_m,eci_y_m,eci_z_m,mag_x,mag_y,mag_z\n";
+    std::vector<std::array<std::string, 6>> fields;
+    constexpr int ROWS = 4000;
+    for (int i = 0; i < ROWS; ++i) {
+        std::array<std::string, 6> f;
+        for (auto& x : f) {
+            const double v = (sign(rng) ? -1.0 : 1.0) * std::pow(10.0, mag(rng));
+            char buf[64];
+            std::snprintf(buf, sizeof buf, "%.*f", frac(rng), v);
+            x = buf;
+        }
+        text += std::to_string(1000 + i);
+        for (const auto& x : f) {
+            text += "," + x;
+        }
+        text += "\n";
+        fields.push_back(f);
+    }
+    ReaderOptions o;
+    o.strict = true;
+    auto r = CsvReader::fromString(text, o, "plain.csv");
+    ASSERT_TRUE(r) << r.error().message;
+    Sample s;
+    int compared = 0;
+    for (int i = 0; i < ROWS; ++i) {
+        auto got = r->next(s);
+        ASSERT_TRUE(got.has_value()) << got.error().message;
+        ASSERT_TRUE(*got);
+        const double v[6] = {s.pos[0], s.pos[1], s.pos[2], s.mag_nT[0], s.mag_nT[1], s.mag_nT[2]};
+        for (int k = 0; k < 6; ++k) {
+            const std::string& x = fields[static_cast<std::size_t>(i)][static_cast<std::size_t>(k)];
+            double want = 0.0;
+            const auto [ptr, ec] = std::from_chars(x.data(), x.data() + x.size(), want);
+            ASSERT_EQ(ec, std::errc());
+            ASSERT_EQ(ptr, x.data() + x.size());
+            ASSERT_EQ(std::bit_cast<std::uint64_t>(v[k]), std::bit_cast<std::uint64_t>(want))
+                << "'" << x << "' read as " << v[k];
+            ++compared;
+        }
+    }
+    EXPECT_EQ(compared, 6 * ROWS);
 }
 
 }  // namespace
