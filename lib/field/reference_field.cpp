@@ -332,6 +332,7 @@ FieldStatus ReferenceField::magnitudeAtItrs(double t_year, const Eigen::Vector3d
                                       by, bz, bxt, byt, bzt);
     }
     out.F_nT = std::sqrt(bx * bx + by * by + bz * bz);
+    out.field_itrs_nT = {bx, by, bz};
     out.sigmaF_nT = info.sigmaF_nT;
     out.warnings = warnings;
     out.model = &info;

@@ -89,7 +89,10 @@ struct FieldSample {
 /// The result of a magnitude-only evaluation (`magnitudeAt`, `magnitudeAtItrs`): what a
 /// magnitude calibration needs and nothing else (no H, D, I, rates or frame rotations).
 struct FieldMagnitude {
-    double F_nT{0.0};                  ///< [nT] total intensity |B|
+    double F_nT{0.0};  ///< [nT] total intensity |B|
+    /// [nT] the field vector in ITRS axes: `magnitudeAtItrs` sets it (its sum yields it for
+    /// free; equal to `at()`'s field_itrs_nT to rounding), `magnitudeAt` leaves it zero.
+    std::array<double, 3> field_itrs_nT{};
     double sigmaF_nT{0.0};             ///< [nT] 1σ error of F_nT (reference_error.hpp)
     std::uint8_t warnings{WARN_NONE};  ///< FieldWarning bits
     const ModelInfo* model{nullptr};   ///< the model that produced the sample

@@ -129,6 +129,33 @@ TEST(OnePassSum, NoaaTestValuesThroughMagnitudeAtItrs) {
     }
 }
 
+TEST(OnePassSum, MagnitudeAtItrsGivesAtsItrsVector) {
+    auto field = ReferenceField::load(dataDir(), "wmm2025");
+    ASSERT_TRUE(field) << field.error().message;
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> lat(-90.0, 90.0), lon(-180.0, 180.0), alt(0.0, 800000.0),
+        year(2025.0, 2030.0);
+    double worst = 0.0;
+    for (int i = 0; i < 500; ++i) {
+        const geo::GeodeticPoint p{lat(rng), lon(rng), alt(rng)};
+        const double y = year(rng);
+        FieldSample full;
+        ASSERT_EQ(field->at(FieldQuery{y, p}, full), FieldStatus::OK);
+        FieldMagnitude m;
+        ASSERT_EQ(field->magnitudeAtItrs(y, *geo::geodeticToItrs(p), m), FieldStatus::OK);
+        for (int k = 0; k < 3; ++k) {
+            worst = std::max(worst, std::fabs(m.field_itrs_nT[static_cast<std::size_t>(k)] -
+                                              full.field_itrs_nT[static_cast<std::size_t>(k)]));
+        }
+        EXPECT_NEAR(
+            std::hypot(std::hypot(m.field_itrs_nT[0], m.field_itrs_nT[1]), m.field_itrs_nT[2]),
+            m.F_nT, 1e-9);
+    }
+    // at() rotates NED into ITRS with the geodetic DCM; a few ulps of 60000 nT.
+    EXPECT_LT(worst, 1e-8) << worst;
+    std::printf("[ wmm2025 ] max |B_itrs one-pass - B_itrs at()| = %.3g nT\n", worst);
+}
+
 TEST(OnePassSum, TheLoaderUsesItForEveryShippedModel) {
     for (const char* name :
          {"wmm2015", "wmm2015v2", "wmm2020", "wmm2025", "wmmhr2025", "igrf13", "igrf14"}) {
