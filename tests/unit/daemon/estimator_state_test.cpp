@@ -5,9 +5,11 @@
 // naming the problem.
 #include <cmath>
 #include <optional>
+#include <random>
 
 #include <gtest/gtest.h>
 
+#include "app/bytes.hpp"
 #include "app/estimator_state.hpp"
 #include "app/log.hpp"
 #include "app/orbit_buffer.hpp"
@@ -221,6 +223,112 @@ TEST(EstimatorState, BadBlobsAreRefusedNamingTheProblem) {
     EXPECT_EQ(restoreEstimators(fresh, blobs, sym, 4, log), 1);
     EXPECT_EQ(fresh.sgd().samples(), 0U);
     EXPECT_EQ(fresh.shadowRls().samples(), rig.loop->shadowRls().samples());
+}
+
+/// The "rls" blob as schema 1 wrote it (before RLS had hk terms): u8 kind | u32 d | u64 count |
+/// f64 sumW | f64 mean[d] | f64 meanZ | f64 scatter[d×d] | f64 crossZ[d] | f64 scatterZ.
+EstimatorBlob schema1RlsBlob(calib::ModelKind kind, const calib::RlsStatistics& st) {
+    ByteWriter w;
+    w.u8(static_cast<std::uint8_t>(kind));
+    w.u32(static_cast<std::uint32_t>(st.mean.size()));
+    w.u64(st.count);
+    w.f64(st.sumW);
+    for (Eigen::Index i = 0; i < st.mean.size(); ++i) {
+        w.f64(st.mean(i));
+    }
+    w.f64(st.meanZ);
+    for (Eigen::Index i = 0; i < st.scatter.size(); ++i) {
+        w.f64(st.scatter.data()[i]);
+    }
+    for (Eigen::Index i = 0; i < st.crossZ.size(); ++i) {
+        w.f64(st.crossZ(i));
+    }
+    w.f64(st.scatterZ);
+    return EstimatorBlob{"rls", RLS_BLOB_SCHEMA_NO_HK, w.take()};
+}
+
+TEST(EstimatorState, RlsSchema1BlobIsStillReadWithoutHkTerms) {
+    Rig rig;
+    (void)rig.run(300);
+    const calib::ModelSpec sym = loopConfig().model;
+    const EstimatorBlob v1 = schema1RlsBlob(calib::ModelKind::SYM, rig.loop->shadowRls().state());
+    auto c = decodeRlsBlob(v1, sym);
+    ASSERT_TRUE(c) << c.error().message;
+    EXPECT_EQ(c->model.hkCount, 0);
+    // Restored into a fresh loop, the RLS set is the running loop's, bit for bit.
+    SampleLoop fresh(*rig.models, geo::FrameTransformer{}, rig.orbit, loopConfig(),
+                     calib::CalibrationParams{}, calib::CalibrationParams{});
+    Logger log(LogLevel::ERROR);
+    EXPECT_EQ(restoreEstimators(fresh, {v1}, sym, 0, log), 1);
+    calib::CalibrationParams a;
+    calib::CalibrationParams b;
+    ASSERT_TRUE(rig.loop->shadowRls().estimate(a));
+    ASSERT_TRUE(fresh.shadowRls().estimate(b));
+    EXPECT_EQ(calib::pack(a, sym), calib::pack(b, sym));
+    EXPECT_EQ(fresh.shadowRls().samples(), rig.loop->shadowRls().samples());
+    // The current writer is schema 2, and reads back the same statistics.
+    const auto blobs = estimatorBlobs(*rig.loop, sym, 1);
+    const EstimatorBlob* v2 = findBlob(blobs, "rls");
+    ASSERT_NE(v2, nullptr);
+    EXPECT_EQ(v2->schemaVersion, RLS_BLOB_SCHEMA);
+    EXPECT_EQ(v2->data.size(), v1.data.size() + 1) << "one byte more: the hk count";
+    // A model with hk terms cannot use schema 1's statistics: refused, naming the reason.
+    auto e = decodeRlsBlob(v1, calib::ModelSpec{calib::ModelKind::SYM, 1});
+    ASSERT_FALSE(e);
+    EXPECT_NE(e.error().message.find("schema 1"), std::string::npos) << e.error().message;
+}
+
+TEST(EstimatorState, RlsBlobKeepsTheHkStatisticsAndTheirChannels) {
+    const calib::ModelSpec spec{calib::ModelKind::SYM, 2};
+    calib::RlsEstimator rls(spec, Eigen::Matrix3d::Identity(), calib::RlsHk::ESTIMATE);
+    std::mt19937_64 rng(4);
+    std::normal_distribution<double> n01(0.0, 1.0);
+    for (int i = 0; i < 200; ++i) {  // random directions, an offset and two hk biases
+        const Eigen::Vector3d dir = Eigen::Vector3d(n01(rng), n01(rng), n01(rng)).normalized();
+        const double h0 = 0.1 * (i % 7);
+        const double h1 = 20.0 + 0.3 * (i % 50);
+        const Eigen::Vector3d raw = 30000.0 * dir + Eigen::Vector3d(1000.0, -500.0, 300.0) +
+                                    h0 * Eigen::Vector3d(200.0, -100.0, 50.0) +
+                                    h1 * Eigen::Vector3d(5.0, 3.0, -2.0);
+        calib::Observation o;
+        o.field_S_nT = {raw.x() + 15.0 * n01(rng), raw.y() + 15.0 * n01(rng),
+                        raw.z() + 15.0 * n01(rng)};
+        o.refMagnitude_nT = 30000.0;
+        o.sensorSigma_nT = 15.0;
+        o.hkCount = 2;
+        o.hk = {h0, h1};
+        ASSERT_EQ(rls.update(o), calib::UpdateCode::ACCEPTED);
+    }
+    const std::vector<std::uint32_t> channels = {1, 6};  // payload current, sensor temperature
+    const EstimatorBlob blob = encodeRlsBlob(RlsCheckpoint{spec, rls.state(), channels});
+    auto c = decodeRlsBlob(blob, spec, channels);
+    ASSERT_TRUE(c) << c.error().message;
+    EXPECT_EQ(c->hkChannels, channels);
+    EXPECT_EQ(c->state.mean.size(), calib::rlsRegressorCount(spec));
+    EXPECT_EQ(c->state.count, 200U);
+    EXPECT_EQ(c->state.scatter, rls.state().scatter);
+    EXPECT_EQ(c->state.crossZ, rls.state().crossZ);
+    calib::RlsEstimator back(spec, Eigen::Matrix3d::Identity(), calib::RlsHk::ESTIMATE);
+    ASSERT_TRUE(back.restore(c->state));
+    calib::CalibrationParams a;
+    calib::CalibrationParams b;
+    ASSERT_TRUE(rls.estimate(a));
+    ASSERT_TRUE(back.estimate(b));
+    EXPECT_EQ(calib::pack(a, spec), calib::pack(b, spec));
+    // Other channels, another hk count, or a truncated payload: refused, naming the problem.
+    const std::vector<std::uint32_t> other = {1, 2};
+    auto e = decodeRlsBlob(blob, spec, other);
+    ASSERT_FALSE(e);
+    EXPECT_NE(e.error().message.find("sensor_temperature_C"), std::string::npos)
+        << e.error().message;
+    e = decodeRlsBlob(blob, calib::ModelSpec{calib::ModelKind::SYM, 1}, channels);
+    ASSERT_FALSE(e);
+    EXPECT_NE(e.error().message.find("sym+2"), std::string::npos) << e.error().message;
+    EstimatorBlob cut = blob;
+    cut.data.resize(cut.data.size() - 3);
+    e = decodeRlsBlob(cut, spec, channels);
+    ASSERT_FALSE(e);
+    EXPECT_EQ(e.error().code, ErrorCode::CORRUPT);
 }
 
 }  // namespace

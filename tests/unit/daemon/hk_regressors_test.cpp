@@ -5,7 +5,7 @@
 // the constant-rate natural-gradient stream), the residual on payload-on samples drops against
 // the model without hk terms, stale housekeeping is calibrated but not learned, nothing is
 // allocated per sample, the estimator blob keeps the hk terms and their channels, the shadow
-// RLS (no hk terms in lib/calib) skips samples whose regressors are non-zero, and the config
+// RLS learns the hk terms from every learned sample (within 3σ of the truth), and the config
 // keys are validated; persisted sets map their hk terms onto the configured channels.
 #include <algorithm>
 #include <cmath>
@@ -27,6 +27,7 @@
 #include "app/sample_pipeline.hpp"
 #include "app/sim_source.hpp"
 #include "calib/fisher.hpp"
+#include "calib/nlls.hpp"
 #include "calib/params.hpp"
 #include "counting_allocator.hpp"
 #include "field/model_catalogue.hpp"
@@ -165,7 +166,9 @@ struct FullRun {
     std::vector<calib::Observation> learnedAll;
     std::vector<std::uint32_t> channels;
     SampleCounters counters;
-    std::uint64_t rlsSamples{0}, rlsSkipped{0}, sgdSamples{0};
+    std::uint64_t rlsSamples{0}, sgdSamples{0};
+    calib::CalibrationParams rls;  ///< the shadow RLS set at the end
+    bool haveRls{false};
     std::size_t samples{0};
 };
 
@@ -212,7 +215,7 @@ FullRun runPayloadHeavy(const std::vector<std::uint32_t>& channels, bool payload
     r.learned = rig.loop->learned();
     r.counters = rig.loop->counters();
     r.rlsSamples = rig.loop->shadowRls().samples();
-    r.rlsSkipped = rig.loop->shadowRls().skippedHk();
+    r.haveRls = rig.loop->shadowRls().estimate(r.rls);
     r.sgdSamples = rig.loop->sgd().samples();
     return r;
 }
@@ -408,15 +411,84 @@ TEST(HkRegressors, ResidualOnPayloadOnSamplesDropsVersusTheModelWithoutHk) {
     EXPECT_GT(hk.counters.accepted, none.counters.accepted + 5000U);
 }
 
-TEST(HkRegressors, ShadowRlsLearnsOnlyFromSamplesWhoseRegressorsAreZero) {
-    const FullRun& r = withHk();
-    // lib/calib's RLS has no hk terms: it sees the payload-off samples only.
-    EXPECT_EQ(r.rlsSamples + r.rlsSkipped, r.sgdSamples) << "every learned sample is one or other";
-    EXPECT_GT(r.rlsSkipped, 5000U);
-    EXPECT_GT(r.rlsSamples, 5000U);
-    const FullRun& none = withoutHk();
-    EXPECT_EQ(none.rlsSkipped, 0U);
-    EXPECT_EQ(none.rlsSamples, none.sgdSamples);
+TEST(HkRegressors, ShadowRlsLearnsTheHkTermsFromEveryLearnedSample) {
+    // The shadow RLS has the configured hk terms (calib::RlsHk::ESTIMATE): it sees every
+    // learned sample, payload on or off, as SGD does.
+    for (const FullRun* r : {&withHk(), &withAllHk(), &withoutHk()}) {
+        EXPECT_EQ(r->rlsSamples, r->sgdSamples) << r->channels.size() << " channels";
+        ASSERT_TRUE(r->haveRls);
+        EXPECT_EQ(r->rls.hkCount, r->spec.hkCount);
+    }
+    // All three channels: the same batch statistics over the learned samples (the learnedAll
+    // regressors are payload, array, temperature: the configured order) give the RLS set and
+    // its covariance; every hk coefficient is within 3σ of the simulated truth.
+    const FullRun& all = withAllHk();
+    ASSERT_EQ(all.learnedAll.size(), all.rlsSamples);
+    calib::RlsEstimator batch(all.spec, Eigen::Matrix3d::Identity(), calib::RlsHk::ESTIMATE);
+    for (const calib::Observation& o : all.learnedAll) {
+        batch.update(o);
+    }
+    calib::CalibrationParams b;
+    ASSERT_TRUE(batch.estimate(b));
+    EXPECT_LT((calib::pack(b, all.spec) - calib::pack(all.rls, all.spec)).cwiseAbs().maxCoeff(),
+              1e-3)
+        << "the shadow RLS is the batch estimate of what it learned from";
+    // σ: the RLS covariance (white residuals) inflated by sqrt(τ), τ the integrated
+    // autocorrelation time of the RLS set's residuals along the stream (calibration-notes §4.2:
+    // the reference error, IGRF truth against the WMM reference, is correlated along the orbit).
+    std::vector<double> res;
+    for (const calib::Observation& o : all.learnedAll) {
+        res.push_back(calib::apply(all.rls, o).norm() - o.refMagnitude_nT);
+    }
+    double mean = 0.0;
+    for (double v : res) {
+        mean += v;
+    }
+    mean /= static_cast<double>(res.size());
+    const auto acf = [&](std::size_t lag) {
+        double num = 0.0;
+        double den = 0.0;
+        for (std::size_t i = 0; i < res.size(); ++i) {
+            den += (res[i] - mean) * (res[i] - mean);
+            if (i + lag < res.size()) {
+                num += (res[i] - mean) * (res[i + lag] - mean);
+            }
+        }
+        return num / den;
+    };
+    double tau = 1.0;
+    for (std::size_t lag = 1; lag < 2000; ++lag) {
+        const double rho = acf(lag);
+        if (rho < 0.05) {
+            break;
+        }
+        tau += 2.0 * rho;
+    }
+    const Eigen::MatrixXd cov = batch.covariance() * tau;
+    // The same samples through lib/calib's batch NLLS (Levenberg–Marquardt on the magnitude
+    // residual): the maximum-likelihood set the RLS should reproduce.
+    auto nl = calib::fitNlls(calib::DataSplit{all.learnedAll, {}, {}}, all.spec);
+    ASSERT_TRUE(nl) << nl.error().message;
+    const calib::ParamVec nlv = calib::pack(nl->params, all.spec);
+    const Eigen::Vector3d truth[3] = {all.truth.payload_nT_per_A, all.truth.array_nT_per_A,
+                                      all.truth.temp_nT_per_C};
+    std::printf("rls: %zu samples, residual tau %.1f samples\n", res.size(), tau);
+    for (int k = 0; k < 3; ++k) {
+        for (int a = 0; a < 3; ++a) {
+            const int i = 9 + 3 * k + a;
+            const double sigma = std::sqrt(cov(i, i));
+            const double est = all.rls.hk_nT_per_unit(a, k);
+            std::printf("rls c%d[%d] = %9.2f nlls %9.2f truth %9.2f sigma %6.2f (%+.1f sigma)\n", k,
+                        a, est, nlv(i), truth[k](a), sigma, (est - truth[k](a)) / sigma);
+            EXPECT_LT(std::abs(est - truth[k](a)), 3.0 * sigma) << "c" << k << " axis " << a;
+            EXPECT_LT(std::abs(est - nlv(i)), 0.3 * sigma) << "c" << k << " axis " << a;
+        }
+    }
+    // And its set is at the floor on the last orbit's learned samples, like SGD's.
+    const double rmsRls = calib::residualStats(all.lastLearned, all.rls).rms_nT;
+    const double rmsSgd = calib::residualStats(all.lastLearned, all.learned).rms_nT;
+    std::printf("last orbit rms: rls %.1f nT, sgd %.1f nT\n", rmsRls, rmsSgd);
+    EXPECT_LT(rmsRls, 1.2 * rmsSgd);
 }
 
 TEST(HkRegressors, StaleHousekeepingIsCalibratedWithTheActiveSetButNotLearned) {
@@ -565,7 +637,9 @@ TEST(HkRegressors, EstimatorBlobKeepsTheHkTermsAndTheirChannels) {
     // restoreEstimators refuses it too (logged) for a loop with other channels: SGD starts fresh.
     SampleLoop other(*resumed.models, geo::FrameTransformer{}, resumed.orbit,
                      loopConfig({ARRAY}, false), calib::CalibrationParams{}, persisted);
-    EXPECT_EQ(restoreEstimators(other, blobs, spec, 5, log), 1) << "rls only";
+    // RLS records its channels too (blob schema 2): refused as well, both start fresh.
+    EXPECT_EQ(restoreEstimators(other, blobs, spec, 5, log), 0);
+    EXPECT_EQ(other.shadowRls().samples(), 0U);
     EXPECT_EQ(other.sgd().samples(), 0U);
 
     // Schema 2 (before the channel list): read without hk terms, refused with them.
