@@ -484,6 +484,23 @@ TEST(HkRegressors, ShadowRlsLearnsTheHkTermsFromEveryLearnedSample) {
             EXPECT_LT(std::abs(est - nlv(i)), 0.3 * sigma) << "c" << k << " axis " << a;
         }
     }
+    // On magcal/params (policy_runner.hpp toIdl, what publishActive sends when the RLS set is
+    // activated: `rls` first in calibration.estimators) the RLS set carries its three hk terms
+    // labelled with the configured channels, as the SGD set does.
+    magcal_CalibrationParams wire;
+    policy::VersionedSet vs;
+    vs.version = 7;
+    vs.origin = policy::Origin::LEARNED;
+    vs.params = all.rls;
+    toIdl(vs, 1, magcal_MODEL_SYM, magcal_ORIGIN_LEARNED, wire, all.channels);
+    for (int k = 0; k < 3; ++k) {
+        EXPECT_EQ(static_cast<std::uint32_t>(wire.param_set.hk_channel[k]),
+                  all.channels[static_cast<std::size_t>(k)]);
+        for (int a = 0; a < 3; ++a) {
+            EXPECT_EQ(wire.param_set.hk_coeff_S_nT_per_unit[3 * k + a],
+                      all.rls.hk_nT_per_unit(a, k));
+        }
+    }
     // And its set is at the floor on the last orbit's learned samples, like SGD's.
     const double rmsRls = calib::residualStats(all.lastLearned, all.rls).rms_nT;
     const double rmsSgd = calib::residualStats(all.lastLearned, all.learned).rms_nT;
