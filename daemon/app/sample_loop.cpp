@@ -100,15 +100,17 @@ SampleOutput SampleLoop::evaluate(const SampleInput& in) noexcept {
         si.obs.refMagnitude_nT = 1.0;  // placeholder: the screen rejects before using it
     } else {
         const Eigen::Vector3d pos(st.pos_m[0], st.pos_m[1], st.pos_m[2]);
-        auto geod = m_frames.toGeodetic(toPositionFrame(st.frame), in.t_unix_s, pos);
+        // Straight to ITRS and into the field sum in geocentric axes (one pass over main +
+        // t·SV, field/one_pass_sum.hpp): no ITRS → geodetic → Cartesian round trip, no H, D,
+        // I or rates, which the loop does not use. Same status and checks as at().
+        auto itrs = m_frames.toItrs(toPositionFrame(st.frame), in.t_unix_s, pos);
         auto year = time::decimalYear(in.t_unix_s);
-        field::FieldSample fs;
+        field::FieldMagnitude fs;
         field::FieldStatus fst = field::FieldStatus::NON_FINITE_INPUT;
-        if (geod && year) {
-            field::FieldQuery q{*year, *geod};
+        if (itrs && year) {
             field::ExtrapolationPolicy pol;
             pol.allowTime = m_cfg.allowTimeExtrapolation;
-            fst = m_models.at(q, fs, pol);
+            fst = m_models.magnitudeAtItrs(*year, *itrs, fs, pol);
         } else {
             ++m_counters.frameFailures;
             out.flags |= out_flag::POSITION_INVALID;
