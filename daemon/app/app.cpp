@@ -30,6 +30,7 @@
 #include "app/signals.hpp"
 #include "app/sim_source.hpp"
 #include "app/state_store.hpp"
+#include "app/wake_lead.hpp"
 #include "dds/names.hpp"
 #include "dds/participant.hpp"
 #include "dds/reader.hpp"
@@ -738,7 +739,8 @@ int runMagcald(const RunOptions& opt) {
         // The hardware path: one thread does sample and control work (README "Decisions").
         // Rm3100Source::next polls {DRDY fd, signalfd} up to the next control slot.
         SampleInput in;
-        hw->setSpin(static_cast<std::int64_t>(cfg.realtime.spin_us * 1e3));
+        hw->setSpin(static_cast<std::int64_t>(cfg.realtime.spin_us * 1e3),
+                    cfg.realtime.spinAdaptive);
         double nextControl = wallStart;
         while (!signals->stopRequested()) {
             const double now = monotonic_s();
@@ -817,6 +819,8 @@ int runMagcald(const RunOptions& opt) {
 
     SampleInput in;
     sim::SimSample truth;
+    WakeLead wakeLead(static_cast<std::int64_t>(cfg.realtime.spin_us * 1e3),
+                      cfg.realtime.spinAdaptive);
     // The simulator side converts its GCRS orbit into sim.orbit_frame with its own transformer.
     geo::FrameTransformer simFrames = *frames;
     const OrbitFrame simOrbitFrame = cfg.sim.orbitFrame == "itrs"   ? OrbitFrame::ITRS
@@ -923,9 +927,15 @@ int runMagcald(const RunOptions& opt) {
                 wait = std::min(wait, wallStart + *opt.duration_s - monotonic_s());
             }
             if (wait > 2e-6) {  // with 1 ns timer slack even short waits end on time
-                // realtime.spin_us: sleep until that long before the due time, then spin.
-                const double spin_s = cfg.realtime.spin_us * 1e-6;
-                const SignalEvents ev = signals->waitFor(std::min(0.2, wait - spin_s));
+                // realtime.spin_us: sleep until that long before the due time, then spin
+                // (realtime.spin_adaptive: as long as the measured wake-ups need, wake_lead.hpp).
+                const double spin_s = static_cast<double>(wakeLead.lead_ns()) * 1e-9;
+                const double sleep_s = std::min(0.2, wait - spin_s);
+                const double asleep = monotonic_s();
+                const SignalEvents ev = signals->waitFor(sleep_s);
+                if (ev.count == 0 && sleep_s > 0 && sleep_s < 0.2) {
+                    wakeLead.onTimedWake(toNs(monotonic_s() - asleep - sleep_s));
+                }
                 pendingReload = pendingReload || ev.reload;
                 if (ev.stop) {
                     log.notice("stop requested by signal " + std::to_string(ev.lastSignal));

@@ -252,6 +252,10 @@ const ParamSpec SCHEMA[] = {
      "of sleeping through it: less wake-up latency for up to 2 x spin_us of CPU per sample; "
      "0 = sleep",
      MAGCAL_BIND(double, realtime.spin_us), false},
+    {"realtime", "spin_adaptive", ValueType::BOOL, "-", 0, 0, ANY, false,
+     "spin only as long before a sample as this machine's timed wake-ups need: the lead is the "
+     "95th percentile of the last 128 measured wake-up latenesses + 10 us, at most spin_us",
+     MAGCAL_BIND(bool, realtime.spinAdaptive), false},
     // [log]
     {"log", "level", ValueType::STRING, "-", 0, 0, LEVELS, std::string_view{"info"},
      "lowest level logged", MAGCAL_BIND(std::string, log.level), true},

@@ -138,6 +138,7 @@ struct RealtimeConfig {
     bool mlockall{};          ///< mlockall(MCL_CURRENT|MCL_FUTURE|MCL_ONFAULT)
     std::int64_t cpu{};       ///< CPU to pin the sample loop to; -1 = no pinning
     double spin_us{};         ///< [µs] busy-poll this long before a sample is due; 0 = sleep
+    bool spinAdaptive{};      ///< lead = measured wake-up lateness p95 + 10 µs, ≤ spin_us
 };
 
 /// `[log]`.

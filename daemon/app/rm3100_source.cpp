@@ -200,9 +200,12 @@ Rm3100Source::Next Rm3100Source::next(SampleInput& in, std::int64_t maxWait_ns,
             // comes (at most `spin` after it is due): the wake-up latency of a blocking wait
             // (~50 µs p50 on this VM even with 1 ns timer slack) leaves the DRDY → publish path.
             const std::int64_t expected = m_lastEdge_ns + m_dev->expectedPeriod_ns();
-            const std::int64_t sleepEnd = std::min(expected - m_spin_ns, waitEnd);
+            const std::int64_t sleepEnd = std::min(expected - m_lead.lead_ns(), waitEnd);
             if (now < sleepEnd) {
                 got = pollFor(sleepEnd - now);
+                if (got == 0) {
+                    m_lead.onTimedWake(m_line->now_ns() - sleepEnd);
+                }
             }
             const std::int64_t spinEnd = std::min(expected + m_spin_ns, waitEnd);
             while (got == 0 && m_line->now_ns() < spinEnd) {

@@ -28,6 +28,7 @@
 #include "app/clock_map.hpp"
 #include "app/config.hpp"
 #include "app/sample_loop.hpp"
+#include "app/wake_lead.hpp"
 #include "bus/data_ready_line.hpp"
 #include "bus/linux_gpiod.hpp"
 #include "bus/linux_spidev.hpp"
@@ -84,7 +85,13 @@ public:
     /// [ns] spin window (`realtime.spin_us`): sleep until this long before the expected edge,
     /// then poll the DRDY fd without blocking until the edge comes (at most this long after it
     /// is due). 0 (default): block in poll. Costs up to 2 × spin of CPU per sample.
-    void setSpin(std::int64_t spin_ns) noexcept { m_spin_ns = spin_ns; }
+    /// `adaptive` (`realtime.spin_adaptive`): the sleep ends WakeLead's measured lead before
+    /// the expected edge instead (at most spin_ns; wake_lead.hpp).
+    void setSpin(std::int64_t spin_ns, bool adaptive = false) noexcept {
+        m_spin_ns = spin_ns;
+        m_lead = WakeLead(spin_ns, adaptive);
+    }
+    const WakeLead& wakeLead() const noexcept { return m_lead; }
 
     rm3100::Rm3100& device() noexcept { return *m_dev; }
     const rm3100::Rm3100& device() const noexcept { return *m_dev; }
@@ -115,6 +122,7 @@ private:
     std::int64_t m_lastRead_ns{0};       ///< [ns, line clock] end of the last read() call
     std::int64_t m_lastEdge_ns{0};
     std::int64_t m_spin_ns{0};
+    WakeLead m_lead;
     rm3100::DeviceError m_lastError{};
 };
 
