@@ -101,6 +101,28 @@ StoredParameterSet toStored(const calib::CalibrationParams& p, std::uint64_t ver
     return s;
 }
 
+/// A set for the summary: calib::formatSet, then each hk term labelled with its channel and
+/// unit (nT per the channel's unit: nT/A, nT/(A m2), nT/degC; nT/unit for aux channels), e.g.
+/// `...; payload_current_A=-848.75,1234.21,556.87 nT/A`.
+std::string summarySet(const calib::CalibrationParams& p, std::span<const std::uint32_t> hkIds) {
+    std::string t = calib::formatSet(p);
+    for (int k = 0; k < p.hkCount; ++k) {
+        const auto ku = static_cast<std::size_t>(k);
+        const std::string_view name = hkChannelName(ku < hkIds.size() ? hkIds[ku] : 0U);
+        const std::string_view suffix = name.substr(name.rfind('_') + 1);
+        const char* unit = suffix == "A"     ? "nT/A"
+                           : suffix == "Am2" ? "nT/(A m2)"
+                           : suffix == "C"   ? "nT/degC"
+                                             : "nT/unit";
+        char buf[160];
+        std::snprintf(buf, sizeof buf, "; %.*s=%.2f,%.2f,%.2f %s", static_cast<int>(name.size()),
+                      name.data(), p.hk_nT_per_unit(0, k), p.hk_nT_per_unit(1, k),
+                      p.hk_nT_per_unit(2, k), unit);
+        t += buf;
+    }
+    return t;
+}
+
 magcal_ModelKind toIdl(calib::ModelKind k) {
     switch (k) {
         case calib::ModelKind::BIAS:
@@ -455,9 +477,7 @@ int runMagcald(const RunOptions& opt) {
                 log.info("calibration model " + cfg.calibration.model + "+hk: " +
                          std::to_string(spec.hkCount) + " housekeeping channel(s); payload " +
                          "screen " + (lc.screening.rejectPayloadCurrent ? "on" : "off") +
-                         (lc.shadowRls ? "; the shadow RLS has no hk terms and learns only "
-                                         "from samples whose regressors are all zero"
-                                       : ""));
+                         (lc.shadowRls ? "; the shadow RLS estimates the hk terms too" : ""));
             }
             // The policy decides the active set (persisted, else the scenario's on-board set).
             // Factory set: the scenario's on-board set in simulation, identity on hardware.
@@ -1025,8 +1045,11 @@ int runMagcald(const RunOptions& opt) {
         }
         row("truth set", sTruth);
         row("floor (|B_true| - |B_ref|)", sFloor);
-        std::printf("learned: %s\n", calib::formatSet(loop->learned()).c_str());
-        std::printf("truth:   %s\n", calib::formatSet(truthSet).c_str());
+        std::printf("learned: %s\n", summarySet(loop->learned(), hkIds).c_str());
+        if (haveRls) {
+            std::printf("rls:     %s\n", summarySet(rlsSet, hkIds).c_str());
+        }
+        std::printf("truth:   %s\n", summarySet(truthSet, hkIds).c_str());
         std::fflush(stdout);
     }
     saveStateThenStopping();
