@@ -52,10 +52,15 @@ done
 # magcald_adcs_publisher process at 10 Hz. The RM3100's rates are not 100/1000 Hz: TMRC 0x94 at
 # CC 200 gives ~147 Hz and TMRC 0x92 at CC 50 ~537 Hz (drivers/README.md), and ddsperf runs at
 # the same rates. Here sample_time_unix_ns is the (emulated) DRDY edge itself.
-# SPIN_US=N sets realtime.spin_us (sleep until N µs before a sample is due, then busy-poll).
+# SPIN_US=N sets realtime.spin_us (sleep until N µs before a sample is due, then busy-poll);
+# SPIN_ADAPTIVE=1 sets realtime.spin_adaptive (the lead follows the measured wake-ups, <= N).
 runs=${RUNS:-3}
 hw=${HW:-0}
 spin=${SPIN_US:-0}
+adaptive=""  # the key only when asked for (a binary before it refuses unknown keys)
+if [ "${SPIN_ADAPTIVE:-0}" = 1 ]; then
+    adaptive="spin_adaptive = true"
+fi
 rates="100 1000"
 if [ "$hw" = 1 ]; then
     rates="147 537"
@@ -86,7 +91,7 @@ for run in $(seq 1 "$runs"); do
             esac
             printf '[dds]\ndomain = %s\n[sensor]\ndriver = "rm3100-emulated"\ncycle_count = %s\ntmrc = %s\n' \
                 "$domain" "$cc" "$tmrc" > "$dir/c.toml"
-            printf '[realtime]\nspin_us = %s\n' "$spin" >> "$dir/c.toml"
+            printf '[realtime]\nspin_us = %s\n%s\n' "$spin" "$adaptive" >> "$dir/c.toml"
             $rt "$pubexe" "$domain" "$((secs + 8))" 10 > /dev/null 2>&1 &
             pubpid=$!
             $rt "$exe" --config "$dir/c.toml" --state-dir "$dir/s" \
@@ -95,8 +100,8 @@ for run in $(seq 1 "$runs"); do
             interval=$(echo "$rate" | awk '{printf "%.6f", 1 / $1}')
             sed "s/^sample_interval_s = .*/sample_interval_s = $interval/" \
                 "$src/data/scenarios/tumbling-leo.toml" > "$dir/leo.toml"
-            printf '[dds]\ndomain = %s\n[sim]\nepoch = "now"\n[realtime]\nspin_us = %s\n' \
-                "$domain" "$spin" > "$dir/c.toml"
+            printf '[dds]\ndomain = %s\n[sim]\nepoch = "now"\n[realtime]\nspin_us = %s\n%s\n' \
+                "$domain" "$spin" "$adaptive" > "$dir/c.toml"
             $rt "$exe" --config "$dir/c.toml" --sim "$dir/leo.toml" --speed 1 --state-dir "$dir/s" \
                 --duration "$((secs + 5))" --no-summary > "$dir/out" 2> "$dir/err" &
         fi
@@ -128,7 +133,7 @@ done
 # Medians over the runs (per rate) of p50/p99 and the differences to ddsperf's.
 for rate in $rates; do
   for mode in $modes; do
-    awk -v r="$rate" -v m="$mode" -v pfx="${rt:+[$rt] }${pubpid:+[hw path] }[spin_us $spin] [$mode] " '
+    awk -v r="$rate" -v m="$mode" -v pfx="${rt:+[$rt] }${pubpid:+[hw path] }[spin_us $spin${SPIN_ADAPTIVE:+ adaptive}] [$mode] " '
         function med(a, n,   i, j, t) { for (i = 1; i <= n; i++) for (j = i + 1; j <= n; j++)
             if (a[j] < a[i]) { t = a[i]; a[i] = a[j]; a[j] = t }
             return n % 2 ? a[(n + 1) / 2] : (a[n / 2] + a[n / 2 + 1]) / 2 }
