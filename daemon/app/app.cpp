@@ -2,13 +2,19 @@
 // magcald's composition root (design.md "Daemon"; set-up order in daemon/app/README.md).
 #include "app/app.hpp"
 
+#include <sched.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <initializer_list>
 #include <memory>
 #include <span>
 #include <string>
@@ -121,6 +127,66 @@ std::string summarySet(const calib::CalibrationParams& p, std::span<const std::u
         t += buf;
     }
     return t;
+}
+
+/// Whether this process may use SCHED_FIFO at `priority`: tried on the calling thread, whose
+/// scheduling is then put back as it was (a unit with CPUSchedulingPolicy=fifo starts FIFO).
+Result<void> fifoPermitted(int priority) {
+    const SchedulingInfo before = currentScheduling();
+    if (auto r = setFifoPriority(priority); !r) {
+        return r;
+    }
+    return before.policy == SCHED_FIFO ? setFifoPriority(before.priority) : setNormalScheduling();
+}
+
+/// The Cyclone DDS threads that receive and deliver (recv; dq.builtins, dq.user) and handle
+/// timed events (tev): their
+/// Domain/Threads/Thread[@Name]/Scheduling (Cyclone 0.10 ddsi_cfgelems.h; class realtime is
+/// SCHED_FIFO), appended to `config` (CYCLONEDDS_URI syntax; empty: $CYCLONEDDS_URI, which
+/// dds::effectiveConfig would otherwise read, is kept first).
+std::string withFifoCycloneThreads(std::string config, int priority) {
+    if (config.empty()) {
+        if (const char* env = std::getenv("CYCLONEDDS_URI"); env != nullptr) {
+            config = env;
+        }
+    }
+    std::string xml = "<CycloneDDS><Domain id=\"any\"><Threads>";
+    // Only the names Cyclone validates: "recvUC"/"recvMC" are refused as unknown threads.
+    for (const char* name : {"recv", "tev", "dq.builtins", "dq.user"}) {
+        xml += std::string("<Thread Name=\"") + name +
+               "\"><Scheduling><Class>realtime</Class><Priority>" + std::to_string(priority) +
+               "</Priority></Scheduling></Thread>";
+    }
+    xml += "</Threads></Domain></CycloneDDS>";
+    return config.empty() ? xml : config + "," + xml;
+}
+
+/// SCHED_FIFO at `priority` for this process's threads named (comm) one of `names`; returns
+/// how many were set, the last failure in `err`.
+int fifoThreadsNamed(std::initializer_list<std::string_view> names, int priority,
+                     std::string& err) {
+    int n = 0;
+    std::error_code ec;
+    for (const auto& task : std::filesystem::directory_iterator("/proc/self/task", ec)) {
+        std::ifstream commFile(task.path() / "comm");
+        std::string comm;
+        std::getline(commFile, comm);
+        if (std::find(names.begin(), names.end(), comm) == names.end()) {
+            continue;
+        }
+        const int tid = std::atoi(task.path().filename().c_str());
+        sched_param sp{};
+        sp.sched_priority = priority;
+        if (::sched_setscheduler(tid, SCHED_FIFO, &sp) == 0) {
+            ++n;
+        } else {
+            err = "sched_setscheduler(" + comm + "): " + std::strerror(errno);
+        }
+    }
+    if (ec) {
+        err = "/proc/self/task: " + ec.message();
+    }
+    return n;
 }
 
 magcal_ModelKind toIdl(calib::ModelKind k) {
@@ -390,16 +456,41 @@ int runMagcald(const RunOptions& opt) {
             source.reset();
             hw.reset();
         });
+    int cycloneFifo = 0;  // SCHED_FIFO priority given to Cyclone's threads (0: none)
     lifecycle.add(
         "dds",
         [&]() -> Result<void> {
             dds::ParticipantOptions po;
             po.domainId = static_cast<std::uint32_t>(cfg.dds.domain);
             po.config = cfg.dds.configFile;
+            if (cfg.realtime.schedFifo) {
+                // Cyclone's own threads (receive, timed events, delivery) get SCHED_FIFO one
+                // below the sample loop, through its configuration: they exist before the
+                // realtime step makes the main thread FIFO, and do not inherit it.
+                const int prio = std::max(1, static_cast<int>(cfg.realtime.priority) - 1);
+                if (auto ok = fifoPermitted(prio); !ok) {
+                    log.warning("realtime.sched_fifo: Cyclone DDS threads stay as they are: " +
+                                ok.error().message);
+                } else {
+                    po.config = withFifoCycloneThreads(po.config, prio);
+                    cycloneFifo = prio;
+                }
+            }
             po.onWarning = [&](std::string_view w) { log.warning(std::string(w)); };
             auto p = dds::Participant::create(po);
             if (!p) {
                 return tl::unexpected<Error>(p.error());
+            }
+            if (cycloneFifo > 0) {
+                // With multiple receive threads Cyclone names them recvMC/recvUC, names its
+                // configuration refuses: they get SCHED_FIFO by thread id.
+                std::string err;
+                const int n = fifoThreadsNamed({"recvMC", "recvUC"}, cycloneFifo, err);
+                log.info(
+                    "realtime.sched_fifo: Cyclone DDS threads recv, tev, dq.builtins, "
+                    "dq.user (configuration) and " +
+                    std::to_string(n) + " of recvMC/recvUC (by thread id) at SCHED_FIFO " +
+                    std::to_string(cycloneFifo) + (err.empty() ? "" : "; " + err));
             }
             participant.emplace(std::move(*p));
 #define MAGCAL_MAKE(var, expr)                          \
