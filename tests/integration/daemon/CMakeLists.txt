@@ -62,3 +62,13 @@ if(TARGET magcald AND TARGET magcal_dds)
                              MAGCALD_PATH="$<TARGET_FILE:magcald>")
   add_dependencies(daemon_magcald_e2e_test magcald)
 endif()
+
+# realtime.sched_fifo reaches Cyclone's threads (reads /proc/<pid>/task/*/stat of a running
+# magcald; skips naming EPERM when the process may not use SCHED_FIFO).
+if(TARGET magcald)
+  magcal_add_gtest(NAME daemon_magcald_realtime_test SOURCES magcald_realtime_test.cpp
+                   LABELS integration TIMEOUT 60 RESOURCE_LOCK roudi)
+  target_compile_definitions(daemon_magcald_realtime_test PRIVATE
+                             MAGCALD_PATH="$<TARGET_FILE:magcald>")
+  add_dependencies(daemon_magcald_realtime_test magcald)
+endif()
