@@ -12,6 +12,8 @@
 //     (one more thread wake-up; compare with `ddsperf ping ... waitset` / `pong waitset`).
 //   SERIES_FILE: one "seconds_since_first_sample latency_us seq" line per measured sample,
 //     written at the end (nothing is written while samples arrive).
+//   MAGCAL_LAT_RAW=1 (diagnostics): also subscribe to magcal/raw and print to stderr the
+//     daemon's own share, raw publish_time − sample time (p50/p99/max), i.e. without transport.
 // The per-sample work in either mode is one clock read and stores into preallocated arrays: no
 // allocation, no I/O, no lock (the main thread only reads the arrays after the listener is
 // removed, which waits for a callback in progress).
@@ -22,6 +24,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <optional>
 #include <thread>
 #include <vector>
 
@@ -88,6 +91,50 @@ void onDataAvailable(dds_entity_t, void* arg) {
     static_cast<Recorder*>(arg)->drain();
 }
 
+/// Diagnostics (MAGCAL_LAT_RAW=1): magcal/raw carries the daemon's publish wall clock, so
+/// publish − sample time is the daemon's own share (DRDY → raw write, which follows the
+/// calibrated write by one write), without the transport. Same threading as Recorder.
+struct RawRecorder {
+    magcal::dds::Reader<magcal_MagRaw>* reader{nullptr};
+    double seconds{0};
+    double skip{0};
+    std::size_t capacity{0};
+    std::vector<double> daemon_us;
+    std::int64_t firstNs{0};
+    std::atomic<bool> done{false};
+
+    void drain() noexcept {
+        if (done.load(std::memory_order_acquire)) {
+            return;
+        }
+        (void)reader->take(
+            [this](const magcal_MagRaw& m, const dds_sample_info_t&) {
+                const std::int64_t t = nowNs();
+                if (firstNs == 0) {
+                    firstNs = t;
+                }
+                const double since_s = static_cast<double>(t - firstNs) * 1e-9;
+                if (since_s >= skip && since_s < skip + seconds && daemon_us.size() < capacity) {
+                    daemon_us.push_back(
+                        static_cast<double>(m.publish_time_unix_ns - m.sample_time_unix_ns) * 1e-3);
+                }
+                if (since_s >= skip + seconds) {
+                    done.store(true, std::memory_order_release);
+                }
+            },
+            64);
+    }
+};
+
+void onRawAvailable(dds_entity_t, void* arg) {
+    static_cast<RawRecorder*>(arg)->drain();
+}
+
+double percentile(std::vector<double>& v, double p) {
+    std::sort(v.begin(), v.end());
+    return v[std::min(v.size() - 1, static_cast<std::size_t>(p * static_cast<double>(v.size())))];
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -128,6 +175,29 @@ int main(int argc, char** argv) {
     rec.since_s.reserve(rec.capacity);
     rec.seqs.reserve(rec.capacity);
 
+    const char* rawEnv = std::getenv("MAGCAL_LAT_RAW");
+    const bool withRaw = rawEnv != nullptr && std::strcmp(rawEnv, "1") == 0;
+    std::optional<magcal::dds::Reader<magcal_MagRaw>> rawReader;
+    RawRecorder raw;
+    dds_listener_t* rl = nullptr;
+    if (withRaw) {
+        auto r = magcal::dds::Reader<magcal_MagRaw>::create(*participant);
+        if (!r) {
+            std::fprintf(stderr, "raw reader failed\n");
+            return 1;
+        }
+        rawReader.emplace(std::move(*r));
+        raw.reader = &*rawReader;
+        raw.seconds = seconds;
+        raw.skip = skip;
+        raw.capacity = rec.capacity;
+        raw.daemon_us.reserve(raw.capacity);
+        if (listener) {
+            rl = dds_create_listener(&raw);
+            dds_lset_data_available(rl, onRawAvailable);
+            (void)dds_set_listener(rawReader->handle(), rl);
+        }
+    }
     dds_listener_t* l = nullptr;
     if (listener) {
         l = dds_create_listener(&rec);
@@ -148,6 +218,9 @@ int main(int argc, char** argv) {
         } else {
             (void)cal->waitForData(std::chrono::milliseconds(100));
             rec.drain();
+            if (withRaw) {
+                raw.drain();
+            }
         }
         (void)status->take(
             [&](const magcal_Status& s, const dds_sample_info_t&) {
@@ -160,6 +233,10 @@ int main(int argc, char** argv) {
         // Removing the listener waits for a callback in progress; then the arrays are ours.
         (void)dds_set_listener(cal->handle(), nullptr);
         dds_delete_listener(l);
+    }
+    if (rl != nullptr) {
+        (void)dds_set_listener(rawReader->handle(), nullptr);
+        dds_delete_listener(rl);
     }
     if (argc > 5) {
         if (std::FILE* series = std::fopen(argv[5], "w"); series != nullptr) {
@@ -188,5 +265,14 @@ int main(int argc, char** argv) {
         static_cast<unsigned long long>(rec.received), static_cast<unsigned long long>(rec.gaps),
         static_cast<unsigned long long>(daemonSamples),
         static_cast<unsigned long long>(deviceFaults), mode);
+    if (withRaw && !raw.daemon_us.empty()) {
+        // Printed on its own line so the script's one-line parsing is unchanged.
+        std::vector<double> d = raw.daemon_us;
+        const double p50 = percentile(d, 0.5);
+        const double p99 = percentile(d, 0.99);
+        std::fprintf(stderr,
+                     "raw n %zu daemon_publish_minus_sample p50_us %.1f p99_us %.1f max_us %.1f\n",
+                     d.size(), p50, p99, d.back());
+    }
     return 0;
 }
