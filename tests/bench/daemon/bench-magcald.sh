@@ -1,17 +1,26 @@
 #!/bin/sh
 # CPU and RSS of magcald (emulator + simulator, DDS over UDP, no RouDi) at a given sample rate.
 # tumbling-leo samples every 2 s of simulated time, so --speed 200 is 100 Hz and 2000 is 1 kHz.
-# Usage: [RUNS=3] [RT=1] [CPU_RATES=""] tests/bench/daemon/bench-magcald.sh BUILD_DIR [SECONDS]
+# Usage: [RUNS=3] [RT=1] [HW=1] [SPIN_US=N] [SPIN_ADAPTIVE=1] [SUB_MODES="listener waitset"]
+#        [CPU_RATES=""] tests/bench/daemon/bench-magcald.sh BUILD_DIR [SECONDS]   (RUNS=0: CPU only)
 # Not a test: it prints figures (user+sys CPU % of one core from /proc/PID/stat, VmRSS/VmHWM).
+# SPIN_US / SPIN_ADAPTIVE (below) apply to this part too (the pacing wait spins the same way).
 set -eu
 build=${1:?build dir}
 secs=${2:-10}
 exe=$build/daemon/app/magcald
 tick=$(getconf CLK_TCK)
+spin=${SPIN_US:-0}
+adaptive=""  # the key only when asked for (a binary before it refuses unknown keys)
+alabel=""
+if [ "${SPIN_ADAPTIVE:-0}" = 1 ]; then
+    adaptive="spin_adaptive = true"
+    alabel=" adaptive"
+fi
 for rate in ${CPU_RATES-100 1000}; do
     speed=$((rate * 2))
     dir=$(mktemp -d)
-    printf '[dds]\ndomain = 211\n' > "$dir/c.toml"
+    printf '[dds]\ndomain = 211\n[realtime]\nspin_us = %s\n%s\n' "$spin" "$adaptive" > "$dir/c.toml"
     "$exe" --config "$dir/c.toml" --sim tumbling-leo --speed "$speed" --state-dir "$dir/s" \
         --duration "$((secs + 1))" --no-summary > "$dir/out" 2> "$dir/err" &
     pid=$!
@@ -23,7 +32,7 @@ for rate in ${CPU_RATES-100 1000}; do
     hwm=$(awk '/VmHWM/ {print $2}' "/proc/$pid/status")
     wait "$pid" || true
     cpu=$(echo "$t0 $t1 $tick $secs" | awk '{printf "%.2f", 100 * ($2 - $1) / $3 / $4}')
-    echo "rate ${rate} Hz: cpu ${cpu}% of one core over ${secs} s, VmRSS ${rss} kB, VmHWM ${hwm} kB"
+    echo "rate ${rate} Hz [spin_us ${spin}${alabel}]: cpu ${cpu}% of one core over ${secs} s, VmRSS ${rss} kB, VmHWM ${hwm} kB, load $(cut -d" " -f1 /proc/loadavg)"
     rm -rf "$dir"
 done
 
@@ -56,11 +65,6 @@ done
 # SPIN_ADAPTIVE=1 sets realtime.spin_adaptive (the lead follows the measured wake-ups, <= N).
 runs=${RUNS:-3}
 hw=${HW:-0}
-spin=${SPIN_US:-0}
-adaptive=""  # the key only when asked for (a binary before it refuses unknown keys)
-if [ "${SPIN_ADAPTIVE:-0}" = 1 ]; then
-    adaptive="spin_adaptive = true"
-fi
 rates="100 1000"
 if [ "$hw" = 1 ]; then
     rates="147 537"
@@ -133,7 +137,7 @@ done
 # Medians over the runs (per rate) of p50/p99 and the differences to ddsperf's.
 for rate in $rates; do
   for mode in $modes; do
-    awk -v r="$rate" -v m="$mode" -v pfx="${rt:+[$rt] }${pubpid:+[hw path] }[spin_us $spin${SPIN_ADAPTIVE:+ adaptive}] [$mode] " '
+    awk -v r="$rate" -v m="$mode" -v pfx="${rt:+[$rt] }${pubpid:+[hw path] }[spin_us $spin${alabel}] [$mode] " '
         function med(a, n,   i, j, t) { for (i = 1; i <= n; i++) for (j = i + 1; j <= n; j++)
             if (a[j] < a[i]) { t = a[i]; a[i] = a[j]; a[j] = t }
             return n % 2 ? a[(n + 1) / 2] : (a[n / 2] + a[n / 2 + 1]) / 2 }
