@@ -16,6 +16,20 @@ ModelSpec estimatedSpec(ModelSpec spec, RlsHk hk) noexcept {
     return ModelSpec{spec.kind,
                      hk == RlsHk::ESTIMATE ? static_cast<std::uint8_t>(k) : std::uint8_t{0}};
 }
+
+/// The same statistics in the other form (CentredAccumulator::State <-> RlsStatistics).
+template <class To, class From>
+To copyStatistics(const From& a) noexcept {
+    To s;
+    s.count = a.count;
+    s.sumW = a.sumW;
+    s.mean = a.mean;
+    s.meanZ = a.meanZ;
+    s.scatter = a.scatter;
+    s.crossZ = a.crossZ;
+    s.scatterZ = a.scatterZ;
+    return s;
+}
 }  // namespace
 
 RlsEstimator::RlsEstimator(ModelSpec spec, const Eigen::Matrix3d& baseMatrix, RlsHk hk)
@@ -59,16 +73,7 @@ RlsStatistics RlsEstimator::state() const noexcept {
     if (m_useHk) {
         return m_hk.state();
     }
-    const CentredAccumulator::State a = m_acc.state();
-    RlsStatistics s;
-    s.count = a.count;
-    s.sumW = a.sumW;
-    s.mean = a.mean;
-    s.meanZ = a.meanZ;
-    s.scatter = a.scatter;
-    s.crossZ = a.crossZ;
-    s.scatterZ = a.scatterZ;
-    return s;
+    return copyStatistics<RlsStatistics>(m_acc.state());
 }
 
 bool RlsEstimator::restore(const RlsStatistics& s) noexcept {
@@ -78,15 +83,7 @@ bool RlsEstimator::restore(const RlsStatistics& s) noexcept {
     if (s.mean.size() > 9 || s.scatter.rows() > 9 || s.scatter.cols() > 9 || s.crossZ.size() > 9) {
         return false;
     }
-    CentredAccumulator::State a;
-    a.count = s.count;
-    a.sumW = s.sumW;
-    a.mean = s.mean;
-    a.meanZ = s.meanZ;
-    a.scatter = s.scatter;
-    a.crossZ = s.crossZ;
-    a.scatterZ = s.scatterZ;
-    return m_acc.restore(a);
+    return m_acc.restore(copyStatistics<CentredAccumulator::State>(s));
 }
 
 bool RlsEstimator::estimate(CalibrationParams& out) const noexcept {

@@ -8,16 +8,14 @@
 #include <Eigen/LU>
 
 #include "calib/params.hpp"
+#include "calib/twostep_detail.hpp"
 
 namespace magcal::calib {
 
 namespace {
-/// Field scale of the statistics, as CentredAccumulator: nT -> units of 10 µT.
-constexpr double SCALE_NT = 1.0e4;
-
-int coreDim(ModelKind kind) noexcept {
-    return kind == ModelKind::BIAS ? 3 : (kind == ModelKind::DIAG ? 6 : 9);
-}
+using detail::coreDim;
+using detail::eOf;
+using detail::SCALE_NT;
 
 int clampK(ModelSpec spec) noexcept {
     return std::min<int>(spec.hkCount, static_cast<int>(MAX_HK));
@@ -37,34 +35,8 @@ V solveScaled(const M& a, const V& b) noexcept {
     }
     M s = d.asDiagonal() * a * d.asDiagonal();
     s = (0.5 * (s + s.transpose())).eval();
-    Eigen::SelfAdjointEigenSolver<M> es(s);
-    if (es.info() != Eigen::Success) {
-        return V::Zero(n);
-    }
-    const auto& lam = es.eigenvalues();
-    const double lmax = std::max(lam.maxCoeff(), 0.0);
-    V proj = es.eigenvectors().transpose() * d.cwiseProduct(b);
-    for (Eigen::Index i = 0; i < n; ++i) {
-        proj(i) = lam(i) > 1e-12 * lmax && lam(i) > 0.0 ? proj(i) / lam(i) : 0.0;
-    }
-    V x = es.eigenvectors() * proj;
+    const V x = detail::pseudoInverseSolve<V>(s, d.cwiseProduct(b));
     return d.cwiseProduct(x);
-}
-
-/// E (3×3 symmetric) from θ′ (indices 3..8).
-Eigen::Matrix3d eOf(ModelKind kind, const ParamVec& t) noexcept {
-    Eigen::Matrix3d e = Eigen::Matrix3d::Zero();
-    if (kind != ModelKind::BIAS) {
-        e(0, 0) = t(3);
-        e(1, 1) = t(4);
-        e(2, 2) = t(5);
-    }
-    if (kind == ModelKind::SYM) {
-        e(0, 1) = e(1, 0) = t(6);
-        e(0, 2) = e(2, 0) = t(7);
-        e(1, 2) = e(2, 1) = t(8);
-    }
-    return e;
 }
 
 constexpr int MAXV = static_cast<int>(MAX_HK) + 1;
@@ -88,22 +60,10 @@ HkCentredAccumulator::HkCentredAccumulator(ModelSpec spec, const Eigen::Matrix3d
 }
 
 void HkCentredAccumulator::reset() noexcept {
-    m_s.count = 0;
-    m_s.sumW = 0.0;
-    m_s.mean.setZero(m_nx);
-    m_s.meanZ = 0.0;
-    m_s.scatter.setZero(m_nx, m_nx);
-    m_s.crossZ.setZero(m_nx);
-    m_s.scatterZ = 0.0;
+    detail::resetStatistics(m_s, m_nx);
 }
 
 bool HkCentredAccumulator::add(const Observation& obs) noexcept {
-    Eigen::Vector3d braw(obs.field_S_nT[0], obs.field_S_nT[1], obs.field_S_nT[2]);
-    if (!braw.allFinite() || !std::isfinite(obs.refMagnitude_nT) ||
-        !std::isfinite(obs.refSigma_nT) || !std::isfinite(obs.sensorSigma_nT) ||
-        !(obs.refMagnitude_nT > 0.0)) {
-        return false;
-    }
     std::array<double, MAX_HK> h{};
     const int kObs = std::min<int>(m_k, obs.hkCount);
     for (int k = 0; k < kObs; ++k) {
@@ -112,31 +72,13 @@ bool HkCentredAccumulator::add(const Observation& obs) noexcept {
             return false;
         }
     }
-    const ModelKind kind = m_spec.kind;
-    const Eigen::Vector3d b =
-        (kind == ModelKind::BIAS ? m_base : Eigen::Matrix3d::Identity()) * braw / SCALE_NT;
-    const double hm = obs.refMagnitude_nT / SCALE_NT;
-    const double ss2 = obs.sensorSigma_nT * obs.sensorSigma_nT / (SCALE_NT * SCALE_NT);
-    const double sr2 = obs.refSigma_nT * obs.refSigma_nT / (SCALE_NT * SCALE_NT);
-    const double trBase = kind == ModelKind::BIAS ? m_base.squaredNorm() : 3.0;
-    const double mu = ss2 * trBase - sr2;
-    const double var = 4.0 * hm * hm * (ss2 + sr2) + 6.0 * ss2 * ss2;
-    if (!(var > 0.0) || !std::isfinite(var)) {
+    detail::ScaledSample smp;
+    if (!detail::scaledSample(obs, m_spec.kind, m_base, smp)) {
         return false;
     }
-    const double w = 1.0 / var;
+    const Eigen::Vector3d& b = smp.b;
     Vec x(m_nx);
-    x.head<3>() = 2.0 * b;
-    if (kind != ModelKind::BIAS) {
-        x(3) = -b(0) * b(0);
-        x(4) = -b(1) * b(1);
-        x(5) = -b(2) * b(2);
-    }
-    if (kind == ModelKind::SYM) {
-        x(6) = -2.0 * b(0) * b(1);
-        x(7) = -2.0 * b(0) * b(2);
-        x(8) = -2.0 * b(1) * b(2);
-    }
+    detail::putCoreRegressors(m_spec.kind, b, x);
     int i = m_p;
     for (int k = 0; k < m_k; ++k) {
         x.segment<3>(i) = 2.0 * h[static_cast<std::size_t>(k)] * b;
@@ -150,29 +92,13 @@ bool HkCentredAccumulator::add(const Observation& obs) noexcept {
             x(i++) = -h[static_cast<std::size_t>(k)] * h[static_cast<std::size_t>(j)];
         }
     }
-    const double z = b.squaredNorm() - hm * hm - mu;
     // Weighted Welford update, as CentredAccumulator::add.
-    const double wNew = m_s.sumW + w;
-    const Vec dx = x - m_s.mean;
-    const double dz = z - m_s.meanZ;
-    const double f = w * m_s.sumW / wNew;
-    m_s.scatter.selfadjointView<Eigen::Lower>().rankUpdate(dx, f);
-    m_s.crossZ += f * dz * dx;
-    m_s.scatterZ += f * dz * dz;
-    m_s.mean += (w / wNew) * dx;
-    m_s.meanZ += (w / wNew) * dz;
-    m_s.sumW = wNew;
-    ++m_s.count;
+    detail::welfordAdd(m_s, x, smp.z, smp.w);
     return true;
 }
 
 bool HkCentredAccumulator::restore(const RlsStatistics& s) noexcept {
-    if (s.mean.size() != m_nx || s.crossZ.size() != m_nx || s.scatter.rows() != m_nx ||
-        s.scatter.cols() != m_nx) {
-        return false;
-    }
-    if (!std::isfinite(s.sumW) || !std::isfinite(s.meanZ) || !std::isfinite(s.scatterZ) ||
-        !s.mean.allFinite() || !s.crossZ.allFinite() || !s.scatter.allFinite()) {
+    if (!detail::statisticsFit(s, m_nx)) {
         return false;
     }
     m_s = s;
@@ -330,16 +256,9 @@ bool HkCentredAccumulator::toParams(const TVec& t, CalibrationParams& out) const
         toO = lu.inverse();
     } else {
         const Eigen::Matrix3d ie = Eigen::Matrix3d::Identity() + eOf(m_spec.kind, t);
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(ie);
-        if (es.info() != Eigen::Success || !(es.eigenvalues().minCoeff() > 1e-9)) {
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+        if (!detail::sqrtOfIe(m_spec.kind, ie, es, m)) {
             return false;
-        }
-        m = es.eigenvectors() * es.eigenvalues().cwiseSqrt().asDiagonal() *
-            es.eigenvectors().transpose();
-        if (m_spec.kind == ModelKind::DIAG) {
-            m = Eigen::Matrix3d(m.diagonal().asDiagonal());
-        } else {
-            m = 0.5 * (m + m.transpose()).eval();
         }
         toO = es.eigenvectors() * es.eigenvalues().cwiseInverse().asDiagonal() *
               es.eigenvectors().transpose();
@@ -361,12 +280,7 @@ HkCentredAccumulator::TVec HkCentredAccumulator::thetaOf(
     if (m_spec.kind == ModelKind::BIAS) {
         m2 = m_base;
     } else {
-        Eigen::Matrix3d m = p.matrix;
-        if (m_spec.kind == ModelKind::DIAG) {
-            m = Eigen::Matrix3d(m.diagonal().asDiagonal());
-        } else {
-            m = 0.5 * (m + m.transpose()).eval();
-        }
+        const Eigen::Matrix3d m = detail::projectMatrix(m_spec.kind, p.matrix);
         m2 = m * m;
         const Eigen::Matrix3d e = m2 - Eigen::Matrix3d::Identity();
         t(3) = e(0, 0);

@@ -5,6 +5,7 @@
 
 #include "calib/sgd.hpp"
 #include "calib/twostep.hpp"
+#include "calib/twostep_detail.hpp"
 
 namespace magcal::calib {
 
@@ -49,34 +50,15 @@ bool SgdStream::restore(const SgdStreamState& s) noexcept {
 }
 
 CentredAccumulator::State CentredAccumulator::state() const noexcept {
-    State s;
-    s.count = m_count;
-    s.sumW = m_sumW;
-    s.mean = m_mean;
-    s.meanZ = m_meanZ;
-    s.scatter = m_scatter;
-    s.crossZ = m_crossZ;
-    s.scatterZ = m_scatterZ;
-    return s;
+    return m_s;
 }
 
 bool CentredAccumulator::restore(const State& s) noexcept {
-    const Eigen::Index d = m_mean.size();  // the kind's dimension (set by reset())
-    if (s.mean.size() != d || s.crossZ.size() != d || s.scatter.rows() != d ||
-        s.scatter.cols() != d) {
+    // The kind's dimension (set by reset()).
+    if (!detail::statisticsFit(s, m_s.mean.size())) {
         return false;
     }
-    if (!std::isfinite(s.sumW) || !std::isfinite(s.meanZ) || !std::isfinite(s.scatterZ) ||
-        !s.mean.allFinite() || !s.crossZ.allFinite() || !s.scatter.allFinite()) {
-        return false;
-    }
-    m_count = s.count;
-    m_sumW = s.sumW;
-    m_mean = s.mean;
-    m_meanZ = s.meanZ;
-    m_scatter = s.scatter;
-    m_crossZ = s.crossZ;
-    m_scatterZ = s.scatterZ;
+    m_s = s;
     return true;
 }
 

@@ -30,8 +30,8 @@ public:
     bool add(const Observation& obs) noexcept;
     void reset() noexcept;
 
-    std::uint64_t count() const noexcept { return m_count; }
-    int dimension() const noexcept { return static_cast<int>(m_mean.size()); }
+    std::uint64_t count() const noexcept { return m_s.count; }
+    int dimension() const noexcept { return static_cast<int>(m_s.mean.size()); }
 
     /// The accumulated statistics, for an exact checkpoint and restore (stream_state.cpp).
     struct State {
@@ -70,13 +70,8 @@ private:
     bool toParams(const Vec& theta, CalibrationParams& out) const noexcept;
     ModelKind m_kind;
     Eigen::Matrix3d m_base;
-    std::uint64_t m_count{0};
-    double m_sumW{0.0};
-    Vec m_mean;  ///< weighted mean of L
-    double m_meanZ{0.0};
-    Mat m_scatter;  ///< Σ w (L − L̄)(L − L̄)ᵀ
-    Vec m_crossZ;   ///< Σ w (L − L̄)(z − z̄)
-    double m_scatterZ{0.0};
+    /// mean: weighted mean of L; scatter: Σ w (L − L̄)(L − L̄)ᵀ; crossZ: Σ w (L − L̄)(z − z̄).
+    State m_s;
 };
 
 struct TwoStepConfig {
