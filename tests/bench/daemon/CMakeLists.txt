@@ -9,9 +9,3 @@ if(MAGCAL_BUILD_BENCHMARKS)
                         RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
   magcal_warnings(magcald_latency_subscriber)
 endif()
-
-# WakeLead's unit test lives beside the latency tooling it serves (header-only, no clock).
-if(MAGCAL_BUILD_TESTS)
-  magcal_add_gtest(NAME daemon_wake_lead_test SOURCES wake_lead_test.cpp LIBS magcal_daemon_core
-                   LABELS unit daemon)
-endif()

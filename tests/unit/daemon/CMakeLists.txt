@@ -30,3 +30,5 @@ magcal_add_gtest(NAME daemon_rm3100_source_test SOURCES rm3100_source_test.cpp
 magcal_add_gtest(NAME daemon_hk_regressors_test SOURCES hk_regressors_test.cpp
                  LIBS magcal_daemon_loop magcal_daemon_policy magcal_test_counting_allocator
                  LABELS unit)
+magcal_add_gtest(NAME daemon_wake_lead_test SOURCES wake_lead_test.cpp
+                 LIBS magcal_daemon_core LABELS unit)
