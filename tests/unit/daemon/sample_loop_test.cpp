@@ -89,6 +89,35 @@ TEST(SampleLoop, NothingIsAllocatedPerSample) {
     EXPECT_GT(rig.loop->counters().sgdSteps, 5U);
 }
 
+// The daemon publishes between evaluate() and learn() (publish before bookkeeping); that split
+// must compute exactly what process() does: same outputs, same learned set, bit for bit.
+TEST(SampleLoop, EvaluateThenLearnIsProcess) {
+    Rig a, b;
+    int accepted = 0, steps = 0, n = 0;
+    while (a.step(true) == SimSource::Next::SAMPLE) {
+        ASSERT_EQ(b.step(true), SimSource::Next::SAMPLE);
+        const SampleOutput pa = a.loop->process(a.in);
+        SampleOutput pb = b.loop->evaluate(b.in);
+        b.loop->learn(pb);
+        ++n;
+        ASSERT_EQ(pa.reason, pb.reason) << "sample " << n;
+        ASSERT_EQ(pa.flags, pb.flags) << "sample " << n;
+        ASSERT_EQ(pa.learnedChanged, pb.learnedChanged) << "sample " << n;
+        for (std::size_t k = 0; k < 3; ++k) {
+            ASSERT_EQ(pa.calibrated_S_nT[k], pb.calibrated_S_nT[k]) << "sample " << n;
+            ASSERT_EQ(pa.learned_S_nT[k], pb.learned_S_nT[k]) << "sample " << n;
+        }
+        ASSERT_EQ(pa.refMagnitude_nT, pb.refMagnitude_nT) << "sample " << n;
+        accepted += pa.reason == calib::RejectReason::ACCEPTED ? 1 : 0;
+        steps += pa.learnedChanged ? 1 : 0;
+    }
+    EXPECT_GT(accepted, 100);
+    EXPECT_GT(steps, 4);  // the SGD did learn during the run
+    EXPECT_TRUE(a.loop->learned().matrix == b.loop->learned().matrix);
+    EXPECT_TRUE(a.loop->learned().offset_nT == b.loop->learned().offset_nT);
+    EXPECT_FALSE(a.loop->learned().matrix == calib::CalibrationParams{}.matrix);
+}
+
 TEST(SampleLoop, StaleOrbitIsRejectedAndCalibratedWithTheActiveSet) {
     Rig rig;
     for (int i = 0; i < 20; ++i) {
