@@ -9,3 +9,11 @@ if(MAGCAL_BUILD_BENCHMARKS)
                         RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
   magcal_warnings(magcald_latency_subscriber)
 endif()
+
+# The platform's timed wake-up floor (bench-magcald.sh prints it beside each latency run).
+if(MAGCAL_BUILD_BENCHMARKS)
+  add_executable(magcald_wake_floor wake_floor.cpp)
+  set_target_properties(magcald_wake_floor PROPERTIES
+                        RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+  magcal_warnings(magcald_wake_floor)
+endif()

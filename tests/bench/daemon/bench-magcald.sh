@@ -61,6 +61,9 @@ done
 # magcald_adcs_publisher process at 10 Hz. The RM3100's rates are not 100/1000 Hz: TMRC 0x94 at
 # CC 200 gives ~147 Hz and TMRC 0x92 at CC 50 ~537 Hz (drivers/README.md), and ddsperf runs at
 # the same rates. Here sample_time_unix_ns is the (emulated) DRDY edge itself.
+# Each run also prints the platform's timed wake-up floor: magcald_wake_floor (wake_floor.cpp),
+# a thread that only sleeps to absolute CLOCK_MONOTONIC deadlines at the same rate and priority,
+# so its lateness is what this machine gives any program before magcald's code runs.
 # SPIN_US=N sets realtime.spin_us (sleep until N µs before a sample is due, then busy-poll);
 # SPIN_ADAPTIVE=1 sets realtime.spin_adaptive (the lead follows the measured wake-ups, <= N).
 runs=${RUNS:-3}
@@ -81,6 +84,7 @@ if [ ! -x "$sub" ]; then
 fi
 src=$(cd "$(dirname "$0")/../../.." && pwd)
 results=$(mktemp)
+wakeexe=$build/bench/magcald_wake_floor  # tests/bench/daemon/wake_floor.cpp
 modes=${SUB_MODES:-listener waitset}
 for run in $(seq 1 "$runs"); do
     for rate in $rates; do
@@ -125,9 +129,15 @@ for run in $(seq 1 "$runs"); do
                   print p50, p99 }')
         kill "$ppid" 2>/dev/null || true
         wait "$ppid" 2>/dev/null || true
-        echo "run $run rate $rate [$mode] load $(cut -d" " -f1 /proc/loadavg): magcald $lat | ddsperf ($mode) one-way p50_us p99_us $ping"
+        # The platform's own timed wake-up lateness at the same rate and priority (a thread that
+        # only sleeps to absolute deadlines): the floor under any daemon's DRDY->publish p50/p99.
+        wake="- - -"
+        if [ -x "$wakeexe" ]; then
+            wake=$($rt "$wakeexe" "$secs" $((1000000 / rate)) | awk '{print $7, $9, $15}')
+        fi
+        echo "run $run rate $rate [$mode] load $(cut -d" " -f1 /proc/loadavg): magcald $lat | ddsperf ($mode) one-way p50_us p99_us $ping | wake floor p50_us p99_us stalls_95ms $wake"
         case "$lat" in
-            n\ *) echo "$rate $mode $lat DDSPERF $ping" >> "$results" ;;
+            n\ *) echo "$rate $mode $lat DDSPERF $ping WAKE $wake" >> "$results" ;;
             *) echo "  (run left out of the medians; magcald stderr tail:)"; tail -n 3 "$dir/err" ;;
         esac
         rm -rf "$dir"
@@ -144,10 +154,11 @@ for rate in $rates; do
         $1 == r && $2 == m { n++; for (i = 2; i <= NF; i++) { if ($i == "p50_us") m50[n] = $(i+1);
                   if ($i == "p99_us") m99[n] = $(i+1); if ($i == "seq_gaps") g[n] = $(i+1);
                   if ($i == "received") rc[n] = $(i+1); if ($i == "daemon_samples") ds[n] = $(i+1);
-                  if ($i == "DDSPERF") { d50[n] = $(i+1); d99[n] = $(i+2) } } }
+                  if ($i == "DDSPERF") { d50[n] = $(i+1); d99[n] = $(i+2) }
+                  if ($i == "WAKE") { w50[n] = $(i+1); w99[n] = $(i+2); ws[n] = $(i+3) } } }
         END { if (n == 0) exit; a = med(m50, n); b = med(m99, n); c = med(d50, n); d = med(d99, n);
-              printf "%srate %s Hz, median of %d runs: DRDY->subscriber p50 %.1f us p99 %.1f us; ddsperf one-way p50 %.1f us p99 %.1f us; difference p50 %.1f us p99 %.1f us; seq gaps (median) %s\n",
-                     pfx, r, n, a, b, c, d, a - c, b - d, med(g, n) }' "$results"
+              printf "%srate %s Hz, median of %d runs: DRDY->subscriber p50 %.1f us p99 %.1f us; ddsperf one-way p50 %.1f us p99 %.1f us; difference p50 %.1f us p99 %.1f us; seq gaps (median) %s; platform wake-up lateness p50 %s us p99 %s us, >95 ms stalls %s\n",
+                     pfx, r, n, a, b, c, d, a - c, b - d, med(g, n), med(w50, n), med(w99, n), med(ws, n) }' "$results"
   done
 done
 rm -f "$results"
