@@ -2,19 +2,13 @@
 // magcald's composition root (design.md "Daemon"; set-up order in daemon/app/README.md).
 #include "app/app.hpp"
 
-#include <sched.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <initializer_list>
 #include <memory>
 #include <span>
 #include <string>
@@ -129,16 +123,6 @@ std::string summarySet(const calib::CalibrationParams& p, std::span<const std::u
     return t;
 }
 
-/// Whether this process may use SCHED_FIFO at `priority`: tried on the calling thread, whose
-/// scheduling is then put back as it was (a unit with CPUSchedulingPolicy=fifo starts FIFO).
-Result<void> fifoPermitted(int priority) {
-    const SchedulingInfo before = currentScheduling();
-    if (auto r = setFifoPriority(priority); !r) {
-        return r;
-    }
-    return before.policy == SCHED_FIFO ? setFifoPriority(before.priority) : setNormalScheduling();
-}
-
 /// The Cyclone DDS threads that receive and deliver (recv; dq.builtins, dq.user) and handle
 /// timed events (tev): their
 /// Domain/Threads/Thread[@Name]/Scheduling (Cyclone 0.10 ddsi_cfgelems.h; class realtime is
@@ -159,34 +143,6 @@ std::string withFifoCycloneThreads(std::string config, int priority) {
     }
     xml += "</Threads></Domain></CycloneDDS>";
     return config.empty() ? xml : config + "," + xml;
-}
-
-/// SCHED_FIFO at `priority` for this process's threads named (comm) one of `names`; returns
-/// how many were set, the last failure in `err`.
-int fifoThreadsNamed(std::initializer_list<std::string_view> names, int priority,
-                     std::string& err) {
-    int n = 0;
-    std::error_code ec;
-    for (const auto& task : std::filesystem::directory_iterator("/proc/self/task", ec)) {
-        std::ifstream commFile(task.path() / "comm");
-        std::string comm;
-        std::getline(commFile, comm);
-        if (std::find(names.begin(), names.end(), comm) == names.end()) {
-            continue;
-        }
-        const int tid = std::atoi(task.path().filename().c_str());
-        sched_param sp{};
-        sp.sched_priority = priority;
-        if (::sched_setscheduler(tid, SCHED_FIFO, &sp) == 0) {
-            ++n;
-        } else {
-            err = "sched_setscheduler(" + comm + "): " + std::strerror(errno);
-        }
-    }
-    if (ec) {
-        err = "/proc/self/task: " + ec.message();
-    }
-    return n;
 }
 
 magcal_ModelKind toIdl(calib::ModelKind k) {

@@ -1,8 +1,12 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "app/realtime.hpp"
 
+#include <algorithm>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <string>
 
 #include <pthread.h>
@@ -100,6 +104,44 @@ SchedulingInfo currentScheduling() noexcept {
         info.priority = sp.sched_priority;
     }
     return info;
+}
+
+/// Whether this process may use SCHED_FIFO at `priority`: tried on the calling thread, whose
+/// scheduling is then put back as it was (a unit with CPUSchedulingPolicy=fifo starts FIFO).
+Result<void> fifoPermitted(int priority) {
+    const SchedulingInfo before = currentScheduling();
+    if (auto r = setFifoPriority(priority); !r) {
+        return r;
+    }
+    return before.policy == SCHED_FIFO ? setFifoPriority(before.priority) : setNormalScheduling();
+}
+
+/// SCHED_FIFO at `priority` for this process's threads named (comm) one of `names`; returns
+/// how many were set, the last failure in `err`.
+int fifoThreadsNamed(std::initializer_list<std::string_view> names, int priority,
+                     std::string& err) {
+    int n = 0;
+    std::error_code ec;
+    for (const auto& task : std::filesystem::directory_iterator("/proc/self/task", ec)) {
+        std::ifstream commFile(task.path() / "comm");
+        std::string comm;
+        std::getline(commFile, comm);
+        if (std::find(names.begin(), names.end(), comm) == names.end()) {
+            continue;
+        }
+        const int tid = std::atoi(task.path().filename().c_str());
+        sched_param sp{};
+        sp.sched_priority = priority;
+        if (::sched_setscheduler(tid, SCHED_FIFO, &sp) == 0) {
+            ++n;
+        } else {
+            err = "sched_setscheduler(" + comm + "): " + std::strerror(errno);
+        }
+    }
+    if (ec) {
+        err = "/proc/self/task: " + ec.message();
+    }
+    return n;
 }
 
 }  // namespace magcal::daemon

@@ -6,6 +6,9 @@
 /// CAP_SYS_NICE, ENOMEM without LimitMEMLOCK); the caller decides whether that is fatal.
 
 #include <cstdint>
+#include <initializer_list>
+#include <string>
+#include <string_view>
 
 #include "core/result.hpp"
 
@@ -37,5 +40,13 @@ struct SchedulingInfo {
     int priority{0};  ///< sched_priority
 };
 SchedulingInfo currentScheduling() noexcept;
+
+/// Whether this process may use SCHED_FIFO at `priority`: tried on the calling thread, whose
+/// scheduling is then put back as it was.
+Result<void> fifoPermitted(int priority);
+
+/// SCHED_FIFO at `priority` for this process's threads named (comm) one of `names`; returns
+/// how many were set, the last failure in `err`.
+int fifoThreadsNamed(std::initializer_list<std::string_view> names, int priority, std::string& err);
 
 }  // namespace magcal::daemon

@@ -88,8 +88,7 @@ void SamplePipeline::prefetchInputs() noexcept {
 
 const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noexcept {
     if (!m_inputsTaken) {
-        consumeInputs();
-        m_p.commands.takeSun(m_p.policy);
+        prefetchInputs();
     }
     m_inputsTaken = false;
     HousekeepingSample hs;

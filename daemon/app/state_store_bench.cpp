@@ -68,6 +68,19 @@ public:
     magcal::Result<void> remove(const std::string&) override { return {}; }
 };
 
+/// p50/p99/max of the per-call times [µs] and the calls over 1 ms (sorts `perCall_us`).
+void setPerCallCounters(benchmark::State& state, std::vector<double>& perCall_us) {
+    if (perCall_us.empty()) {
+        return;
+    }
+    std::sort(perCall_us.begin(), perCall_us.end());
+    state.counters["p50_us"] = perCall_us[perCall_us.size() / 2];
+    state.counters["p99_us"] = perCall_us[perCall_us.size() * 99 / 100];
+    state.counters["max_us"] = perCall_us.back();
+    state.counters["calls_over_1ms"] = static_cast<double>(
+        perCall_us.end() - std::upper_bound(perCall_us.begin(), perCall_us.end(), 1000.0));
+}
+
 void checkpointCost(benchmark::State& state, bool background, bool nullFs = false) {
     const auto dir = std::filesystem::path(MAGCAL_BINARY_DIR) / "bench-tmp" /
                      (background ? "store-handover" : "store-inline");
@@ -104,14 +117,7 @@ void checkpointCost(benchmark::State& state, bool background, bool nullFs = fals
         }
     }
     store.waitForWrites(30.0);
-    if (!perCall_us.empty()) {
-        std::sort(perCall_us.begin(), perCall_us.end());
-        state.counters["p50_us"] = perCall_us[perCall_us.size() / 2];
-        state.counters["p99_us"] = perCall_us[perCall_us.size() * 99 / 100];
-        state.counters["max_us"] = perCall_us.back();
-        state.counters["calls_over_1ms"] = static_cast<double>(
-            perCall_us.end() - std::upper_bound(perCall_us.begin(), perCall_us.end(), 1000.0));
-    }
+    setPerCallCounters(state, perCall_us);
     if (!nullFs) {
         state.counters["params_bytes"] =
             static_cast<double>(std::filesystem::file_size(dir / "params.bin"));
@@ -165,12 +171,7 @@ void BM_TailControlEncodeOnly(benchmark::State& state) {
             perCall_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
         }
     }
-    std::sort(perCall_us.begin(), perCall_us.end());
-    state.counters["p50_us"] = perCall_us[perCall_us.size() / 2];
-    state.counters["p99_us"] = perCall_us[perCall_us.size() * 99 / 100];
-    state.counters["max_us"] = perCall_us.back();
-    state.counters["calls_over_1ms"] = static_cast<double>(
-        perCall_us.end() - std::upper_bound(perCall_us.begin(), perCall_us.end(), 1000.0));
+    setPerCallCounters(state, perCall_us);
     state.counters["calls"] = static_cast<double>(perCall_us.size());
 }
 BENCHMARK(BM_TailControlEncodeOnly)->Unit(benchmark::kMicrosecond);

@@ -56,10 +56,10 @@ bool fileExists(const fs::path& p) {
     return fs::is_regular_file(p, ec);
 }
 
-/// The load self-check of the one-pass sum: points from 1 km below the ellipsoid to 850 km
-/// above, over both hemispheres, at the first, middle and last valid times (every epoch
-/// interval of a multi-epoch model is crossed by the 13 time steps of IGRF only at its
-/// boundaries; the unit test covers every interval). Agreement to 1e-6 nT or 1e-12 of |B|.
+/// The load self-check of the one-pass sum: 8 points from 1 km below the ellipsoid to 850 km
+/// above, over both hemispheres, at 13 evenly spaced times of the model's validity (for IGRF
+/// that samples some of its epoch intervals; field_one_pass_test covers every one). Agreement
+/// to 1e-6 nT or 1e-12 of |B|.
 bool agreesWithMagneticModel(const GeographicLib::MagneticModel& model, const OnePassSum& sum,
                              const ModelInfo& info) {
     const double a = GeographicLib::Constants::WGS84_a();

@@ -39,7 +39,8 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "bad SECONDS '%s' or PERIOD_US '%s'\n", argv[1], argv[2]);
         return 2;
     }
-    const auto n = static_cast<std::size_t>(seconds * 1e9 / static_cast<double>(period_ns));
+    const auto n = std::max<std::size_t>(
+        1, static_cast<std::size_t>(seconds * 1e9 / static_cast<double>(period_ns)));
     std::vector<std::int64_t> late_ns;
     late_ns.reserve(n);
     std::int64_t due = monotonicNs();
