@@ -19,9 +19,11 @@ list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
 include(GNUInstallDirs)
 include(MagcalDependencies)
 include(MagcalTargets)
+include(MagcalInstall)
+include(MagcalVersion)
 
-# Where the WMM data lives: the source tree (used from the build tree with no install step) and
-# the installed data directory. lib/field searches them after any explicit override.
+# Where the WMM data lives: the installed data directory, and the source tree, which only a
+# program running from this build tree searches (lib/field/model_catalogue.hpp "Search order").
 set(MAGCAL_SOURCE_DATA_DIR ${PROJECT_SOURCE_DIR}/data)
 set(MAGCAL_INSTALL_DATA_DIR ${CMAKE_INSTALL_FULL_DATADIR}/magcal)
 
@@ -33,17 +35,35 @@ add_subdirectory(idl)
 add_subdirectory(daemon)
 add_subdirectory(tools)
 add_subdirectory(systemd)
+add_subdirectory(man)
 
-install(DIRECTORY data/wmm DESTINATION ${CMAKE_INSTALL_DATADIR}/magcal
+# magcal --version: the project version plus git describe (cmake/MagcalVersion.cmake);
+# magcal doctor reads magcald.toml (toml++) from the installed configuration directory.
+if(TARGET magcal)
+  target_link_libraries(magcal PRIVATE magcal_version tomlplusplus::tomlplusplus)
+  target_compile_definitions(magcal PRIVATE
+    MAGCAL_DOCTOR_CONFIG_DIR="${CMAKE_INSTALL_FULL_SYSCONFDIR}/magcald")
+endif()
+
+install(DIRECTORY data/wmm DESTINATION ${CMAKE_INSTALL_DATADIR}/magcal COMPONENT data
         FILES_MATCHING PATTERN "*.wmm" PATTERN "*.wmm.cof" PATTERN "*.COF" PATTERN "*.SHC"
                        PATTERN "README.md" PATTERN "SHA256SUMS")
 if(EXISTS ${PROJECT_SOURCE_DIR}/data/scenarios)
-  install(DIRECTORY data/scenarios DESTINATION ${CMAKE_INSTALL_DATADIR}/magcal)
+  install(DIRECTORY data/scenarios DESTINATION ${CMAKE_INSTALL_DATADIR}/magcal COMPONENT data)
 endif()
+
+# find_package(magcal CONFIG) and magcal.pc for ground simulators (cmake/MagcalInstall.cmake).
+magcal_install_package()
 
 if(MAGCAL_BUILD_TESTS)
   enable_testing()
 endif()
 if(MAGCAL_BUILD_TESTS OR MAGCAL_BUILD_BENCHMARKS)
   add_subdirectory(tests)
+endif()
+# Packaging tests: the consumer build against an installed tree, and the deployment test on a
+# booted Debian 12 root (label deploy).
+if(MAGCAL_BUILD_TESTS)
+  add_subdirectory(tests/integration/consumer ${PROJECT_BINARY_DIR}/tests/integration/consumer)
+  add_subdirectory(tests/deploy ${PROJECT_BINARY_DIR}/tests/deploy)
 endif()

@@ -10,3 +10,6 @@ else()
   target_include_directories(magcal_core INTERFACE ${PROJECT_SOURCE_DIR}/lib)
   target_link_libraries(magcal_core INTERFACE tl::expected)
 endif()
+
+# Install and export (cmake/MagcalInstall.cmake): magcal::core, headers under include/magcal/core.
+magcal_install_library(magcal_core core)

@@ -10,8 +10,13 @@ add_library(magcal_field STATIC
 target_include_directories(magcal_field PUBLIC ${PROJECT_SOURCE_DIR}/lib)
 target_link_libraries(magcal_field PUBLIC magcal_core magcal_geo Eigen3::Eigen
                       PRIVATE PkgConfig::GeographicLib)
-# The compiled-in data directories (model_catalogue.hpp, "Search order").
+# The compiled-in data directories (model_catalogue.hpp, "Search order"); the source tree's is
+# searched only by programs whose executable lies under MAGCAL_FIELD_BINARY_DIR.
 target_compile_definitions(magcal_field PRIVATE
   MAGCAL_FIELD_SOURCE_DATA_DIR="${MAGCAL_SOURCE_DATA_DIR}"
-  MAGCAL_FIELD_INSTALL_DATA_DIR="${MAGCAL_INSTALL_DATA_DIR}")
+  MAGCAL_FIELD_INSTALL_DATA_DIR="${MAGCAL_INSTALL_DATA_DIR}"
+  MAGCAL_FIELD_BINARY_DIR="${PROJECT_BINARY_DIR}")
 magcal_warnings(magcal_field)
+
+# Install and export (cmake/MagcalInstall.cmake): magcal::field, headers under include/magcal/field.
+magcal_install_library(magcal_field field)

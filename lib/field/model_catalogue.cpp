@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 #include <system_error>
 #include <utility>
 
@@ -16,12 +17,19 @@
 #ifndef MAGCAL_FIELD_INSTALL_DATA_DIR
 #error "MAGCAL_FIELD_INSTALL_DATA_DIR must be defined by lib/field/CMakeLists.txt"
 #endif
+#ifndef MAGCAL_FIELD_BINARY_DIR
+#error "MAGCAL_FIELD_BINARY_DIR must be defined by lib/field/CMakeLists.txt"
+#endif
 
 namespace magcal::field {
 
 namespace fs = std::filesystem;
 
 namespace {
+
+// GeographicLib's compiled-in data directory (Debian's libGeographicLib has this string; its
+// headers do not export it), the base of its default magnetic path.
+constexpr std::string_view GEOGRAPHICLIB_DEFAULT_DATA = "/usr/share/GeographicLib";
 
 constexpr std::array<CatalogueEntry, 7> CATALOGUE{{
     {"igrf13", 1900.0, 2025.0, false, "IGRF-13, 1900-2025 (by name only)"},
@@ -76,13 +84,63 @@ Result<std::string_view> autoModelName(double t_year) {
     return best->name;
 }
 
+fs::path installedDataDir() {
+    return fs::path(MAGCAL_FIELD_INSTALL_DATA_DIR) / "wmm";
+}
+
+fs::path sourceDataDir() {
+    return fs::path(MAGCAL_FIELD_SOURCE_DATA_DIR) / "wmm";
+}
+
+bool isUnder(const fs::path& executable, const fs::path& binaryDir) {
+    const fs::path exe = executable.lexically_normal();
+    const fs::path dir = binaryDir.lexically_normal();
+    if (dir.empty() || !exe.is_absolute() || !dir.is_absolute()) {
+        return false;
+    }
+    auto e = exe.begin();
+    for (auto d = dir.begin(); d != dir.end(); ++d, ++e) {
+        // A trailing separator normalises to an empty last element: it matches anything.
+        if (d->empty() && std::next(d) == dir.end()) {
+            break;
+        }
+        if (e == exe.end() || *e != *d) {
+            return false;
+        }
+    }
+    return e != exe.end();
+}
+
+ProgramLocation runningFromBuildTree() {
+    std::error_code ec;
+    const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+    if (ec) {
+        return ProgramLocation::INSTALLED;
+    }
+    return isUnder(exe, fs::path(MAGCAL_FIELD_BINARY_DIR)) ? ProgramLocation::BUILD_TREE
+                                                           : ProgramLocation::INSTALLED;
+}
+
 std::vector<fs::path> builtinDataDirs() {
-    return {fs::path(MAGCAL_FIELD_SOURCE_DATA_DIR) / "wmm",
-            fs::path(MAGCAL_FIELD_INSTALL_DATA_DIR) / "wmm"};
+    std::vector<fs::path> out{installedDataDir()};
+    if (runningFromBuildTree() == ProgramLocation::BUILD_TREE) {
+        out.push_back(sourceDataDir());
+    }
+    return out;
+}
+
+fs::path geographicLibMagneticDir(const SearchEnvironment& env) {
+    if (!env.geographicLibMagneticPath.empty()) {
+        return env.geographicLibMagneticPath;
+    }
+    if (!env.geographicLibData.empty()) {
+        return fs::path(env.geographicLibData) / "magnetic";
+    }
+    return fs::path(GEOGRAPHICLIB_DEFAULT_DATA) / "magnetic";
 }
 
 std::vector<fs::path> modelSearchPath(std::span<const fs::path> overrides,
-                                      std::string_view envMagneticPath) {
+                                      const SearchEnvironment& env, ProgramLocation where) {
     std::vector<fs::path> out;
     auto add = [&out](const fs::path& p) {
         if (!p.empty() && std::find(out.begin(), out.end(), p) == out.end()) {
@@ -92,13 +150,25 @@ std::vector<fs::path> modelSearchPath(std::span<const fs::path> overrides,
     for (const auto& p : overrides) {
         add(p);
     }
-    if (!envMagneticPath.empty()) {
-        add(fs::path(envMagneticPath));
+    add(installedDataDir());
+    std::string_view list = env.magcalModelPath;
+    while (!list.empty()) {
+        const auto colon = list.find(':');
+        add(fs::path(list.substr(0, colon)));
+        list = colon == std::string_view::npos ? std::string_view{} : list.substr(colon + 1);
     }
-    for (const auto& p : builtinDataDirs()) {
-        add(p);
+    add(geographicLibMagneticDir(env));
+    if (where == ProgramLocation::BUILD_TREE) {
+        add(sourceDataDir());
     }
     return out;
+}
+
+std::vector<fs::path> modelSearchPath(std::span<const fs::path> overrides,
+                                      std::string_view envMagneticPath) {
+    SearchEnvironment env;
+    env.geographicLibMagneticPath = std::string(envMagneticPath);
+    return modelSearchPath(overrides, env, runningFromBuildTree());
 }
 
 Result<fs::path> findModelDir(std::string_view name, std::span<const fs::path> dirs) {
@@ -117,7 +187,7 @@ Result<fs::path> findModelDir(std::string_view name, std::span<const fs::path> d
     return fail(ErrorCode::NOT_FOUND,
                 "model '" + std::string(name) + "' not found: no " + file + " in " +
                     (searched.empty() ? std::string("(no directories)") : searched) +
-                    " (set --model-dir DIR or GEOGRAPHICLIB_MAGNETIC_PATH)");
+                    " (set --model-dir DIR or MAGCAL_MODEL_PATH, or install magcal-data)");
 }
 
 Result<ReferenceField> loadModel(std::string_view name, std::span<const fs::path> dirs,

@@ -15,11 +15,20 @@
 /// **Search order of the data directory** (first directory holding `NAME.wmm` wins, per model):
 ///   1. the explicit overrides, in the caller's order (CLI `--model-dir DIR`, then the daemon's
 ///      config key);
-///   2. the `GEOGRAPHICLIB_MAGNETIC_PATH` environment variable (one directory), read by the
-///      caller and passed in;
-///   3. the source tree's `data/wmm` (the build tree works with no install step);
-///   4. the installed data directory (`<prefix>/share/magcal/wmm` after `cmake --install`).
-/// lib/ reads no environment: `modelSearchPath()` takes the variable's value as an argument.
+///   2. the installed data directory (`<prefix>/share/magcal/wmm`, package magcal-data), so an
+///      installed program uses the models it was installed with;
+///   3. `$MAGCAL_MODEL_PATH`, directories separated by ':' (models the package does not ship);
+///   4. GeographicLib's magnetic directory: `$GEOGRAPHICLIB_MAGNETIC_PATH`, else
+///      `$GEOGRAPHICLIB_DATA/magnetic`, else GeographicLib's compiled-in default
+///      (`/usr/share/GeographicLib/magnetic` on Debian, where geographiclib-get-magnetic puts
+///      models);
+///   5. the source tree's `data/wmm`, only for a program running from this build tree (its
+///      executable lies under the CMake binary directory), so the build tree works with no
+///      install step and an installed program never reads a source tree.
+/// lib/ reads no environment: the caller passes the variables' values in (`SearchEnvironment`,
+/// filled by an injected lookup such as `std::getenv`). Where the program runs from is read
+/// from `/proc/self/exe` (`runningFromBuildTree`): locating the model files is part of loading
+/// them, the only I/O lib/field does.
 
 #include <cstdint>
 #include <filesystem>
@@ -55,13 +64,63 @@ const CatalogueEntry* findCatalogueEntry(std::string_view name) noexcept;
 ///         INVALID_ARGUMENT)
 Result<std::string_view> autoModelName(double t_year);
 
-/// The search path of the file comment: `overrides` (in order), then `envMagneticPath` if it is
-/// not empty, then the source-tree and installed data directories compiled into the library.
-/// Duplicates are dropped; nothing is checked for existence here.
+/// The environment variables of the search path, as read by the caller.
+struct SearchEnvironment {
+    std::string magcalModelPath;            ///< $MAGCAL_MODEL_PATH: directories separated by ':'
+    std::string geographicLibMagneticPath;  ///< $GEOGRAPHICLIB_MAGNETIC_PATH: one directory
+    std::string geographicLibData;          ///< $GEOGRAPHICLIB_DATA: its `magnetic/` is searched
+
+    /// Fills the three fields with `lookup(NAME)` (null or empty = unset), e.g.
+    /// `SearchEnvironment::from(std::getenv)` in a program, a map in a test.
+    template <class Lookup>
+    static SearchEnvironment from(Lookup&& lookup) {
+        auto get = [&lookup](const char* name) {
+            const char* v = lookup(name);
+            return std::string(v != nullptr ? v : "");
+        };
+        return {get("MAGCAL_MODEL_PATH"), get("GEOGRAPHICLIB_MAGNETIC_PATH"),
+                get("GEOGRAPHICLIB_DATA")};
+    }
+};
+
+/// Where the running program lies, which decides whether the source tree is searched.
+enum class ProgramLocation : std::uint8_t {
+    INSTALLED,   ///< anywhere but the build tree: never the source tree
+    BUILD_TREE,  ///< under the CMake binary directory: the source tree's data/wmm last
+};
+
+/// The search path of the file comment: `overrides` (in order), the installed data directory,
+/// `$MAGCAL_MODEL_PATH`, GeographicLib's magnetic directory, and the source tree's data/wmm for
+/// a build-tree program. Duplicates and empty entries are dropped; nothing is checked for
+/// existence here.
+std::vector<std::filesystem::path> modelSearchPath(std::span<const std::filesystem::path> overrides,
+                                                   const SearchEnvironment& env,
+                                                   ProgramLocation where);
+
+/// `modelSearchPath(overrides, {"", envMagneticPath, ""}, runningFromBuildTree())`: the form for
+/// callers that read only GEOGRAPHICLIB_MAGNETIC_PATH (they do not see MAGCAL_MODEL_PATH; the
+/// three-argument form with `SearchEnvironment::from(std::getenv)` does).
 std::vector<std::filesystem::path> modelSearchPath(std::span<const std::filesystem::path> overrides,
                                                    std::string_view envMagneticPath);
 
-/// The compiled-in data directories: {source tree data/wmm, installed share/magcal/wmm}.
+/// GeographicLib's magnetic directory for `env` (item 4 of the search order).
+std::filesystem::path geographicLibMagneticDir(const SearchEnvironment& env);
+
+/// The installed data directory compiled in: `<prefix>/share/magcal/wmm`.
+std::filesystem::path installedDataDir();
+
+/// The source tree's data directory compiled in: `<source>/data/wmm` (build-tree programs only).
+std::filesystem::path sourceDataDir();
+
+/// True when `executable` lies lexically under `binaryDir` (both absolute).
+bool isUnder(const std::filesystem::path& executable, const std::filesystem::path& binaryDir);
+
+/// Where this process's executable (`/proc/self/exe`) lies relative to the CMake binary
+/// directory compiled in; INSTALLED when it cannot be read.
+ProgramLocation runningFromBuildTree();
+
+/// The compiled-in data directories this program searches: {installed} or, from the build
+/// tree, {installed, source tree}.
 std::vector<std::filesystem::path> builtinDataDirs();
 
 /// The first directory of `dirs` that holds `name.wmm`.

@@ -6,3 +6,6 @@ target_include_directories(magcal_geo PUBLIC ${PROJECT_SOURCE_DIR}/lib)
 target_link_libraries(magcal_geo PUBLIC magcal_core Eigen3::Eigen
                       PRIVATE PkgConfig::GeographicLib PkgConfig::Erfa)
 magcal_warnings(magcal_geo)
+
+# Install and export (cmake/MagcalInstall.cmake): magcal::geo, headers under include/magcal/geo.
+magcal_install_library(magcal_geo geo)

@@ -10,3 +10,6 @@ if(TARGET magcal_field)
   target_compile_definitions(magcal_sim PUBLIC MAGCAL_SIM_HAS_FIELD=1)
 endif()
 magcal_warnings(magcal_sim)
+
+# Install and export (cmake/MagcalInstall.cmake): magcal::sim, headers under include/magcal/sim.
+magcal_install_library(magcal_sim sim)

@@ -34,8 +34,8 @@ namespace fs = std::filesystem;
 
 std::vector<fs::path> searchPath(const FieldOptions& opts) {
     std::vector<fs::path> overrides(opts.modelDirs.begin(), opts.modelDirs.end());
-    const char* env = std::getenv("GEOGRAPHICLIB_MAGNETIC_PATH");
-    return field::modelSearchPath(overrides, env != nullptr ? env : "");
+    return field::modelSearchPath(overrides, field::SearchEnvironment::from(std::getenv),
+                                  field::runningFromBuildTree());
 }
 
 Result<double> parseNumber(std::string_view text, std::string_view what) {
@@ -349,9 +349,10 @@ void setupField(CLI::App& sub, ExitCode& exitCode) {
         "Validity: the time must lie in the model's [MinTime, MaxTime] (5 years for a WMM) and "
         "the height in [MinHeight, MaxHeight] (-1000 .. 850000 m for WMM, up to 600000 m for "
         "IGRF) unless --allow-extrapolation is given.\n"
-        "Model files (NAME.wmm + NAME.wmm.cof) are searched in: each --model-dir, then "
-        "$GEOGRAPHICLIB_MAGNETIC_PATH, then the source tree's data/wmm, then the installed "
-        "share/magcal/wmm.\n"
+        "Model files (NAME.wmm + NAME.wmm.cof) are searched in: each --model-dir, then the "
+        "installed share/magcal/wmm, then each directory of $MAGCAL_MODEL_PATH (':'-separated), "
+        "then GeographicLib's magnetic directory ($GEOGRAPHICLIB_MAGNETIC_PATH, else "
+        "/usr/share/GeographicLib/magnetic).\n"
         "Exit status: 0 ok, 1 bad input (the message names the value, file and line), 2 usage.");
     sub.add_option("--time", opts->time,
                    "Sample time, UTC: ISO 8601 (2026-12-14T00:00:00Z, fractional seconds and "

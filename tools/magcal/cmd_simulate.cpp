@@ -126,8 +126,8 @@ ExitCode runSimulate(const SimulateOptions& o) {
     }
 
     std::vector<fs::path> overrides(o.modelDirs.begin(), o.modelDirs.end());
-    const char* env = std::getenv("GEOGRAPHICLIB_MAGNETIC_PATH");
-    const auto dirs = field::modelSearchPath(overrides, env != nullptr ? env : "");
+    const auto dirs = field::modelSearchPath(overrides, field::SearchEnvironment::from(std::getenv),
+                                             field::runningFromBuildTree());
     auto fields = sim::loadTruthFields(sc.field, dirs);
     if (!fields) {
         return bad(path->string() + ": field.truth_model: " + fields.error().message);
@@ -359,7 +359,7 @@ void setupSimulate(CLI::App& sub, ExitCode& exitCode) {
         ->check(CLI::PositiveNumber);
     sub.add_option("--model-dir", opts->modelDirs,
                    "extra directory holding NAME.wmm model files (searched first; then "
-                   "$GEOGRAPHICLIB_MAGNETIC_PATH, the source tree and the installed data)");
+                   "the installed data, $MAGCAL_MODEL_PATH and GeographicLib's directory)");
     sub.callback([opts, &exitCode] { exitCode = runSimulate(*opts); });
 }
 

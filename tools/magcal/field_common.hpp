@@ -39,8 +39,8 @@ struct FieldOptions {
     bool force{false};       ///< --force
 };
 
-/// The search path of model_catalogue.hpp: --model-dir flags, then GEOGRAPHICLIB_MAGNETIC_PATH,
-/// then the compiled-in source and install data directories.
+/// The search path of model_catalogue.hpp: --model-dir flags, the installed data directory,
+/// MAGCAL_MODEL_PATH, GeographicLib's magnetic directory (and the source tree from the build tree).
 std::vector<std::filesystem::path> searchPath(const FieldOptions& opts);
 
 /// Parses a finite decimal number; the message names `what` and the text.

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "command_registry.hpp"
+#include "magcal_version.hpp"
 
 namespace magcal::cli {
 
@@ -42,7 +43,7 @@ int main(int argc, char** argv) {
         "evaluates the reference field and talks to a running magcald over DDS.",
         "magcal"};
     app.require_subcommand(1);
-    app.set_version_flag("--version", "magcal " MAGCAL_VERSION);
+    app.set_version_flag("--version", "magcal " MAGCAL_VERSION_STRING);
     ExitCode exitCode = EXIT_OK;
     for (const auto& spec : registeredCommands()) {
         CLI::App* sub = app.add_subcommand(spec.name, spec.description);

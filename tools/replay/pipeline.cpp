@@ -714,8 +714,8 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
 
     // ---- reference models
     std::vector<std::filesystem::path> overrides(opts.modelDirs.begin(), opts.modelDirs.end());
-    const char* env = std::getenv("GEOGRAPHICLIB_MAGNETIC_PATH");
-    const auto dirs = field::modelSearchPath(overrides, env != nullptr ? env : "");
+    const auto dirs = field::modelSearchPath(overrides, field::SearchEnvironment::from(std::getenv),
+                                             field::runningFromBuildTree());
     auto models = field::ModelSet::load(opts.fieldModel, dirs);
     if (!models) {
         return tl::unexpected(models.error());

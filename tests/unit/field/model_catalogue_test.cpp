@@ -4,8 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -69,20 +71,91 @@ TEST(ModelCatalogue, EveryEntryIsShippedAndMatchesItsFile) {
     EXPECT_FALSE(findCatalogueEntry("wmm2015")->automatic);
 }
 
-TEST(ModelSearchPath, OrderIsOverridesThenEnvironmentThenSourceThenInstalled) {
+TEST(ModelSearchPath, OrderIsOverridesInstalledMagcalPathGeographicLibThenSourceForBuildTree) {
     const std::vector<fs::path> overrides{"/opt/a", "/opt/b", "/opt/a"};
-    const auto path = modelSearchPath(overrides, "/env/dir");
+    SearchEnvironment env;
+    env.magcalModelPath = "/m/one::/m/two:/opt/b:";
+    env.geographicLibMagneticPath = "/g/magnetic";
+    const auto installed = modelSearchPath(overrides, env, ProgramLocation::INSTALLED);
+    const std::vector<fs::path> expected{"/opt/a", "/opt/b", installedDataDir(),
+                                         "/m/one", "/m/two", "/g/magnetic"};
+    EXPECT_EQ(installed, expected)
+        << "duplicates and the empty entries of MAGCAL_MODEL_PATH are dropped";
+    const auto build = modelSearchPath(overrides, env, ProgramLocation::BUILD_TREE);
+    ASSERT_EQ(build.size(), expected.size() + 1);
+    EXPECT_TRUE(std::equal(expected.begin(), expected.end(), build.begin()));
+    EXPECT_EQ(build.back(), sourceDataDir()) << "the source tree comes last, build tree only";
+    EXPECT_EQ(sourceDataDir(), fs::path(MAGCAL_SOURCE_DIR) / "data" / "wmm");
+    EXPECT_EQ(installedDataDir().filename(), "wmm");
+    EXPECT_EQ(installedDataDir().parent_path().filename(), "magcal");
+}
+
+TEST(ModelSearchPath, InstalledProgramNeverSearchesTheSourceTree) {
+    const auto path = modelSearchPath({}, SearchEnvironment{}, ProgramLocation::INSTALLED);
+    ASSERT_EQ(path.size(), 2U);
+    EXPECT_EQ(path[0], installedDataDir());
+    EXPECT_EQ(path[1], fs::path("/usr/share/GeographicLib/magnetic"));
+    EXPECT_EQ(std::find(path.begin(), path.end(), sourceDataDir()), path.end());
+}
+
+TEST(ModelSearchPath, GeographicLibDirectoryFollowsItsOwnVariables) {
+    SearchEnvironment env;
+    EXPECT_EQ(geographicLibMagneticDir(env), fs::path("/usr/share/GeographicLib/magnetic"));
+    env.geographicLibData = "/data/gl";
+    EXPECT_EQ(geographicLibMagneticDir(env), fs::path("/data/gl/magnetic"));
+    env.geographicLibMagneticPath = "/mag/only";
+    EXPECT_EQ(geographicLibMagneticDir(env), fs::path("/mag/only"))
+        << "GEOGRAPHICLIB_MAGNETIC_PATH wins over GEOGRAPHICLIB_DATA, as in GeographicLib";
+}
+
+TEST(ModelSearchPath, EnvironmentComesFromTheInjectedLookup) {
+    const std::map<std::string, std::string> vars{{"MAGCAL_MODEL_PATH", "/x:/y"},
+                                                  {"GEOGRAPHICLIB_DATA", "/gd"}};
+    const auto env = SearchEnvironment::from([&vars](const char* name) -> const char* {
+        auto it = vars.find(name);
+        return it == vars.end() ? nullptr : it->second.c_str();
+    });
+    EXPECT_EQ(env.magcalModelPath, "/x:/y");
+    EXPECT_EQ(env.geographicLibMagneticPath, "");
+    EXPECT_EQ(env.geographicLibData, "/gd");
+}
+
+TEST(ModelSearchPath, BuildTreeIsDecidedByTheExecutablesLocation) {
+    EXPECT_TRUE(isUnder("/b/dev/tests/unit/x_test", "/b/dev"));
+    EXPECT_TRUE(isUnder("/b/dev/magcal", "/b/dev/"));
+    EXPECT_FALSE(isUnder("/b/dev", "/b/dev")) << "the directory itself is not a program in it";
+    EXPECT_FALSE(isUnder("/b/dev2/magcal", "/b/dev")) << "a sibling with the same prefix";
+    EXPECT_FALSE(isUnder("/usr/bin/magcal", "/b/dev"));
+    EXPECT_FALSE(isUnder("/b/dev/../other/magcal", "/b/dev")) << "compared normalised";
+    EXPECT_FALSE(isUnder("relative/magcal", "relative")) << "only absolute paths";
+    // This test program is built in, and runs from, the build tree.
+    EXPECT_EQ(runningFromBuildTree(), ProgramLocation::BUILD_TREE);
     const auto builtin = builtinDataDirs();
     ASSERT_EQ(builtin.size(), 2U);
-    ASSERT_EQ(path.size(), 5U);
-    EXPECT_EQ(path[0], "/opt/a");
-    EXPECT_EQ(path[1], "/opt/b");
-    EXPECT_EQ(path[2], "/env/dir");
-    EXPECT_EQ(path[3], builtin[0]);
-    EXPECT_EQ(path[4], builtin[1]);
-    EXPECT_EQ(builtin[0], fs::path(MAGCAL_SOURCE_DIR) / "data" / "wmm");
-    EXPECT_EQ(builtin[1].filename(), "wmm");
-    EXPECT_EQ(modelSearchPath({}, "").size(), 2U) << "an empty variable is not a directory";
+    EXPECT_EQ(builtin[0], installedDataDir());
+    EXPECT_EQ(builtin[1], sourceDataDir());
+}
+
+TEST(ModelSearchPath, MagcalModelPathIsSearchedBeforeGeographicLibs) {
+    const auto first = test::freshDir("search-magcal-path");
+    const auto second = test::freshDir("search-geographiclib");
+    for (const auto& dir : {first, second}) {
+        fs::copy_file(dataDir() / "wmm2025.wmm.cof", dir / "mymodel.wmm.cof");
+        std::string meta = test::readFile(dataDir() / "wmm2025.wmm");
+        meta.replace(meta.find("Name            wmm2025"), 23, "Name            mymodel");
+        test::writeFile(dir / "mymodel.wmm", meta);
+    }
+    SearchEnvironment env;
+    env.magcalModelPath = first.string();
+    env.geographicLibMagneticPath = second.string();
+    const auto path = modelSearchPath({}, env, ProgramLocation::INSTALLED);
+    auto found = findModelDir("mymodel", path);
+    ASSERT_TRUE(found) << found.error().message;
+    EXPECT_EQ(*found, first);
+    env.magcalModelPath.clear();
+    found = findModelDir("mymodel", modelSearchPath({}, env, ProgramLocation::INSTALLED));
+    ASSERT_TRUE(found) << found.error().message;
+    EXPECT_EQ(*found, second);
 }
 
 TEST(ModelSearchPath, FirstDirectoryHoldingTheModelWins) {
@@ -99,7 +172,10 @@ TEST(ModelSearchPath, FirstDirectoryHoldingTheModelWins) {
     EXPECT_EQ(*found, dir);
     auto shipped = findModelDir("wmm2020", path);
     ASSERT_TRUE(shipped);
-    EXPECT_EQ(*shipped, builtinDataDirs()[0]);
+    // From the build tree: the installed directory when this machine has magcal installed
+    // there, the source tree otherwise.
+    EXPECT_EQ(*shipped, fs::exists(installedDataDir() / "wmm2020.wmm") ? installedDataDir()
+                                                                       : sourceDataDir());
     auto missing = findModelDir("wmm2035", path);
     ASSERT_FALSE(missing);
     EXPECT_EQ(missing.error().code, ErrorCode::NOT_FOUND);
