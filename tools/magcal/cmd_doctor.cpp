@@ -11,6 +11,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <toml++/toml.h>
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -22,7 +23,6 @@
 #include <regex>
 #include <sstream>
 #include <string>
-#include <toml++/toml.hpp>
 #include <vector>
 
 #include "command_registry.hpp"
@@ -171,8 +171,8 @@ dr::DdsFacts ddsFacts(const std::string& ddsConfig, const std::optional<std::str
     f.ddsConfigPath = ddsConfig;
     f.ddsConfigReadable = xml.has_value();
     if (xml) {
-        static const std::regex pinned(R"(<NetworkInterface\b[^>]*\b(name|address)="([^"]+)") ");
-            std::smatch m;
+        static const std::regex pinned(R"re(<NetworkInterface\b[^>]*\b(name|address)="([^"]+)")re");
+        std::smatch m;
         if (std::regex_search(*xml, m, pinned)) {
             f.pinnedInterface = m[2].str();
         }
