@@ -13,6 +13,9 @@ PACKAGES=(
   # DDS, shared memory, security, hardware, systemd (daemon/, drivers/)
   cyclonedds-dev cyclonedds-tools libiceoryx-posh-dev libiceoryx-binding-c-dev iceoryx
   libgpiod-dev libsystemd-dev systemd openssl iproute2
+  # Debian packages (tools/package.sh: debhelper, man pages with help2man, lintian) and the
+  # deployment test (tests/deploy: a debootstrapped Debian 12 root booted with systemd-nspawn)
+  debhelper help2man lintian debootstrap systemd-container
   # tests, benchmarks and plots
   googletest libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox
   # cross-vendor DDS interop test (tests/integration/interop): a Fast DDS subscriber generated
