@@ -10,3 +10,17 @@ add_test(NAME deploy_nspawn COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/deploy_test.sh $
 # One container per root at a time (platform-notes 5b), and it builds the packages.
 set_tests_properties(deploy_nspawn PROPERTIES LABELS "deploy" TIMEOUT 3000 SKIP_RETURN_CODE 77
                      RESOURCE_LOCK magcal_deploy_root)
+
+# magcal --version: the CMake project version, plus git describe in a git checkout.
+if(TARGET magcal)
+  add_test(NAME magcal_version COMMAND magcal --version)
+  set_tests_properties(magcal_version PROPERTIES LABELS "unit"
+    PASS_REGULAR_EXPRESSION "^magcal ${PROJECT_VERSION}( \\(git [0-9a-z.-]+\\))?\n$")
+endif()
+# The generated man pages exist, document what --help cannot (exit codes, files), and point at
+# no file the packages do not install (a source tree, a README, a design document).
+if(TARGET magcal_man)
+  add_test(NAME man_pages_check
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_man_pages.sh ${PROJECT_BINARY_DIR}/man)
+  set_tests_properties(man_pages_check PROPERTIES LABELS "unit")
+endif()

@@ -60,8 +60,13 @@ magcal::Result<fs::path> resolveScenario(const std::string& arg) {
         return fs::path(arg);
     }
     std::string searched;
-    for (const char* dir : {MAGCAL_SOURCE_DATA_DIR, MAGCAL_INSTALL_DATA_DIR}) {
-        const fs::path p = fs::path(dir) / "scenarios" / (arg + ".toml");
+    // Installed scenarios first; the source tree's only from the build tree (as for models).
+    std::vector<fs::path> dirs{MAGCAL_INSTALL_DATA_DIR};
+    if (magcal::field::runningFromBuildTree() == magcal::field::ProgramLocation::BUILD_TREE) {
+        dirs.emplace_back(MAGCAL_SOURCE_DATA_DIR);
+    }
+    for (const auto& dir : dirs) {
+        const fs::path p = dir / "scenarios" / (arg + ".toml");
         if (fs::exists(p)) {
             return p;
         }
@@ -335,10 +340,10 @@ void setupSimulate(CLI::App& sub, ExitCode& exitCode) {
         "ecef_*_m [m, ITRS] | teme_*_m [m] | lat_deg,lon_deg,alt_m; mag_x,mag_y,mag_z in the\n"
         "scenario's output.mag_unit (default nT); payload_current_a [A], eclipse (0/1),\n"
         "temp_c [degC], hk_array_current_a [A]). Deterministic: the same scenario and seed give\n"
-        "identical bytes. Scenario keys, units and defaults: lib/sim/README.md.");
+        "identical bytes. Scenario keys, units and defaults: the shipped scenario files.");
     sub.add_option("scenario", opts->scenario,
                    "scenario name (brmm-like, tumbling-leo, nadir-leo, storm, payload-heavy: "
-                   "data/scenarios/NAME.toml) or a path to a .toml file")
+                   "share/magcal/scenarios/NAME.toml) or a path to a .toml file")
         ->required();
     sub.add_option("--out", opts->out, "telemetry CSV to write (written to FILE.tmp, then renamed)")
         ->required();
