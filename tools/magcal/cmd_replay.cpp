@@ -30,7 +30,7 @@ struct ReplayFlags {
 void setupReplay(CLI::App& sub, ExitCode& exitCode) {
     auto f = std::make_shared<ReplayFlags>();
     auto& o = f->opts;
-    sub.add_option("FILE", f->file, "telemetry CSV (design.md format)")->required();
+    sub.add_option("FILE", f->file, "telemetry CSV (as magcal simulate writes it)")->required();
     sub.add_option("--mag-unit", o.magUnit, "unit of mag_x,mag_y,mag_z: nT|uT|mG|G|T")
         ->default_val("nT");
     sub.add_option("--uncalibrate", o.uncalibrate,
