@@ -2,6 +2,7 @@
 /// @file calib.hpp
 /// @brief Umbrella header of lib/calib: models, estimators, screening, metrics and the bound.
 
+#include "calib/bootstrap.hpp"
 #include "calib/fisher.hpp"
 #include "calib/metrics.hpp"
 #include "calib/nlls.hpp"
@@ -11,3 +12,4 @@
 #include "calib/sgd.hpp"
 #include "calib/twostep.hpp"
 #include "calib/types.hpp"
+#include "calib/uncertainty.hpp"

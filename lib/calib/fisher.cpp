@@ -122,6 +122,8 @@ Observability observability(const Eigen::MatrixXd& fisher, ModelSpec spec, doubl
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(fs);
     if (es.info() != Eigen::Success) {
         ob.conditionNumber = std::numeric_limits<double>::infinity();
+        ob.undetermined.assign(static_cast<std::size_t>(p), true);
+        ob.undeterminedParameters = paramNames(spec);
         return ob;
     }
     const Eigen::VectorXd lam = es.eigenvalues();  // ascending
@@ -130,10 +132,51 @@ Observability observability(const Eigen::MatrixXd& fisher, ModelSpec spec, doubl
     ob.conditionNumber = lmin > 0.0 ? lmax / lmin : std::numeric_limits<double>::infinity();
     const std::vector<std::string> names = paramNames(spec);
     std::vector<bool> flagged(static_cast<std::size_t>(p), false);
+    ob.undetermined.assign(static_cast<std::size_t>(p), false);
+    {
+        // The weakest direction (smallest eigenvalue), sign fixed by its largest entry so
+        // that two reports of the same data print the same vector.
+        const Eigen::VectorXd v = es.eigenvectors().col(0);
+        Eigen::Index big = 0;
+        v.cwiseAbs().maxCoeff(&big);
+        const double sign = v(big) < 0.0 ? -1.0 : 1.0;
+        ob.weakestDirection.resize(static_cast<std::size_t>(p));
+        for (int j = 0; j < p; ++j) {
+            ob.weakestDirection[static_cast<std::size_t>(j)] = sign * v(j);
+        }
+        ob.weakestSigma_nT =
+            lam(0) > 0.0 ? 1.0 / std::sqrt(lam(0)) : std::numeric_limits<double>::infinity();
+    }
     for (int i = 0; i < p; ++i) {
         const double l = lam(i);
         const double sig = l > 0.0 ? 1.0 / std::sqrt(l) : std::numeric_limits<double>::infinity();
         ob.sigma_nT.push_back(sig);
+        // Undetermined: no usable information (rank deficiency, a condition number past what
+        // a double solve resolves, or a 1σ larger than a quarter of the field).
+        if (!(l > 0.0) || !(lmax > 0.0) || l * UNDETERMINED_CONDITION < lmax ||
+            sig > UNDETERMINED_SIGMA_NT) {
+            const Eigen::VectorXd v = es.eigenvectors().col(i);
+            WeakDirection u;
+            u.sigma_nT = sig;
+            std::vector<int> idx(static_cast<std::size_t>(p));
+            std::iota(idx.begin(), idx.end(), 0);
+            std::sort(idx.begin(), idx.end(),
+                      [&](int a, int b) { return std::abs(v(a)) > std::abs(v(b)); });
+            for (int j : idx) {
+                const auto ju = static_cast<std::size_t>(j);
+                if (std::abs(v(j)) >= UNDETERMINED_WEIGHT) {
+                    ob.undetermined[ju] = true;
+                }
+                if (std::abs(v(j)) >= 0.3 || u.description.empty()) {
+                    char buf[64];
+                    std::snprintf(buf, sizeof buf, "%s%s (%.2f)",
+                                  u.description.empty() ? "" : " + ", names[ju].c_str(),
+                                  std::abs(v(j)));
+                    u.description += buf;
+                }
+            }
+            ob.undeterminedDirections.push_back(std::move(u));
+        }
         if (sig > weakSigma_nT || l < lmax / weakRatio) {
             WeakDirection w;
             w.sigma_nT = sig;
@@ -156,6 +199,11 @@ Observability observability(const Eigen::MatrixXd& fisher, ModelSpec spec, doubl
                 }
             }
             ob.weak.push_back(std::move(w));
+        }
+    }
+    for (int j = 0; j < p; ++j) {
+        if (ob.undetermined[static_cast<std::size_t>(j)]) {
+            ob.undeterminedParameters.push_back(names[static_cast<std::size_t>(j)]);
         }
     }
     return ob;

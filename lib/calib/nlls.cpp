@@ -646,6 +646,7 @@ Result<FitReport> fitNlls(const SourceSplit& split, ModelSpec spec, const NllsCo
     rep.method = "nlls";
     finishReportSource(split, spec, gn.params, rep, config.huberK == 0.0 ? &last : nullptr);
     rep.iterations = gn.iterations;
+    rep.steps = static_cast<std::uint64_t>(gn.iterations);
     rep.converged = gn.converged;
     rep.reason = gn.reason;
     return rep;
@@ -669,6 +670,7 @@ Result<FitReport> fitNlls(const DataSplit& split, ModelSpec spec, const NllsConf
     rep.method = "nlls";
     finishReport(split, spec, gn.params, rep);
     rep.iterations = gn.iterations;
+    rep.steps = static_cast<std::uint64_t>(gn.iterations);
     rep.converged = gn.converged;
     rep.reason = gn.reason;
     return rep;

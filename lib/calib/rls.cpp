@@ -135,6 +135,7 @@ Result<FitReport> fitRls(const DataSplit& split, ModelSpec spec) {
                      " samples, centred estimate with centre correction";
     }
     finishReport(split, spec, p, rep);
+    rep.steps = used;  // one sequential update per accepted sample
     return rep;
 }
 

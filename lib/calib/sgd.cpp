@@ -366,6 +366,7 @@ Result<FitReport> fitSgd(const DataSplit& split, ModelSpec spec, const SgdConfig
     finishReport(split, spec, best, rep);
     const std::uint32_t ran = diverged ? epoch : config.epochs;
     rep.iterations = static_cast<int>(ran);
+    rep.steps = stream.steps();
     rep.converged = !diverged;
     char buf[200];
     std::snprintf(buf, sizeof buf,

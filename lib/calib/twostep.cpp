@@ -227,6 +227,7 @@ Result<FitReport> fitTwoStep(const DataSplit& split, ModelSpec spec, const TwoSt
     GnOutcome gn = gaussNewton(split.train, spec, start, ResidualForm::SQUARED, false, gnCfg);
     finishReport(split, spec, gn.params, rep);
     rep.iterations = gn.iterations;
+    rep.steps = static_cast<std::uint64_t>(gn.iterations);
     rep.converged = gn.converged;
     rep.reason = gn.reason + note;
     return rep;

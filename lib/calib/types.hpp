@@ -115,6 +115,19 @@ struct WeakDirection {
     std::string description;  ///< e.g. "M22 (0.97) + o_y (0.24)": dominant parameters, weights
 };
 
+/// A direction of the field-effect-scaled Fisher matrix is undetermined (the data say nothing
+/// usable about it, so its σ is not a number to print) when its condition number λ_max/λ is
+/// past this: beyond ~1e12 a double-precision solve keeps fewer than 4 significant digits along
+/// it, so even its σ is numerical noise.
+inline constexpr double UNDETERMINED_CONDITION = 1e12;
+/// ... or when its 1σ, as field effect, exceeds this [nT]: 10 µT is a quarter of the LEO field,
+/// so a gain's 1σ interval spans its whole plausible range (0.75–1.25) and an offset's is
+/// larger than the sensor's typical hard iron.
+inline constexpr double UNDETERMINED_SIGMA_NT = 1e4;
+/// A parameter is undetermined when its weight in an undetermined unit eigen-direction is at
+/// least this (|v_j| ≥ 0.01: a 1e4 nT direction then still puts 100 nT on it).
+inline constexpr double UNDETERMINED_WEIGHT = 0.01;
+
 /// Eigen-decomposition of the Fisher matrix in "field effect" units: gain/matrix entries are
 /// multiplied by the mean reference magnitude so that every direction is measured in nT.
 struct Observability {
@@ -122,6 +135,17 @@ struct Observability {
     std::vector<double> sigma_nT;  ///< 1/sqrt(λ) per eigen-direction, ascending λ order reversed
     std::vector<WeakDirection> weak;          ///< directions with sigma above the weak threshold
     std::vector<std::string> weakParameters;  ///< parameters that dominate a weak direction
+    /// The weakest (smallest-eigenvalue) direction: unit vector in the names' order, in
+    /// field-effect units (matrix entries × mean |B_ref|), sign fixed so its largest entry is
+    /// positive; its 1σ in nT (inf when singular). Empty / 0 when there is no Fisher matrix.
+    std::vector<double> weakestDirection;
+    double weakestSigma_nT{0.0};
+    /// Per parameter (names' order): true when it lies in an undetermined direction
+    /// (UNDETERMINED_CONDITION, UNDETERMINED_SIGMA_NT, UNDETERMINED_WEIGHT). Its value and σ
+    /// are then not estimates: print "undetermined", not the number.
+    std::vector<bool> undetermined;
+    std::vector<std::string> undeterminedParameters;  ///< the names of those parameters
+    std::vector<WeakDirection> undeterminedDirections;
 };
 
 /// What every fit returns.
@@ -136,9 +160,21 @@ struct FitReport {
     double residualVariance{1.0};    ///< reduced χ² of the training residuals (cov scale)
     Observability observability{};
     ResidualStats train{}, val{}, test{};
-    int iterations{0};
+    int iterations{0};  ///< LM/GN iterations; for sgd and sgd-pre the epochs run
+    /// Parameter updates applied: the SGD steps (mini-batches); for the batch fits the
+    /// accepted iterations (= iterations unless the last one was rejected).
+    std::uint64_t steps{0};
+    /// Factor already applied to sigma (√τ, inflateForCorrelation in uncertainty.hpp); 1 when
+    /// the covariance is the white-noise one.
+    double sigmaInflation{1.0};
     bool converged{false};
     std::string reason;  ///< why it stopped (always set)
+    /// True when parameter i (names' order) is undetermined (Observability::undetermined).
+    bool isUndetermined(std::size_t i) const noexcept {
+        return i < observability.undetermined.size() && observability.undetermined[i];
+    }
+    /// True when any parameter is undetermined.
+    bool anyUndetermined() const noexcept { return !observability.undeterminedParameters.empty(); }
     /// SGD with SgdConfig::recordLoss only: the mean loss (sgdLoss, nT²) on the training and
     /// validation set (the training set when there is none) after each epoch, index 0 = the
     /// start set. A diverged run ends with the non-finite or exploding epoch. Empty otherwise.

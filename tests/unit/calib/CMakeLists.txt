@@ -10,3 +10,14 @@ magcal_add_gtest(NAME calib_no_alloc_test SOURCES no_alloc_test.cpp
 magcal_add_gtest(NAME calib_sgd_loss_test SOURCES sgd_loss_test.cpp LIBS magcal_calib LABELS unit)
 # rls with housekeeping terms (RlsHk::ESTIMATE, rls_hk.hpp): truth, NEES, bias without hk.
 magcal_add_gtest(NAME calib_rls_hk_test SOURCES rls_hk_test.cpp LIBS magcal_calib LABELS unit)
+# The start-free cold start (bootstrap.hpp) and uncertainty on every estimator (uncertainty.hpp,
+# undetermined directions, sgd σ, the covariance of B_C).
+magcal_add_gtest(NAME calib_coldstart_test SOURCES bootstrap_test.cpp uncertainty_test.cpp
+                 LIBS magcal_calib LABELS unit)
+# Calls lib/sim and lib/field: the boom-cold acceptance (no start set) and the correlated-error
+# Monte-Carlo of the reported covariance.
+if(TARGET magcal_sim AND TARGET magcal_field)
+  magcal_add_gtest(NAME calib_sim_acceptance_test
+                   SOURCES boom_cold_test.cpp correlated_mc_test.cpp
+                   LIBS magcal_calib magcal_sim magcal_field magcal_geo LABELS unit TIMEOUT 300)
+endif()
