@@ -312,8 +312,8 @@ Result<FirstSet> bootstrapFirstSet(std::span<const Observation> rows, ModelSpec 
         }
         if (!(lam(0) >= config.minSecondSpread_nT) && spec.kind != ModelKind::BIAS) {
             // The closed form's E along that direction is then noise (it can reach I + E ≈ 0,
-            // a gain of 0.03, where gain and offset trade off exactly): start from the
-            // bias-only closed form instead and let the robust iteration hold the direction.
+            // a gain of 0.03): start from the bias-only closed form (M = I) instead, and hold
+            // the gains along the direction there.
             planar = true;
             const Eigen::Vector3d v = es.eigenvectors().col(0);
             out.held.assign(static_cast<std::size_t>(paramCount(spec)), false);
@@ -370,10 +370,10 @@ Result<FirstSet> bootstrapFirstSet(std::span<const Observation> rows, ModelSpec 
     cf.hkCount = spec.hkCount;
     cf = project(cf, spec);
     out.closedForm = cf;
-    // With a barely excited raw direction the gains of the axes along it are held at the
-    // factory set (1, no soft iron): gain and offset along it trade off exactly in |B|
-    // (M_zz·(B_z − o_z) → 0 either way), and a free gain slides to ~0 or beyond.
-    // Step 2: trim on the MAD of r, refit, until the kept rows stop changing.
+    // Step 2: trim on the MAD of r, refit, until the kept rows stop changing. With a barely
+    // excited raw direction the refit holds the gains of the axes along it at the factory set
+    // (1, no soft iron): gain and offset along it trade off exactly in |B| (M_zz·(B_z − o_z) → 0
+    // either way), and a free gain slides to ~0 or beyond.
     CalibrationParams cur = cf;
     std::vector<double> r;
     std::vector<bool> keep(rows.size(), true), prev;

@@ -78,7 +78,7 @@ TEST(CorrelatedErrorMonteCarlo, ReportedCovarianceIsHonest) {
     const ModelSpec spec{ModelKind::DIAG, 0};
     const int p = paramCount(spec);
     std::mt19937_64 rng(20261221);
-    double neesSum = 0.0;
+    double neesSum = 0.0, neesWhiteSum = 0.0;
     std::vector<int> beyond3(static_cast<std::size_t>(p), 0);
     double tauSum = 0.0, refErrSq = 0.0;
     std::size_t refErrN = 0, rowsSum = 0;
@@ -106,6 +106,7 @@ TEST(CorrelatedErrorMonteCarlo, ReportedCovarianceIsHonest) {
         rowsSum += rows.size();
         auto fit = fitNlls(DataSplit{rows, {}, {}}, spec);
         ASSERT_TRUE(fit) << fit.error().message;
+        const FitReport white = *fit;
         tauSum += inflateForCorrelation(*fit, rows);
         CalibrationParams truth;
         truth.matrix = simr->truth().matrix;
@@ -114,6 +115,7 @@ TEST(CorrelatedErrorMonteCarlo, ReportedCovarianceIsHonest) {
         const Eigen::LDLT<Eigen::MatrixXd> ldlt(fit->covariance);
         ASSERT_EQ(ldlt.info(), Eigen::Success);
         neesSum += e.dot(ldlt.solve(e));
+        neesWhiteSum += e.dot(white.covariance.ldlt().solve(e));
         for (int i = 0; i < p; ++i) {
             beyond3[static_cast<std::size_t>(i)] += std::abs(e(i)) > 3.0 * fit->sigma(i) ? 1 : 0;
         }
@@ -132,10 +134,11 @@ TEST(CorrelatedErrorMonteCarlo, ReportedCovarianceIsHonest) {
     }
     std::printf(
         "correlated-error Monte-Carlo, %d runs of %zu rows: reference error RMS %.1f nT, "
-        "mean τ %.2f, mean NEES %.2f (dimension %d, ratio %.2f), most runs beyond 3σ: "
-        "%s %d (%.1f %%), %.1f s\n",
+        "mean τ %.2f, mean NEES %.2f (dimension %d, ratio %.2f; white covariance %.2f), most "
+        "runs beyond 3σ: %s %d (%.1f %%), %.1f s\n",
         RUNS, rowsSum / RUNS, std::sqrt(refErrSq / static_cast<double>(refErrN)), tauSum / RUNS,
-        meanNees, p, meanNees / p, worst.c_str(), worstCount, 100.0 * worstCount / RUNS, seconds);
+        meanNees, p, meanNees / p, neesWhiteSum / RUNS, worst.c_str(), worstCount,
+        100.0 * worstCount / RUNS, seconds);
     RecordProperty("mean_nees", std::to_string(meanNees));
     EXPECT_GE(meanNees, 0.5 * p);
     EXPECT_LE(meanNees, 2.0 * p);
@@ -144,8 +147,10 @@ TEST(CorrelatedErrorMonteCarlo, ReportedCovarianceIsHonest) {
             << names[static_cast<std::size_t>(i)] << ": error beyond 3 reported σ in "
             << beyond3[static_cast<std::size_t>(i)] << " of " << RUNS << " runs";
     }
-    // The error is really correlated (otherwise this would test the white case only).
+    // The error is really correlated (otherwise this would test the white case only), and
+    // the white-noise covariance is not honest here: the inflation is what makes it so.
     EXPECT_GT(tauSum / RUNS, 1.5);
+    EXPECT_GT(neesWhiteSum / RUNS, 2.0 * p);
 }
 
 }  // namespace

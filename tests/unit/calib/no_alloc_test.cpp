@@ -96,5 +96,28 @@ TEST(NoAlloc, RlsWithHkTermsDoesNotAllocate) {
     EXPECT_EQ(est.hkCount, 3);
 }
 
+TEST(NoAlloc, ColdStartWindowAndCalibratedCovarianceDoNotAllocate) {
+    // The daemon's per-sample work for the cold start and the published covariance.
+    std::mt19937_64 rng(3);
+    test::SynthConfig cfg;
+    cfg.n = 600;
+    const ModelSpec spec{ModelKind::SYM, 0};
+    const std::vector<Observation> data = test::synthesize(test::standardTruth(spec), cfg, rng);
+    const Eigen::MatrixXd cov = Eigen::MatrixXd::Identity(9, 9) * 1e-6;
+    BootstrapWindow window(500, spec);  // allocated here, at "start-up"
+    Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+    std::size_t added = 0;
+    const long before = allocationsSoFar();
+    for (const Observation& o : data) {
+        added += window.add(o) ? 1U : 0U;
+        sum += calibratedCovariance(spec, test::standardTruth(spec), cov, o);
+    }
+    const long after = allocationsSoFar();
+    EXPECT_EQ(after - before, 0) << "allocations in BootstrapWindow::add / calibratedCovariance";
+    EXPECT_EQ(added, 500u);
+    EXPECT_TRUE(sum.allFinite());
+    EXPECT_GT(sum.trace(), 0.0);
+}
+
 }  // namespace
 }  // namespace magcal::calib
