@@ -11,6 +11,8 @@
 
 #include <Eigen/LU>
 
+#include "core/text.hpp"
+
 namespace magcal::calib {
 
 const char* toString(ModelKind kind) noexcept {
@@ -126,24 +128,14 @@ Eigen::Vector3d apply(const CalibrationParams& params, const Eigen::Vector3d& ra
 
 namespace {
 
-std::string_view trim(std::string_view s) {
-    while (!s.empty() && std::isspace(static_cast<unsigned char>(s.front()))) {
-        s.remove_prefix(1);
-    }
-    while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) {
-        s.remove_suffix(1);
-    }
-    return s;
-}
-
 Result<std::vector<double>> parseNumbers(std::string_view key, std::string_view list,
                                          std::size_t expected) {
     std::vector<double> out;
     std::size_t pos = 0;
     while (true) {
         const std::size_t comma = list.find(',', pos);
-        const std::string_view tok =
-            trim(list.substr(pos, comma == std::string_view::npos ? list.npos : comma - pos));
+        const std::string_view tok = magcal::text::trim(
+            list.substr(pos, comma == std::string_view::npos ? list.npos : comma - pos));
         double v = 0.0;
         const auto* first = tok.data();
         const auto* last = tok.data() + tok.size();
@@ -177,22 +169,22 @@ Result<CalibrationParams> parseSet(std::string_view text) {
     std::vector<double> g, b, m, o;
     bool haveG = false, haveB = false, haveM = false, haveO = false;
     std::size_t pos = 0;
-    const std::string_view all = trim(text);
+    const std::string_view all = magcal::text::trim(text);
     if (all.empty()) {
         return fail(ErrorCode::INVALID_ARGUMENT,
                     "empty SET; expected 'g=GX,GY,GZ;b=BX,BY,BZ' or 'M=M11,...,M33;o=OX,OY,OZ'");
     }
     while (pos <= all.size()) {
         const std::size_t semi = all.find(';', pos);
-        const std::string_view part =
-            trim(all.substr(pos, semi == std::string_view::npos ? all.npos : semi - pos));
+        const std::string_view part = magcal::text::trim(
+            all.substr(pos, semi == std::string_view::npos ? all.npos : semi - pos));
         if (!part.empty()) {
             const std::size_t eq = part.find('=');
             if (eq == std::string_view::npos) {
                 return fail(ErrorCode::INVALID_ARGUMENT,
                             "SET part '" + std::string(part) + "' has no '='");
             }
-            const std::string_view key = trim(part.substr(0, eq));
+            const std::string_view key = magcal::text::trim(part.substr(0, eq));
             const std::string_view val = part.substr(eq + 1);
             auto take = [&](std::vector<double>& dst, bool& have, std::size_t n) -> Result<void> {
                 if (have) {

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <span>
 #include <string>
 #include <string_view>
 #include <system_error>
@@ -13,6 +14,7 @@
 #include <erfaextra.h>
 
 #include "core/number_text.hpp"
+#include "core/text.hpp"
 
 namespace magcal::time {
 namespace {
@@ -207,18 +209,6 @@ private:
     std::string_view m_text;
     std::size_t m_pos{0};
 };
-
-constexpr std::string_view trimmed(std::string_view s) noexcept {
-    while (!s.empty() &&
-           (s.front() == ' ' || s.front() == '\t' || s.front() == '\r' || s.front() == '\n')) {
-        s.remove_prefix(1);
-    }
-    while (!s.empty() &&
-           (s.back() == ' ' || s.back() == '\t' || s.back() == '\r' || s.back() == '\n')) {
-        s.remove_suffix(1);
-    }
-    return s;
-}
 
 }  // namespace
 
@@ -485,12 +475,53 @@ Result<double> parseUnixForm(std::string_view text) {
 }
 
 Result<double> parseTime(std::string_view text) {
-    const std::string_view t = trimmed(text);
+    const std::string_view t = magcal::text::trim(text, " \t\r\n");
     if (!t.empty() && t.front() == '@') {
         return parseUnixForm(t);
     }
     return parseIso8601(t);
 }
+
+namespace {
+
+// The text of a valid (finite, in-range) time, or 0 when it rounds into the year 10000 or
+// `out` is too small. Shared by both formatters so the text is one definition.
+std::size_t formatValid(double t_unix_s, int fractionDigits, std::span<char> out) noexcept {
+    std::int64_t scale = 1;
+    for (int i = 0; i < fractionDigits; ++i) {
+        scale *= 10;
+    }
+    const double whole = std::floor(t_unix_s);
+    auto secs = static_cast<std::int64_t>(whole);
+    auto frac =
+        static_cast<std::int64_t>(std::llround((t_unix_s - whole) * static_cast<double>(scale)));
+    if (frac >= scale) {
+        secs += 1;
+        frac -= scale;
+    }
+    const std::int64_t day = secs >= 0 ? secs / SECONDS_PER_DAY_I
+                                       : -((-secs + SECONDS_PER_DAY_I - 1) / SECONDS_PER_DAY_I);
+    const std::int64_t sod = secs - day * SECONDS_PER_DAY_I;
+    const Ymd ymd = civilFromDays(day);
+    if (ymd.y > MAX_YEAR) {
+        return 0;
+    }
+    const int n =
+        fractionDigits > 0
+            ? std::snprintf(out.data(), out.size(), "%04d-%02d-%02dT%02d:%02d:%02d.%0*lldZ", ymd.y,
+                            ymd.m, ymd.d, static_cast<int>(sod / 3600),
+                            static_cast<int>(sod / 60 % 60), static_cast<int>(sod % 60),
+                            fractionDigits, static_cast<long long>(frac))
+            : std::snprintf(out.data(), out.size(), "%04d-%02d-%02dT%02d:%02d:%02dZ", ymd.y, ymd.m,
+                            ymd.d, static_cast<int>(sod / 3600), static_cast<int>(sod / 60 % 60),
+                            static_cast<int>(sod % 60));
+    if (n <= 0 || static_cast<std::size_t>(n) >= out.size()) {
+        return 0;
+    }
+    return static_cast<std::size_t>(n);
+}
+
+}  // namespace
 
 Result<std::string> formatIso8601(double t_unix_s, int fractionDigits) {
     if (fractionDigits < 0 || fractionDigits > 9) {
@@ -505,38 +536,21 @@ Result<std::string> formatIso8601(double t_unix_s, int fractionDigits) {
         return fail(ErrorCode::OUT_OF_RANGE, "cannot format time value " + number(t_unix_s) +
                                                  " (t_unix_s): outside the years 0001..9999");
     }
-    std::int64_t scale = 1;
-    for (int i = 0; i < fractionDigits; ++i) {
-        scale *= 10;
-    }
-    const double whole = std::floor(t_unix_s);
-    auto secs = static_cast<std::int64_t>(whole);
-    auto frac =
-        static_cast<std::int64_t>(std::llround((t_unix_s - whole) * static_cast<double>(scale)));
-    if (frac >= scale) {
-        secs += 1;
-        frac -= scale;
-    }
-    std::int64_t day = secs >= 0 ? secs / SECONDS_PER_DAY_I
-                                 : -((-secs + SECONDS_PER_DAY_I - 1) / SECONDS_PER_DAY_I);
-    std::int64_t sod = secs - day * SECONDS_PER_DAY_I;
-    const Ymd ymd = civilFromDays(day);
-    if (ymd.y > MAX_YEAR) {
+    std::array<char, ISO8601_MAX_CHARS + 1> buf{};
+    const std::size_t n = formatValid(t_unix_s, fractionDigits, buf);
+    if (n == 0) {
         return fail(ErrorCode::OUT_OF_RANGE, "cannot format time value " + number(t_unix_s) +
                                                  " (t_unix_s): it rounds into the year 10000");
     }
-    std::array<char, 48> buf{};
-    int n = std::snprintf(buf.data(), buf.size(), "%04d-%02d-%02dT%02d:%02d:%02d", ymd.y, ymd.m,
-                          ymd.d, static_cast<int>(sod / 3600), static_cast<int>(sod / 60 % 60),
-                          static_cast<int>(sod % 60));
-    std::string out(buf.data(), static_cast<std::size_t>(n));
-    if (fractionDigits > 0) {
-        n = std::snprintf(buf.data(), buf.size(), ".%0*lld", fractionDigits,
-                          static_cast<long long>(frac));
-        out.append(buf.data(), static_cast<std::size_t>(n));
+    return std::string(buf.data(), n);
+}
+
+std::size_t formatIso8601To(double t_unix_s, int fractionDigits, std::span<char> out) noexcept {
+    if (fractionDigits < 0 || fractionDigits > 9 || !std::isfinite(t_unix_s) ||
+        t_unix_s < MIN_UNIX_S || t_unix_s >= END_UNIX_S) {
+        return 0;
     }
-    out += 'Z';
-    return out;
+    return formatValid(t_unix_s, fractionDigits, out);
 }
 
 // --- calendar ------------------------------------------------------------------------------

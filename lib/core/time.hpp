@@ -32,7 +32,9 @@
 ///
 /// Pure: no clocks, no I/O, no global state. All functions are thread-safe.
 
+#include <cstddef>
 #include <cstdint>
+#include <span>
 #include <string>
 #include <string_view>
 
@@ -117,7 +119,8 @@ Result<double> parseIso8601(std::string_view text);
 Result<double> parseUnixForm(std::string_view text);
 
 /// Parses either form: `@...` as `parseUnixForm`, anything else as `parseIso8601`. Leading and
-/// trailing blanks are ignored. This is what `--time` and the `time_utc` column use.
+/// trailing blanks are ignored. This is what `--time` uses; the telemetry CSV's `time_utc`
+/// column takes `parseIso8601` itself (ISO 8601 only, the same rules).
 Result<double> parseTime(std::string_view text);
 
 /// Formats `t_unix_s` as `YYYY-MM-DDThh:mm:ss[.fff]Z`, rounded to `fractionDigits` (0..9)
@@ -125,6 +128,15 @@ Result<double> parseTime(std::string_view text);
 /// @return the text, or INVALID_ARGUMENT for a non-finite t / bad digit count, OUT_OF_RANGE for
 /// a year outside 1..9999.
 Result<std::string> formatIso8601(double t_unix_s, int fractionDigits = 3);
+
+/// Longest text `formatIso8601` writes: `YYYY-MM-DDThh:mm:ss.fffffffffZ`.
+inline constexpr std::size_t ISO8601_MAX_CHARS = 30;
+
+/// `formatIso8601` into a caller's buffer, without allocating (for writers of many rows). The
+/// same text; no terminator counted.
+/// @return the characters written, or 0 when `formatIso8601` would fail or `out` holds fewer
+/// than the text plus a terminator (ISO8601_MAX_CHARS + 1 always suffices)
+std::size_t formatIso8601To(double t_unix_s, int fractionDigits, std::span<char> out) noexcept;
 
 // --- calendar ------------------------------------------------------------------------------
 

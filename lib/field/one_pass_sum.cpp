@@ -16,6 +16,8 @@
 
 #include <GeographicLib/SphericalEngine.hpp>
 
+#include "core/text.hpp"
+
 namespace magcal::field {
 
 namespace fs = std::filesystem;
@@ -49,15 +51,6 @@ void accumulate(const CoefficientSet& src, double w, int dstDegree, std::vector<
             }
         }
     }
-}
-
-std::string_view trim(std::string_view s) {
-    const auto b = s.find_first_not_of(" \t\r");
-    if (b == std::string_view::npos) {
-        return {};
-    }
-    const auto e = s.find_last_not_of(" \t\r");
-    return s.substr(b, e - b + 1);
 }
 
 }  // namespace
@@ -99,7 +92,7 @@ Result<OnePassSum> OnePassSum::load(const fs::path& dir, const std::string& name
                                                          {"ByteOrder", "little"}};
     std::string line;
     while (std::getline(meta, line)) {
-        std::string_view l = trim(line);
+        std::string_view l = text::trim(line, text::SPACE_TAB_CR);
         if (l.empty() || l.front() == '#') {
             continue;
         }
@@ -107,7 +100,8 @@ Result<OnePassSum> OnePassSum::load(const fs::path& dir, const std::string& name
         if (sp == std::string_view::npos) {
             continue;  // the format line ("WMMF-2") or a key without value
         }
-        keys[std::string(l.substr(0, sp))] = std::string(trim(l.substr(sp)));
+        keys[std::string(l.substr(0, sp))] =
+            std::string(text::trim(l.substr(sp), text::SPACE_TAB_CR));
     }
     auto number = [&](const char* key, double& out) -> Result<void> {
         const auto it = keys.find(key);

@@ -2,6 +2,7 @@
 // decimal year (lib/core/time.hpp).
 #include "core/time.hpp"
 
+#include <array>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -416,6 +417,41 @@ TEST(DecimalYear, InverseRoundTrips) {
     }
     EXPECT_FALSE(mt::fromDecimalYear(NAN_D));
     EXPECT_EQ(mt::fromDecimalYear(1e6).error(), mt::TimeFault::OUTSIDE_CALENDAR);
+}
+
+// formatIso8601To writes formatIso8601's text into a buffer without allocating; it fails
+// (0) where formatIso8601 fails, and when the buffer cannot hold the text and a terminator.
+TEST(FormatIso8601, IntoABufferIsTheSameText) {
+    std::array<char, mt::ISO8601_MAX_CHARS + 1> buf{};
+    auto text = [&](double t, int digits) {
+        const std::size_t n = mt::formatIso8601To(t, digits, buf);
+        return std::string(buf.data(), n);
+    };
+    EXPECT_EQ(text(1797206400.25, 6), "2026-12-14T00:00:00.250000Z");
+    EXPECT_EQ(text(-0.5, 6), "1969-12-31T23:59:59.500000Z");
+    EXPECT_EQ(text(1797206400.0, 0), "2026-12-14T00:00:00Z");
+    EXPECT_EQ(text(253402300799.5, 9), "9999-12-31T23:59:59.500000000Z");
+    EXPECT_EQ(text(253402300799.5, 9).size(), mt::ISO8601_MAX_CHARS);
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<double> when(-62135596800.0, 253402300799.0);  // 0001..9999
+    for (int i = 0; i < 5000; ++i) {
+        const double t = when(rng);
+        const int digits = i % 10;
+        auto s = mt::formatIso8601(t, digits);
+        if (!s) {
+            EXPECT_EQ(mt::formatIso8601To(t, digits, buf), 0U) << t;  // rounds into 10000
+            continue;
+        }
+        EXPECT_EQ(text(t, digits), *s) << t << " with " << digits << " digits";
+    }
+    EXPECT_EQ(mt::formatIso8601To(NAN_D, 3, buf), 0U);
+    EXPECT_EQ(mt::formatIso8601To(1e300, 3, buf), 0U);
+    EXPECT_EQ(mt::formatIso8601To(0.0, 10, buf), 0U);
+    EXPECT_EQ(mt::formatIso8601To(253402300799.9999, 3, buf), 0U);  // rounds into 10000
+    std::array<char, 20> small{};
+    EXPECT_EQ(mt::formatIso8601To(0.0, 0, small), 0U);  // 20 characters and a terminator
+    std::array<char, 21> exact{};
+    EXPECT_EQ(mt::formatIso8601To(0.0, 0, exact), 20U);
 }
 
 }  // namespace
