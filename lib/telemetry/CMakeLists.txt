@@ -1,5 +1,8 @@
-# magcal_telemetry: streaming telemetry CSV reader and atomic writer (design.md format).
-add_library(magcal_telemetry STATIC telemetry_csv.cpp)
+# magcal_telemetry: streaming telemetry CSV reader and atomic writer (docs/design.md format).
+# fast_float (Debian libfast-float-dev, header-only) parses the numbers; it is PUBLIC because
+# number_parse.hpp, which the reader's test and bench include, includes it.
+find_package(FastFloat CONFIG REQUIRED)
+add_library(magcal_telemetry STATIC telemetry_csv.cpp csv_writer.cpp)
 target_include_directories(magcal_telemetry PUBLIC ${PROJECT_SOURCE_DIR}/lib)
-target_link_libraries(magcal_telemetry PUBLIC magcal_core)
+target_link_libraries(magcal_telemetry PUBLIC magcal_core FastFloat::fast_float)
 magcal_warnings(magcal_telemetry)

@@ -1,20 +1,26 @@
 // SPDX-License-Identifier: MIT
 /// @file telemetry_csv.cpp
-/// @brief Chunked CSV parsing with std::from_chars (no per-row allocation) and an atomic writer.
+/// @brief The telemetry CSV reader: chunked parsing (fast_float, an exact fast path for plain
+/// decimals, lib/core's ISO 8601 parser), no per-row allocation. The writer is csv_writer.cpp.
 
 #include "telemetry/telemetry_csv.hpp"
 
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <algorithm>
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <system_error>
 
+#include "core/text.hpp"
+#include "core/time.hpp"
+#include "telemetry/number_parse.hpp"
+#include "telemetry/position_groups.hpp"
+
 namespace magcal::telemetry {
+
+using detail::POSITION_GROUPS;
 
 std::string_view toString(PositionFrame frame) noexcept {
     switch (frame) {
@@ -84,100 +90,18 @@ double nanoteslaPer(MagUnit unit) noexcept {
 
 namespace {
 
-// Days since 1970-01-01 of a proleptic Gregorian date (H. Hinnant's days_from_civil).
-constexpr long daysFromCivil(long y, unsigned m, unsigned d) noexcept {
-    y -= m <= 2 ? 1 : 0;
-    const long era = (y >= 0 ? y : y - 399) / 400;
-    const auto yoe = static_cast<unsigned>(y - era * 400);
-    const unsigned doy = (153 * (m > 2 ? m - 3 : m + 9) + 2) / 5 + d - 1;
-    const unsigned doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
-    return era * 146097 + static_cast<long>(doe) - 719468;
+/// The blanks a field may carry around its value (the line's '\n' is already off; a CRLF
+/// file's '\r' is stripped too).
+constexpr std::string_view FIELD_BLANKS = text::SPACE_TAB_CR;
+
+std::string_view trimField(std::string_view s) noexcept {
+    return text::trim(s, FIELD_BLANKS);
 }
 
-constexpr void civilFromDays(long z, long& y, unsigned& m, unsigned& d) noexcept {
-    z += 719468;
-    const long era = (z >= 0 ? z : z - 146096) / 146097;
-    const auto doe = static_cast<unsigned>(z - era * 146097);
-    const unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
-    y = static_cast<long>(yoe) + era * 400;
-    const unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    const unsigned mp = (5 * doy + 2) / 153;
-    d = doy - (153 * mp + 2) / 5 + 1;
-    m = mp < 10 ? mp + 3 : mp - 9;
-    y += m <= 2 ? 1 : 0;
-}
-
-bool digits(std::string_view s, std::size_t pos, std::size_t n, unsigned& value) noexcept {
-    if (pos + n > s.size()) {
-        return false;
-    }
-    value = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-        const char c = s[pos + i];
-        if (c < '0' || c > '9') {
-            return false;
-        }
-        value = value * 10 + static_cast<unsigned>(c - '0');
-    }
-    return true;
-}
-
-std::string_view trim(std::string_view s) noexcept {
-    while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) {
-        s.remove_prefix(1);
-    }
-    while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) {
-        s.remove_suffix(1);
-    }
-    return s;
-}
-
-/// Clinger's fast path for the plain decimals telemetry is made of: `-?[0-9]+(\.[0-9]+)?` with
-/// at most 19 digits whose integer mantissa m is at most 2^53 and with k ≤ 22 fraction digits.
-/// Then m and 10^k are exact doubles and m / 10^k is one correctly rounded division: the same
-/// double from_chars returns (tested against it). Anything else (exponent, more digits, 'inf',
-/// a bad character) returns nullptr and the caller asks from_chars. Stops at ',' or `e`.
-const char* plainDecimal(const char* p, const char* e, double& v) noexcept {
-    static constexpr double POW10[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
-                                         1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
-                                         1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
-    const bool negative = p < e && *p == '-';
-    p += negative ? 1 : 0;
-    std::uint64_t m = 0;
-    int digits = 0, fraction = 0;
-    const char* q = p;
-    for (; q < e && *q >= '0' && *q <= '9'; ++q, ++digits) {
-        m = m * 10U + static_cast<std::uint64_t>(*q - '0');
-        if (digits >= 19) {
-            return nullptr;
-        }
-    }
-    if (q == p) {
-        return nullptr;
-    }
-    if (q < e && *q == '.') {
-        const char* f = ++q;
-        for (; q < e && *q >= '0' && *q <= '9'; ++q, ++digits) {
-            m = m * 10U + static_cast<std::uint64_t>(*q - '0');
-            if (digits >= 19) {
-                return nullptr;
-            }
-        }
-        fraction = static_cast<int>(q - f);
-        if (fraction == 0) {
-            return nullptr;
-        }
-    }
-    if ((q < e && *q != ',') || m > (std::uint64_t{1} << 53) || fraction > 22) {
-        return nullptr;
-    }
-    const double x = static_cast<double>(m) / POW10[fraction];
-    v = negative ? -x : x;
-    return q;
-}
-
+/// The general number parse of a field: blanks around it and one leading '+' allowed, then
+/// detail::parseFloat must use the whole field.
 bool parseDouble(std::string_view s, double& v) noexcept {
-    s = trim(s);
+    s = trimField(s);
     if (s.empty()) {
         return false;
     }
@@ -186,79 +110,11 @@ bool parseDouble(std::string_view s, double& v) noexcept {
     if (*b == '+') {
         ++b;
     }
-    const auto [ptr, ec] = std::from_chars(b, e, v);
-    return ec == std::errc() && ptr == e;
+    const auto r = detail::parseFloat(b, e, v);
+    return r.ec == std::errc() && r.ptr == e;
 }
 
 }  // namespace
-
-bool parseIsoUtc(std::string_view text, double& t_unix_s) noexcept {
-    const std::string_view s = trim(text);
-    unsigned y = 0;
-    unsigned mo = 0;
-    unsigned d = 0;
-    unsigned h = 0;
-    unsigned mi = 0;
-    unsigned se = 0;
-    if (!digits(s, 0, 4, y) || s.size() < 19 || s[4] != '-' || !digits(s, 5, 2, mo) ||
-        s[7] != '-' || !digits(s, 8, 2, d) || (s[10] != 'T' && s[10] != ' ') ||
-        !digits(s, 11, 2, h) || s[13] != ':' || !digits(s, 14, 2, mi) || s[16] != ':' ||
-        !digits(s, 17, 2, se)) {
-        return false;
-    }
-    if (mo < 1 || mo > 12 || d < 1 || d > 31 || h > 23 || mi > 59 || se > 60) {
-        return false;
-    }
-    static constexpr unsigned DAYS_IN_MONTH[12] = {31, 29, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31};
-    if (d > DAYS_IN_MONTH[mo - 1]) {
-        return false;
-    }
-    std::size_t pos = 19;
-    double frac = 0.0;
-    if (pos < s.size() && s[pos] == '.') {
-        ++pos;
-        double scale = 0.1;
-        const std::size_t start = pos;
-        while (pos < s.size() && s[pos] >= '0' && s[pos] <= '9') {
-            frac += scale * (s[pos] - '0');
-            scale *= 0.1;
-            ++pos;
-        }
-        if (pos == start) {
-            return false;
-        }
-    }
-    const std::string_view zone = s.substr(pos);
-    if (!(zone.empty() || zone == "Z" || zone == "+00:00")) {
-        return false;
-    }
-    const long days = daysFromCivil(static_cast<long>(y), mo, d);
-    t_unix_s = static_cast<double>(days) * 86400.0 + h * 3600.0 + mi * 60.0 + se + frac;
-    return true;
-}
-
-std::size_t formatIsoUtc(double t_unix_s, char* out, std::size_t size) noexcept {
-    double whole = std::floor(t_unix_s);
-    auto micro = static_cast<long>(std::llround((t_unix_s - whole) * 1.0e6));
-    if (micro >= 1000000) {
-        micro -= 1000000;
-        whole += 1.0;
-    }
-    const auto secs = static_cast<long>(whole);
-    long days = secs / 86400;
-    long rem = secs % 86400;
-    if (rem < 0) {
-        rem += 86400;
-        --days;
-    }
-    long y = 0;
-    unsigned m = 0;
-    unsigned d = 0;
-    civilFromDays(days, y, m, d);
-    const int n = std::snprintf(out, size, "%04ld-%02u-%02uT%02ld:%02ld:%02ld.%06ldZ", y, m, d,
-                                rem / 3600, (rem / 60) % 60, rem % 60, micro);
-    return n < 0 ? 0 : static_cast<std::size_t>(n);
-}
 
 // ---------------------------------------------------------------------------------------------
 // Reader
@@ -279,18 +135,6 @@ enum class Role : std::uint8_t {
     TEMP,
     HK,
     EXTRA,
-};
-
-struct PositionGroup {
-    PositionFrame frame;
-    const char* names[3];
-};
-
-constexpr PositionGroup POSITION_GROUPS[] = {
-    {PositionFrame::GCRS, {"eci_x_m", "eci_y_m", "eci_z_m"}},
-    {PositionFrame::TEME, {"teme_x_m", "teme_y_m", "teme_z_m"}},
-    {PositionFrame::ITRS, {"ecef_x_m", "ecef_y_m", "ecef_z_m"}},
-    {PositionFrame::GEODETIC, {"lat_deg", "lon_deg", "alt_m"}},
 };
 
 }  // namespace
@@ -396,7 +240,7 @@ struct CsvReader::Impl {
             if (got == 0) {
                 return fail(ErrorCode::CORRUPT, name + ":1: empty file: no header row");
             }
-        } while (trim(hdr).empty());
+        } while (trimField(hdr).empty());
         if (hdr.size() >= 3 && std::memcmp(hdr.data(), "\xEF\xBB\xBF", 3) == 0) {
             hdr.remove_prefix(3);  // UTF-8 byte order mark
         }
@@ -404,8 +248,8 @@ struct CsvReader::Impl {
         std::size_t pos = 0;
         for (;;) {
             const std::size_t comma = hdr.find(',', pos);
-            headerNames.emplace_back(
-                trim(hdr.substr(pos, comma == std::string_view::npos ? hdr.npos : comma - pos)));
+            headerNames.emplace_back(trimField(
+                hdr.substr(pos, comma == std::string_view::npos ? hdr.npos : comma - pos)));
             if (comma == std::string_view::npos) {
                 break;
             }
@@ -542,6 +386,98 @@ struct CsvReader::Impl {
         return {};
     }
 
+    /// The general parse of field `i` (text `f`, without its comma) into `out`, `t`, `haveT`:
+    /// what the fast path in parseRow did not take, with the messages.
+    bool parseField(std::size_t i, std::string_view f, Sample& out, double& t, bool& haveT,
+                    std::string& err) {
+        const Role role = roles[i];
+        switch (role) {
+            case Role::TIME_UNIX:
+                if (!parseDouble(f, t) || !std::isfinite(t)) {
+                    err = "bad t_unix_s '" + std::string(trimField(f)) + "'";
+                    return false;
+                }
+                haveT = true;
+                break;
+            case Role::TIME_ISO: {
+                // lib/core's parser, as for `magcal field --time`: offsets, and 23:59:60
+                // only at the end of a day that has a leap second.
+                auto iso = time::parseIso8601(trimField(f));
+                if (!iso) {
+                    err =
+                        "bad time_utc '" + std::string(trimField(f)) + "': " + iso.error().message;
+                    return false;
+                }
+                t = *iso;
+                haveT = true;
+                break;
+            }
+            case Role::POS0:
+            case Role::POS1:
+            case Role::POS2: {
+                const auto k =
+                    static_cast<std::size_t>(role) - static_cast<std::size_t>(Role::POS0);
+                if (!parseDouble(f, out.pos[k])) {
+                    err = "bad " + headerNames[i] + " '" + std::string(trimField(f)) + "'";
+                    return false;
+                }
+                break;
+            }
+            case Role::MAG0:
+            case Role::MAG1:
+            case Role::MAG2: {
+                const auto k =
+                    static_cast<std::size_t>(role) - static_cast<std::size_t>(Role::MAG0);
+                double v = 0.0;
+                if (!parseDouble(f, v)) {
+                    err = "bad " + headerNames[i] + " '" + std::string(trimField(f)) + "'";
+                    return false;
+                }
+                out.mag_nT[k] = v * magScale;
+                break;
+            }
+            case Role::PAYLOAD:
+                out.payloadCurrent_A = NOT_GIVEN;
+                if (!trimField(f).empty() && !parseDouble(f, out.payloadCurrent_A)) {
+                    err = "bad payload_current_a '" + std::string(trimField(f)) + "'";
+                    return false;
+                }
+                break;
+            case Role::ECLIPSE: {
+                const std::string_view v = trimField(f);
+                if (v.empty()) {
+                    out.eclipse = -1;
+                } else if (v == "0" || v == "1") {
+                    out.eclipse = v[0] - '0';
+                } else {
+                    err = "bad eclipse '" + std::string(v) + "' (expected 0 or 1)";
+                    return false;
+                }
+                break;
+            }
+            case Role::TEMP:
+                out.temp_C = NOT_GIVEN;
+                if (!trimField(f).empty() && !parseDouble(f, out.temp_C)) {
+                    err = "bad temp_c '" + std::string(trimField(f)) + "'";
+                    return false;
+                }
+                break;
+            case Role::HK: {
+                double& v = hkValues[slot[i]];
+                v = NOT_GIVEN;
+                if (!trimField(f).empty() && !parseDouble(f, v)) {
+                    err = "bad " + headerNames[i] + " '" + std::string(trimField(f)) + "'";
+                    return false;
+                }
+                break;
+            }
+            case Role::EXTRA:
+                extraValues[slot[i]] = trimField(f);
+                break;
+        }
+        return true;
+    }
+
     /// Parse one line into `out`; on failure set `err` (without the location prefix).
     bool parseRow(std::string_view row, bool newline, Sample& out, std::string& err) {
         const std::size_t ncols = roles.size();
@@ -552,10 +488,11 @@ struct CsvReader::Impl {
         double t = 0.0;
         for (;; ++i) {
             // Fast path for the numeric columns (time, position, field: 7 of a typical row's
-            // 8): from_chars straight from the row, and the field ends where the number does.
-            // Taken only when that is exactly what parseDouble(trim(field)) would accept (no
-            // leading blank or '+', the number ends at the comma or the row's end); anything
-            // else goes the general way below, with its messages.
+            // 8): parsed straight from the row (plainDecimal, else parseFloat), and the field
+            // ends where the number does. Taken only when that is exactly what
+            // parseDouble(trimField(field)) would accept (no leading blank or '+', the number
+            // ends at the comma or the row's end); anything else goes the general way below,
+            // with its messages.
             if (i < ncols && p < e && *p != ' ' && *p != '\t' && *p != '+') {
                 const Role r = roles[i];
                 const bool numeric = r == Role::TIME_UNIX || r == Role::POS0 || r == Role::POS1 ||
@@ -563,10 +500,10 @@ struct CsvReader::Impl {
                                      r == Role::MAG2;
                 double v = 0.0;
                 if (numeric) {
-                    const char* ptr = plainDecimal(p, e, v);
+                    const char* ptr = detail::plainDecimal(p, e, v);
                     std::errc ec{};
                     if (ptr == nullptr) {
-                        const auto r2 = std::from_chars(p, e, v);
+                        const auto r2 = detail::parseFloat(p, e, v);
                         ptr = r2.ptr;
                         ec = r2.ec;
                     }
@@ -603,85 +540,8 @@ struct CsvReader::Impl {
                 return false;
             }
             const std::string_view f(p, static_cast<std::size_t>(fe - p));
-            const Role role = roles[i];
-            switch (role) {
-                case Role::TIME_UNIX:
-                    if (!parseDouble(f, t) || !std::isfinite(t)) {
-                        err = "bad t_unix_s '" + std::string(trim(f)) + "'";
-                        return false;
-                    }
-                    haveT = true;
-                    break;
-                case Role::TIME_ISO:
-                    if (!parseIsoUtc(f, t)) {
-                        err = "bad time_utc '" + std::string(trim(f)) +
-                              "' (expected YYYY-MM-DDTHH:MM:SS[.f]Z)";
-                        return false;
-                    }
-                    haveT = true;
-                    break;
-                case Role::POS0:
-                case Role::POS1:
-                case Role::POS2: {
-                    const auto k =
-                        static_cast<std::size_t>(role) - static_cast<std::size_t>(Role::POS0);
-                    if (!parseDouble(f, out.pos[k])) {
-                        err = "bad " + headerNames[i] + " '" + std::string(trim(f)) + "'";
-                        return false;
-                    }
-                    break;
-                }
-                case Role::MAG0:
-                case Role::MAG1:
-                case Role::MAG2: {
-                    const auto k =
-                        static_cast<std::size_t>(role) - static_cast<std::size_t>(Role::MAG0);
-                    double v = 0.0;
-                    if (!parseDouble(f, v)) {
-                        err = "bad " + headerNames[i] + " '" + std::string(trim(f)) + "'";
-                        return false;
-                    }
-                    out.mag_nT[k] = v * magScale;
-                    break;
-                }
-                case Role::PAYLOAD:
-                    out.payloadCurrent_A = NOT_GIVEN;
-                    if (!trim(f).empty() && !parseDouble(f, out.payloadCurrent_A)) {
-                        err = "bad payload_current_a '" + std::string(trim(f)) + "'";
-                        return false;
-                    }
-                    break;
-                case Role::ECLIPSE: {
-                    const std::string_view v = trim(f);
-                    if (v.empty()) {
-                        out.eclipse = -1;
-                    } else if (v == "0" || v == "1") {
-                        out.eclipse = v[0] - '0';
-                    } else {
-                        err = "bad eclipse '" + std::string(v) + "' (expected 0 or 1)";
-                        return false;
-                    }
-                    break;
-                }
-                case Role::TEMP:
-                    out.temp_C = NOT_GIVEN;
-                    if (!trim(f).empty() && !parseDouble(f, out.temp_C)) {
-                        err = "bad temp_c '" + std::string(trim(f)) + "'";
-                        return false;
-                    }
-                    break;
-                case Role::HK: {
-                    double& v = hkValues[slot[i]];
-                    v = NOT_GIVEN;
-                    if (!trim(f).empty() && !parseDouble(f, v)) {
-                        err = "bad " + headerNames[i] + " '" + std::string(trim(f)) + "'";
-                        return false;
-                    }
-                    break;
-                }
-                case Role::EXTRA:
-                    extraValues[slot[i]] = trim(f);
-                    break;
+            if (!parseField(i, f, out, t, haveT, err)) {
+                return false;
             }
             if (c == nullptr) {
                 break;
@@ -808,177 +668,6 @@ Result<bool> CsvReader::next(Sample& out) {
             im.messages.push_back(std::move(msg));
         }
     }
-}
-
-// ---------------------------------------------------------------------------------------------
-// Writer
-
-struct CsvWriter::Impl {
-    std::filesystem::path path;
-    std::string tmpPath;
-    std::FILE* file{nullptr};
-    Columns cols;
-    double invScale{1.0};
-    std::uint64_t rows{0};
-    std::string line;
-    bool committed{false};
-
-    ~Impl() {
-        if (file != nullptr) {
-            std::fclose(file);
-        }
-        if (!committed && !tmpPath.empty()) {
-            std::remove(tmpPath.c_str());
-        }
-    }
-
-    void num(double v) {
-        char b[40];
-        if (std::isnan(v)) {
-            return;  // empty field
-        }
-        const auto r = std::to_chars(b, b + sizeof b, v);
-        line.append(b, r.ptr);
-    }
-};
-
-CsvWriter::CsvWriter(std::unique_ptr<Impl> impl) noexcept : m_impl(std::move(impl)) {}
-CsvWriter::CsvWriter(CsvWriter&&) noexcept = default;
-CsvWriter& CsvWriter::operator=(CsvWriter&&) noexcept = default;
-CsvWriter::~CsvWriter() = default;
-
-Result<CsvWriter> CsvWriter::create(const std::filesystem::path& path, const Columns& columns) {
-    auto impl = std::make_unique<Impl>();
-    impl->path = path;
-    impl->cols = columns;
-    impl->invScale = 1.0 / nanoteslaPer(columns.magUnit);
-    impl->tmpPath = path.string() + ".tmp";
-    impl->file = std::fopen(impl->tmpPath.c_str(), "wb");
-    if (impl->file == nullptr) {
-        const std::string msg = impl->tmpPath + ": cannot create: " + std::strerror(errno);
-        impl->tmpPath.clear();
-        return fail(ErrorCode::IO_ERROR, msg);
-    }
-    std::string h = columns.time == TimeColumn::UNIX_S ? "t_unix_s" : "time_utc";
-    for (const auto& g : POSITION_GROUPS) {
-        if (g.frame == columns.frame) {
-            for (const char* n : g.names) {
-                h += ',';
-                h += n;
-            }
-        }
-    }
-    const std::string suffix =
-        columns.magUnit == MagUnit::NT ? "" : "_" + std::string(toString(columns.magUnit));
-    h += ",mag_x" + suffix + ",mag_y" + suffix + ",mag_z" + suffix;
-    if (columns.hasPayloadCurrent) {
-        h += ",payload_current_a";
-    }
-    if (columns.hasEclipse) {
-        h += ",eclipse";
-    }
-    if (columns.hasTemp) {
-        h += ",temp_c";
-    }
-    for (const auto& n : columns.hk) {
-        h += "," + n;
-    }
-    for (const auto& n : columns.extra) {
-        h += "," + n;
-    }
-    h += '\n';
-    if (std::fwrite(h.data(), 1, h.size(), impl->file) != h.size()) {
-        return fail(ErrorCode::IO_ERROR, impl->tmpPath + ": write failed");
-    }
-    impl->line.reserve(512);
-    return CsvWriter(std::move(impl));
-}
-
-Result<void> CsvWriter::write(const Sample& s) {
-    Impl& im = *m_impl;
-    if (s.hk.size() != im.cols.hk.size() || s.extra.size() != im.cols.extra.size()) {
-        return fail(ErrorCode::INVALID_ARGUMENT,
-                    "telemetry writer: row has " + std::to_string(s.hk.size()) + " hk and " +
-                        std::to_string(s.extra.size()) + " extra values, header has " +
-                        std::to_string(im.cols.hk.size()) + " and " +
-                        std::to_string(im.cols.extra.size()));
-    }
-    im.line.clear();
-    if (im.cols.time == TimeColumn::UNIX_S) {
-        im.num(s.t_unix_s);
-    } else {
-        char b[48];
-        im.line.append(b, formatIsoUtc(s.t_unix_s, b, sizeof b));
-    }
-    for (double v : s.pos) {
-        im.line += ',';
-        im.num(v);
-    }
-    for (double v : s.mag_nT) {
-        im.line += ',';
-        im.num(v * im.invScale);
-    }
-    if (im.cols.hasPayloadCurrent) {
-        im.line += ',';
-        im.num(s.payloadCurrent_A);
-    }
-    if (im.cols.hasEclipse) {
-        im.line += ',';
-        if (s.eclipse >= 0) {
-            im.line += s.eclipse != 0 ? '1' : '0';
-        }
-    }
-    if (im.cols.hasTemp) {
-        im.line += ',';
-        im.num(s.temp_C);
-    }
-    for (double v : s.hk) {
-        im.line += ',';
-        im.num(v);
-    }
-    for (std::string_view v : s.extra) {
-        im.line += ',';
-        im.line += v;
-    }
-    im.line += '\n';
-    if (std::fwrite(im.line.data(), 1, im.line.size(), im.file) != im.line.size()) {
-        return fail(ErrorCode::IO_ERROR, im.tmpPath + ": write failed: " + std::strerror(errno));
-    }
-    ++im.rows;
-    return {};
-}
-
-Result<void> CsvWriter::commit() {
-    Impl& im = *m_impl;
-    if (im.file == nullptr) {
-        return fail(ErrorCode::INVALID_ARGUMENT, im.path.string() + ": already committed");
-    }
-    const bool ok = std::fflush(im.file) == 0 && ::fsync(::fileno(im.file)) == 0;
-    const int closed = std::fclose(im.file);
-    im.file = nullptr;
-    if (!ok || closed != 0) {
-        return fail(ErrorCode::IO_ERROR, im.tmpPath + ": write failed: " + std::strerror(errno));
-    }
-    if (std::rename(im.tmpPath.c_str(), im.path.c_str()) != 0) {
-        return fail(ErrorCode::IO_ERROR, "cannot rename " + im.tmpPath + " to " + im.path.string() +
-                                             ": " + std::strerror(errno));
-    }
-    im.committed = true;
-    // Make the rename durable: fsync the directory (best effort).
-    std::filesystem::path dir = im.path.parent_path();
-    if (dir.empty()) {
-        dir = ".";
-    }
-    const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
-    if (fd >= 0) {
-        (void)::fsync(fd);
-        ::close(fd);
-    }
-    return {};
-}
-
-std::uint64_t CsvWriter::rows() const noexcept {
-    return m_impl->rows;
 }
 
 }  // namespace magcal::telemetry

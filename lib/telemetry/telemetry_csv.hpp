@@ -1,9 +1,10 @@
 #pragma once
 /// @file telemetry_csv.hpp
-/// @brief Streaming reader and writer for the telemetry CSV format of design.md.
+/// @brief Streaming reader and writer for the telemetry CSV format of docs/design.md.
 ///
 /// Format: one header row, comma-separated, one sample per row, no quoting.
-/// - time: `t_unix_s` (UTC seconds since 1970, fractional) or `time_utc` (ISO 8601, `Z`)
+/// - time: `t_unix_s` (UTC seconds since 1970, fractional) or `time_utc` (ISO 8601 as
+///   `time::parseIso8601` reads it: `Z`, an offset or none; written with microseconds and `Z`)
 /// - position, exactly one group: `eci_x_m,eci_y_m,eci_z_m` (GCRS/J2000),
 ///   `teme_x_m,teme_y_m,teme_z_m`, `ecef_x_m,ecef_y_m,ecef_z_m` (ITRS) or
 ///   `lat_deg,lon_deg,alt_m` (WGS84, height above the ellipsoid)
@@ -52,13 +53,6 @@ std::string_view toString(MagUnit unit) noexcept;
 Result<MagUnit> parseMagUnit(std::string_view text);
 /// Nanotesla per one unit, e.g. 1000 for uT.
 double nanoteslaPer(MagUnit unit) noexcept;
-
-/// Parse ISO 8601 UTC `YYYY-MM-DDTHH:MM:SS[.f...][Z]` (a space instead of T is accepted) to Unix
-/// seconds. A leap second (SS = 60) maps to the next second, as Unix time does.
-/// @return false on malformed text.
-bool parseIsoUtc(std::string_view text, double& t_unix_s) noexcept;
-/// Format Unix seconds as `YYYY-MM-DDTHH:MM:SS.ffffffZ` (microseconds). @return chars written.
-std::size_t formatIsoUtc(double t_unix_s, char* out, std::size_t size) noexcept;
 
 inline constexpr double NOT_GIVEN = std::numeric_limits<double>::quiet_NaN();
 

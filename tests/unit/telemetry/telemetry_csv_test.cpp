@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
 #include "telemetry/telemetry_csv.hpp"
 
+#include "telemetry/number_parse.hpp"
+
 #include <gtest/gtest.h>
 
 #include <array>
@@ -19,6 +21,7 @@
 namespace {
 
 using namespace magcal::telemetry;
+using magcal::Result;
 namespace fs = std::filesystem;
 
 fs::path tempDir() {
@@ -119,20 +122,202 @@ TEST(TelemetryCsv, ConvertsUnitsFromOptionAndColumnName) {
     }
 }
 
-TEST(TelemetryCsv, IsoTimeParsesAndFormats) {
-    double t = 0;
-    ASSERT_TRUE(parseIsoUtc("1970-01-01T00:00:00Z", t));
-    EXPECT_EQ(t, 0.0);
-    ASSERT_TRUE(parseIsoUtc("2000-03-01 12:34:56.25", t));
-    EXPECT_DOUBLE_EQ(t, 951914096.25);
-    EXPECT_FALSE(parseIsoUtc("2000-13-01T00:00:00Z", t));
-    EXPECT_FALSE(parseIsoUtc("2000-01-01T00:00:00+02:00", t));
-    EXPECT_FALSE(parseIsoUtc("2000-01-01", t));
-    char b[48];
-    formatIsoUtc(1797206400.25, b, sizeof b);
-    EXPECT_STREQ(b, "2026-12-14T00:00:00.250000Z");
-    formatIsoUtc(-0.5, b, sizeof b);
-    EXPECT_STREQ(b, "1969-12-31T23:59:59.500000Z");
+/// The times of a one-column-of-time file, read strictly: the values, or the first error.
+Result<std::vector<double>> readIsoTimes(const std::vector<std::string>& times) {
+    std::string text = "time_utc,lat_deg,lon_deg,alt_m,mag_x,mag_y,mag_z\n";
+    for (const auto& t : times) {
+        text += t + ",0,0,500000,1,2,3\n";
+    }
+    ReaderOptions o;
+    o.strict = true;
+    auto r = CsvReader::fromString(text, o, "iso.csv");
+    if (!r) {
+        return tl::unexpected(r.error());
+    }
+    std::vector<double> out;
+    Sample s;
+    for (;;) {
+        auto got = r->next(s);
+        if (!got) {
+            return tl::unexpected(got.error());
+        }
+        if (!*got) {
+            return out;
+        }
+        out.push_back(s.t_unix_s);
+    }
+}
+
+// The time_utc column is read by lib/core's parseIso8601, the parser of `magcal field --time`:
+// the forms it accepts (a space for T, a date alone, Z, an offset, no designator) and its
+// range checks.
+TEST(TelemetryCsv, IsoTimeColumnAcceptsTheFormsAndOffsetsOfCoreTime) {
+    auto t = readIsoTimes({"1970-01-01T00:00:00Z", "2000-01-01", "2000-03-01 12:34:56.25",
+                           " 2000-03-01T12:34:57.5-01:30 \r"});
+    ASSERT_TRUE(t) << t.error().message;
+    ASSERT_EQ(t->size(), 4U);
+    EXPECT_EQ((*t)[0], 0.0);
+    EXPECT_EQ((*t)[1], 946684800.0);
+    EXPECT_EQ((*t)[2], 951914096.25);
+    EXPECT_EQ((*t)[3], 951914097.5 + 5400.0);  // local time 1 h 30 min behind UTC
+    auto offset = readIsoTimes({"2000-01-01T00:00:00+02:00", "2000-01-01T00:00:00Z"});
+    ASSERT_TRUE(offset) << offset.error().message;
+    EXPECT_EQ((*offset)[0], 946684800.0 - 7200.0);  // two hours ahead of UTC
+    EXPECT_EQ((*offset)[1], 946684800.0);
+}
+
+TEST(TelemetryCsv, IsoTimeColumnRejectsWhatCoreTimeRejectsNamingTheField) {
+    auto month = readIsoTimes({"2000-13-01T00:00:00Z"});
+    ASSERT_FALSE(month);
+    EXPECT_NE(month.error().message.find("iso.csv:2: bad time_utc '2000-13-01T00:00:00Z': "),
+              std::string::npos)
+        << month.error().message;
+    EXPECT_NE(month.error().message.find("month 13 is not 01..12"), std::string::npos)
+        << month.error().message;
+    auto zone = readIsoTimes({"2000-01-01T00:00:00 UTC"});
+    ASSERT_FALSE(zone);
+    EXPECT_NE(zone.error().message.find("bad time_utc '2000-01-01T00:00:00 UTC'"),
+              std::string::npos)
+        << zone.error().message;
+}
+
+// 23:59:60 is a time only at the end of a day that ends in a leap second (ERFA's table); it
+// maps by the POSIX formula onto the next day's first second.
+TEST(TelemetryCsv, IsoTimeColumnTakesALeapSecondOnlyOnALeapSecondDay) {
+    auto leap = readIsoTimes({"2016-12-31T23:59:59.5Z", "2016-12-31T23:59:60.5Z"});
+    ASSERT_TRUE(leap) << leap.error().message;
+    ASSERT_EQ(leap->size(), 2U);
+    EXPECT_EQ((*leap)[0], 1483228799.5);
+    EXPECT_EQ((*leap)[1], 1483228800.5);
+    auto notLeap = readIsoTimes({"2026-06-30T23:59:59Z", "2026-06-30T23:59:60Z"});
+    ASSERT_FALSE(notLeap);
+    EXPECT_NE(notLeap.error().message.find("iso.csv:3: bad time_utc '2026-06-30T23:59:60Z'"),
+              std::string::npos)
+        << notLeap.error().message;
+    EXPECT_NE(notLeap.error().message.find("second 60"), std::string::npos)
+        << notLeap.error().message;
+    // Not strict: the row is skipped and counted, the others are read.
+    std::string text =
+        "time_utc,lat_deg,lon_deg,alt_m,mag_x,mag_y,mag_z\n"
+        "2026-06-30T23:59:59Z,0,0,500000,1,2,3\n"
+        "2026-06-30T23:59:60Z,0,0,500000,1,2,3\n"
+        "2026-07-01T00:00:00Z,0,0,500000,1,2,3\n";
+    auto r = CsvReader::fromString(text, {}, "iso.csv");
+    ASSERT_TRUE(r) << r.error().message;
+    const auto rows = readAll(*r);
+    ASSERT_EQ(rows.size(), 2U);
+    EXPECT_EQ(r->skippedRows(), 1U);
+}
+
+// The writer's time_utc text is lib/core's formatIso8601 with microseconds; a time without an
+// ISO form is an error naming it, and the uncommitted file is not left behind.
+TEST(TelemetryCsv, WriterFormatsIsoTimesWithCoreTime) {
+    const fs::path p = tempDir() / "iso-write.csv";
+    Columns c;
+    c.time = TimeColumn::ISO_UTC;
+    c.frame = PositionFrame::GEODETIC;
+    {
+        auto w = CsvWriter::create(p, c);
+        ASSERT_TRUE(w) << w.error().message;
+        Sample s;
+        s.pos = {0.0, 0.0, 500000.0};
+        s.t_unix_s = -0.5;
+        ASSERT_TRUE(w->write(s));
+        s.t_unix_s = 1797206400.25;
+        ASSERT_TRUE(w->write(s));
+        ASSERT_TRUE(w->commit());
+    }
+    const std::string text = slurp(p);
+    EXPECT_NE(text.find("\n1969-12-31T23:59:59.500000Z,"), std::string::npos) << text;
+    EXPECT_NE(text.find("\n2026-12-14T00:00:00.250000Z,"), std::string::npos) << text;
+    const fs::path bad = tempDir() / "iso-write-bad.csv";
+    {
+        auto w = CsvWriter::create(bad, c);
+        ASSERT_TRUE(w) << w.error().message;
+        Sample s;
+        s.t_unix_s = 1e300;
+        auto wr = w->write(s);
+        ASSERT_FALSE(wr);
+        EXPECT_NE(wr.error().message.find("1e+300"), std::string::npos) << wr.error().message;
+        EXPECT_NE(wr.error().message.find("no ISO 8601 form"), std::string::npos)
+            << wr.error().message;
+    }
+    EXPECT_FALSE(fs::exists(bad));
+    EXPECT_FALSE(fs::exists(bad.string() + ".tmp"));
+}
+
+// detail::parseFloat (fast_float with std::from_chars' range rule) gives what std::from_chars
+// gives: the value, the end and the error, for the edge cases and for random numerals.
+TEST(TelemetryCsv, ParseFloatAgreesWithFromChars) {
+    auto same = [](const std::string& x) {
+        double a = -7.0, b = -7.0;
+        const auto ra = std::from_chars(x.data(), x.data() + x.size(), a);
+        const auto rb = detail::parseFloat(x.data(), x.data() + x.size(), b);
+        EXPECT_EQ(ra.ec, rb.ec) << "'" << x << "'";
+        EXPECT_EQ(ra.ptr, rb.ptr) << "'" << x << "'";
+        if (std::isnan(a)) {
+            EXPECT_TRUE(std::isnan(b)) << "'" << x << "'";
+        } else {
+            EXPECT_EQ(std::bit_cast<std::uint64_t>(a), std::bit_cast<std::uint64_t>(b))
+                << "'" << x << "' read as " << b << ", from_chars " << a;
+        }
+    };
+    for (const char* x : {"1e400",
+                          "-1e400",
+                          "1e-400",
+                          "-1e-400",
+                          "0.0001e-320",
+                          "4e-320",
+                          "1e-310",
+                          "inf",
+                          "-inf",
+                          "INFINITY",
+                          "nan",
+                          "-nan",
+                          "nan(123)",
+                          "0x1p3",
+                          "1.",
+                          ".5",
+                          "-.5",
+                          "1e",
+                          "1e+",
+                          "+1",
+                          "1,2",
+                          "00012",
+                          "1.7976931348623157e308",
+                          "1.7976931348623159e308",
+                          "2.4703282292062328e-324",
+                          "2.4703282292062327e-324",
+                          " 1",
+                          "-",
+                          "",
+                          "e5",
+                          "-0",
+                          "0e999999999999",
+                          "0.000e-999",
+                          "123456789012345678901234567890",
+                          "1_",
+                          "9007199254740993",
+                          "1e22",
+                          "1e23"}) {
+        same(x);
+    }
+    std::mt19937_64 rng(7);
+    std::uniform_int_distribution<int> len(1, 25), exp10(-340, 330), pick(0, 9), coin(0, 3);
+    for (int i = 0; i < 20000; ++i) {
+        std::string x = coin(rng) == 0 ? "-" : "";
+        const int n = len(rng);
+        for (int k = 0; k < n; ++k) {
+            x += static_cast<char>('0' + pick(rng));
+        }
+        if (coin(rng) != 0) {
+            x.insert(x.size() - static_cast<std::size_t>(pick(rng)) % x.size(), ".");
+        }
+        if (coin(rng) != 0) {
+            x += "e" + std::to_string(exp10(rng));
+        }
+        same(x);
+    }
 }
 
 TEST(TelemetryCsv, RoundTripsEveryColumnThroughTheWriter) {
@@ -360,12 +545,12 @@ TEST(TelemetryCsv, NumericFastPathMatchesTheGeneralParse) {
         {"inf,1,2,3,4,5,6", false, {}, "bad t_unix_s 'inf'"},
         {"100,1,2,3,4,5,6 7", false, {}, "bad mag_z '6 7'"},
         {"100,1,2,3,4,5", false, {}, "6 fields"},
-        // the plain-decimal (Clinger) path and what it must leave to from_chars
+        // the plain-decimal (Clinger) path and what it must leave to parseFloat
         {"100,00012.50,-0.0,9007199254740992,9007199254740993,1.,-7",
          true,
          {100, 12.5, -0.0, 9007199254740992.0, 9007199254740992.0, 1, -7},
          ""},
-        {"100,.5,2,3,4,5,6", true, {100, 0.5, 2, 3, 4, 5, 6}, ""},  // from_chars takes it
+        {"100,.5,2,3,4,5,6", true, {100, 0.5, 2, 3, 4, 5, 6}, ""},  // parseFloat takes it
         {"100,1.5.2,2,3,4,5,6", false, {}, "bad eci_x_m '1.5.2'"},
         {"100,-,2,3,4,5,6", false, {}, "bad eci_x_m '-'"},
         {"100,--1,2,3,4,5,6", false, {}, "bad eci_x_m '--1'"},
@@ -395,8 +580,8 @@ TEST(TelemetryCsv, NumericFastPathMatchesTheGeneralParse) {
 }
 
 // Every plain decimal the reader takes must be the very double std::from_chars gives for the
-// same text (the reader has its own exact fast path for short mantissas): 1-19 significant
-// digits, 0-22 fraction digits, both signs, magnitudes 1e-6 .. 1e9.
+// same text (the reader has its own exact fast path for short mantissas, then fast_float): 1-19
+// significant digits, 0-22 fraction digits, both signs, magnitudes 1e-6 .. 1e9.
 TEST(TelemetryCsv, PlainDecimalsAreBitIdenticalToFromChars) {
     std::mt19937_64 rng(42);
     std::uniform_real_distribution<double> mag(-6.0, 9.0);
