@@ -10,6 +10,7 @@ PACKAGES=(
   libeigen3-dev libgeographiclib-dev geographiclib-tools liberfa-dev
   # configuration, command line, JSON, results
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libexpected-dev
+  libfast-float-dev  # the telemetry CSV reader's number parse (lib/telemetry, header-only)
   # DDS, shared memory, security, hardware, systemd (daemon/, drivers/)
   cyclonedds-dev cyclonedds-tools libiceoryx-posh-dev libiceoryx-binding-c-dev iceoryx
   libgpiod-dev libsystemd-dev systemd openssl iproute2
