@@ -375,7 +375,7 @@ void setupField(CLI::App& sub, ExitCode& exitCode) {
                  "used), north_nT, east_nT, down_nT, H_nT, F_nT (nT), I_deg, D_deg (degrees), "
                  "plus time_utc, decimal_year, itrs_nT, sv_ned_nT_per_yr, sigma_F_nT, warnings");
     sub.add_option("--csv", opts->csv,
-                   "Telemetry CSV in (design.md format; '-' = stdin): time column t_unix_s "
+                   "Telemetry CSV in (docs/design.md format; '-' = stdin): time column t_unix_s "
                    "(Unix s) or time_utc (ISO 8601), one position group eci_x_m.. (GCRS, m), "
                    "teme_x_m.. (m), ecef_x_m.. (ITRS, m) or lat_deg,lon_deg,alt_m. Writes the "
                    "rows with ref_* columns appended (nT, degrees, metres)")

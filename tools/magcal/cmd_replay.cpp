@@ -30,7 +30,7 @@ struct ReplayFlags {
 void setupReplay(CLI::App& sub, ExitCode& exitCode) {
     auto f = std::make_shared<ReplayFlags>();
     auto& o = f->opts;
-    sub.add_option("FILE", f->file, "telemetry CSV (design.md format)")->required();
+    sub.add_option("FILE", f->file, "telemetry CSV (docs/design.md format)")->required();
     sub.add_option("--mag-unit", o.magUnit, "unit of mag_x,mag_y,mag_z: nT|uT|mG|G|T")
         ->default_val("nT");
     sub.add_option("--uncalibrate", o.uncalibrate,
@@ -38,7 +38,8 @@ void setupReplay(CLI::App& sub, ExitCode& exitCode) {
                    "undone first, and compared as set 'existing'");
     sub.add_option("--split", o.split,
                    "date:YYYY-MM-DD[,val=F] | random:TRAIN,VAL,TEST[,seed=N] | "
-                   "orbit:TRAIN,VAL,TEST (fractions, or whole-orbit counts)")
+                   "orbit:TRAIN,VAL,TEST (fractions, or whole-orbit counts) | "
+                   "time:TRAIN,VAL,TEST (fractions in time order)")
         ->default_val("random:0.7,0.1,0.2,seed=1");
     sub.add_option("--methods", o.methods,
                    "default,sgd-b25s0,sgd-b1sb,sgd,sgd-pre,nlls,twostep,rls or all")
@@ -48,7 +49,7 @@ void setupReplay(CLI::App& sub, ExitCode& exitCode) {
     sub.add_option("--compare", o.compare, "NAME=SET to compare (repeatable)");
     sub.add_flag("--no-payload-filter", f->noPayloadFilter,
                  "keep samples with payload current on (the paper drops them)");
-    sub.add_option("--json", f->json, "write the JSON report (interfaces.md schema) here");
+    sub.add_option("--json", f->json, "write the JSON report (docs/interfaces.md schema) here");
     sub.add_option("--plots", f->plots, "write PNG plots (gnuplot) into this directory");
     sub.add_flag("--strict", o.strict, "a malformed row is fatal (exit 1) instead of skipped");
     sub.add_option("--field-model", o.fieldModel, "reference model: auto (by date) or a name")

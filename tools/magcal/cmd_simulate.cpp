@@ -331,9 +331,9 @@ void setupSimulate(CLI::App& sub, ExitCode& exitCode) {
     auto opts = std::make_shared<SimulateOptions>();
     sub.description(
         "Simulate a spacecraft magnetometer with known truth and write telemetry in the\n"
-        "design.md CSV format (time t_unix_s [s, UTC] or time_utc; position eci_*_m [m, GCRS] |\n"
-        "ecef_*_m [m, ITRS] | teme_*_m [m] | lat_deg,lon_deg,alt_m; mag_x,mag_y,mag_z in the\n"
-        "scenario's output.mag_unit (default nT); payload_current_a [A], eclipse (0/1),\n"
+        "docs/design.md CSV format (time t_unix_s [s, UTC] or time_utc; position eci_*_m\n"
+        "[m, GCRS] | ecef_*_m [m, ITRS] | teme_*_m [m] | lat_deg,lon_deg,alt_m; mag_x,mag_y,mag_z\n"
+        "in the scenario's output.mag_unit (default nT); payload_current_a [A], eclipse (0/1),\n"
         "temp_c [degC], hk_array_current_a [A]). Deterministic: the same scenario and seed give\n"
         "identical bytes. Scenario keys, units and defaults: lib/sim/README.md.");
     sub.add_option("scenario", opts->scenario,

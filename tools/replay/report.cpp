@@ -1,6 +1,6 @@
 /// @file report.cpp
 /// @brief The replay's Markdown report (Tables 2 and 3, Fig. 11 statistics, rejects,
-/// warnings), its JSON document (interfaces.md schema) and the atomic file writer.
+/// warnings), its JSON document (docs/interfaces.md schema) and the atomic file writer.
 
 #include <unistd.h>
 #include <cerrno>
@@ -15,6 +15,7 @@
 
 #include "calib/calib.hpp"
 #include "replay/replay.hpp"
+#include "replay/rows.hpp"
 
 namespace magcal::replay {
 
@@ -42,11 +43,6 @@ std::map<std::string, double> sigmaByName(const SetResult& s) {
     return out;
 }
 
-bool diagonal(const Eigen::Matrix3d& m) {
-    return m(0, 1) == 0.0 && m(0, 2) == 0.0 && m(1, 0) == 0.0 && m(1, 2) == 0.0 && m(2, 0) == 0.0 &&
-           m(2, 1) == 0.0;
-}
-
 json finiteOrNull(double v) {
     return std::isfinite(v) ? json(v) : json(nullptr);
 }
@@ -63,6 +59,258 @@ std::array<double, 9> rowMajor(const Eigen::Matrix3d& m) {
 }
 
 const char* const AX[3] = {"x", "y", "z"};
+
+/// One row of Table 3: its label, the σ name in FitReport::names, the value of a set.
+struct ParamRow {
+    std::string label;
+    std::string sigmaName;
+    std::function<double(const calib::CalibrationParams&)> get;
+    double sign;
+    int digits;
+};
+
+/// The rows of Table 3 for a model kind and the --hk columns.
+std::vector<ParamRow> paramRows(calib::ModelKind kind, const std::vector<std::string>& hkNames) {
+    std::vector<ParamRow> rows;
+    if (kind == calib::ModelKind::DIAG) {
+        for (int a = 0; a < 3; ++a) {
+            rows.push_back(
+                {std::string("g") + AX[a], "M" + std::to_string(a + 1) + std::to_string(a + 1),
+                 [a](const calib::CalibrationParams& p) { return p.matrix(a, a); }, 1.0, 5});
+        }
+        for (int a = 0; a < 3; ++a) {
+            rows.push_back({std::string("b") + AX[a] + " (nT)", std::string("o_") + AX[a],
+                            [a](const calib::CalibrationParams& p) { return -p.offset_nT(a); }, 1.0,
+                            1});
+        }
+    } else {
+        if (kind == calib::ModelKind::SYM) {
+            const int ij[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
+            for (const auto& e : ij) {
+                const int a = e[0], b = e[1];
+                const std::string n = "M" + std::to_string(a + 1) + std::to_string(b + 1);
+                rows.push_back(
+                    {n, n, [a, b](const calib::CalibrationParams& p) { return p.matrix(a, b); },
+                     1.0, 5});
+            }
+        }
+        for (int a = 0; a < 3; ++a) {
+            rows.push_back({std::string("o") + AX[a] + " (nT)", std::string("o_") + AX[a],
+                            [a](const calib::CalibrationParams& p) { return p.offset_nT(a); }, 1.0,
+                            1});
+        }
+    }
+    for (std::size_t k = 0; k < hkNames.size(); ++k) {
+        for (int a = 0; a < 3; ++a) {
+            rows.push_back({"c[" + hkNames[k] + "]" + AX[a] + " (nT/unit)",
+                            "c" + std::to_string(k) + "_" + AX[a],
+                            [k, a](const calib::CalibrationParams& p) {
+                                return k < p.hkCount
+                                           ? p.hk_nT_per_unit(a, static_cast<Eigen::Index>(k))
+                                           : 0.0;
+                            },
+                            1.0, 2});
+        }
+    }
+    return rows;
+}
+
+/// Header line and the test error per set (paper Table 2) with the floors.
+void tableTwo(const ReplayResult& r, std::string& o) {
+    auto line = [&](const std::string& s) { o += s + "\n"; };
+    line("# magcal replay: " + r.options.file.string());
+    line("");
+    std::string models;
+    for (const auto& m : r.modelNames) {
+        models += (models.empty() ? "" : ", ") + m;
+    }
+    line("Rows read: " + std::to_string(r.rows) + ", accepted: " + std::to_string(r.accepted) +
+         ", split " + r.options.split + " (train " + std::to_string(r.train().size()) + ", val " +
+         std::to_string(r.val().size()) + ", test " + std::to_string(r.test().size()) +
+         "). Model: " + r.options.model + ". Reference: " + models + ".");
+    line("");
+
+    const SetResult* base = nullptr;
+    for (const auto& s : r.sets) {
+        if (s.name == r.baseline) {
+            base = &s;
+        }
+    }
+    line("## Test error per set (paper Table 2)");
+    line("");
+    line("| set | n | average error (nT) | RMS (nT) | max (nT) | vs " + r.baseline + " |");
+    line("|---|---:|---:|---:|---:|---:|");
+    for (const auto& s : r.sets) {
+        if (!s.error.empty()) {
+            continue;
+        }
+        std::string change = "";
+        if (base != nullptr && &s != base && base->test.mean_abs_nT > 0.0) {
+            change = (s.test.mean_abs_nT >= base->test.mean_abs_nT ? "+" : "") +
+                     fix(1, 100.0 * (s.test.mean_abs_nT / base->test.mean_abs_nT - 1.0)) + " %";
+        }
+        line("| " + s.name + " | " + std::to_string(s.test.n) + " | " + fix(1, s.test.mean_abs_nT) +
+             " | " + fix(1, s.test.rms_nT) + " | " + fix(1, s.test.max_nT) + " | " + change + " |");
+    }
+    line("| floor sqrt(σ_s² + σ_ref²) | | " + fix(1, r.floor_nT * std::sqrt(2.0 / M_PI)) + " | " +
+         fix(1, r.floor_nT) + " | | |");
+    if (r.floorEmpirical_nT > 0.0) {
+        line("| empirical floor (simulated truth) | | " +
+             fix(1, r.floorEmpirical_nT * std::sqrt(2.0 / M_PI)) + " | " +
+             fix(1, r.floorEmpirical_nT) + " | | |");
+    }
+    line("");
+    if (r.floorEmpirical_nT > 0.0) {
+        line("Empirical floor from " + r.truthFile + " (" + std::to_string(r.truthSamples) +
+             " samples): RMS(|B_true| − |B_ref|) = " + fix(1, r.truthRefErrorRms_nT) +
+             " nT, sensor noise and quantisation " + fix(1, r.truthSensor_nT) +
+             " nT. The nominal floor below uses the model's global error figure instead.");
+        line("");
+    }
+    line("Floor: σ_s = " + fix(1, r.sensorSigma_nT) +
+         " nT (sensor), σ_ref = " + fix(1, r.refSigmaRms_nT) +
+         " nT (reference-model RMS); the average-error floor is the Gaussian mean |error| "
+         "(RMS·√(2/π)).");
+    line("");
+}
+
+/// Parameters with 1σ (paper Table 3).
+void tableThree(const ReplayResult& r, std::string& o) {
+    auto line = [&](const std::string& s) { o += s + "\n"; };
+    const calib::ModelKind kind = r.sets.empty() ? calib::ModelKind::DIAG : [&] {
+        for (const auto& s : r.sets) {
+            if (s.origin == "fit") {
+                return s.model.kind;
+            }
+        }
+        return r.options.model == "sym"    ? calib::ModelKind::SYM
+               : r.options.model == "bias" ? calib::ModelKind::BIAS
+                                           : calib::ModelKind::DIAG;
+    }();
+    line("## Parameters with 1σ (paper Table 3)");
+    line("");
+    std::string head = "| parameter |";
+    std::string rule = "|---|";
+    for (const auto& s : r.sets) {
+        if (s.error.empty()) {
+            head += " " + s.name + " |";
+            rule += "---:|";
+        }
+    }
+    line(head);
+    line(rule);
+    const std::vector<ParamRow> rows = paramRows(kind, r.hkNames);
+    for (const auto& pr : rows) {
+        std::string l = "| " + pr.label + " |";
+        for (const auto& s : r.sets) {
+            if (!s.error.empty()) {
+                continue;
+            }
+            if (kind == calib::ModelKind::DIAG && !isDiagonal(s.params.matrix)) {
+                l += " (not diagonal) |";
+                continue;
+            }
+            const auto sig = sigmaByName(s);
+            std::string cell = fix(pr.digits, pr.sign * pr.get(s.params));
+            auto it = sig.find(pr.sigmaName);
+            if (it != sig.end()) {
+                cell += " ± " + fix(pr.digits, it->second);
+            }
+            l += " " + cell + " |";
+        }
+        line(l);
+    }
+    line("");
+    line(
+        "Paper form B_C = g∘(B_M + b); matrix form B_C = M·(B_M − o); b = −o. 1σ = sqrt of the "
+        "covariance diagonal (inverse Fisher information × reduced χ²), fitted sets only, inflated "
+        "by "
+        "sqrt(τ), τ the autocorrelation time of the training residuals (correlated reference "
+        "error; `--white-sigma` turns it off).");
+    line("");
+}
+
+/// Angular change between sets (paper Fig. 11).
+void angleTable(const ReplayResult& r, std::string& o) {
+    auto line = [&](const std::string& s) { o += s + "\n"; };
+    line("## Angular change between sets (paper Fig. 11)");
+    line("");
+    line("| sets | n | mean (deg) | max (deg) | std (deg) |");
+    line("|---|---:|---:|---:|---:|");
+    for (const auto& a : r.angles) {
+        line("| " + a.a + " vs " + a.b + " | " + std::to_string(a.n) + " | " + fix(3, a.mean_deg) +
+             " | " + fix(3, a.max_deg) + " | " + fix(3, a.std_deg) + " |");
+    }
+    line("");
+}
+
+/// Rejected samples by reason.
+void rejectTable(const ReplayResult& r, std::string& o) {
+    auto line = [&](const std::string& s) { o += s + "\n"; };
+    line("## Rejected samples by reason");
+    line("");
+    line("| reason | count |");
+    line("|---|---:|");
+    for (std::size_t i = 1; i < r.rejects.size(); ++i) {
+        if (r.rejects[i] > 0) {
+            line(std::string("| ") + calib::toString(static_cast<calib::RejectReason>(i)) + " | " +
+                 std::to_string(r.rejects[i]) + " |");
+        }
+    }
+    if (r.skippedRows > 0) {
+        line("| MALFORMED_ROW | " + std::to_string(r.skippedRows) + " |");
+    }
+    if (r.residualOutliers > 0) {
+        line(
+            "| RESIDUAL_OUTLIER (second pass after a first NLLS fit: deviation from the median "
+            "residual > " +
+            fix(1, r.residualLimit_nT) + " nT, or k·σ_r) | " + std::to_string(r.residualOutliers) +
+            " |");
+    }
+    line("| (accepted) | " + std::to_string(r.accepted) + " |");
+    line("");
+}
+
+/// Fit outcomes.
+void fitTable(const ReplayResult& r, std::string& o) {
+    auto line = [&](const std::string& s) { o += s + "\n"; };
+    line("## Fits");
+    line("");
+    line("| set | iterations | converged | reason | condition number |");
+    line("|---|---:|---|---|---:|");
+    for (const auto& s : r.sets) {
+        if (!s.error.empty()) {
+            line("| " + s.name + " | | FAILED | " + s.error + " | |");
+        } else if (s.fit) {
+            line("| " + s.name + " | " + std::to_string(s.fit->iterations) + " | " +
+                 (s.fit->converged ? "yes" : "no") + " | " + s.fit->reason + "; σ × " +
+                 fix(2, s.sigmaInflation) + " | " +
+                 [&] {
+                     char b[32];
+                     std::snprintf(b, sizeof b, "%.3g", s.observability.conditionNumber);
+                     return std::string(b);
+                 }() +
+                 " |");
+        }
+    }
+    line("");
+}
+
+/// Observability and data warnings, and the skipped rows.
+void warningList(const ReplayResult& r, std::string& o) {
+    auto line = [&](const std::string& s) { o += s + "\n"; };
+    line("## Observability and data warnings");
+    line("");
+    if (r.warnings.empty()) {
+        line("None.");
+    }
+    for (const auto& w : r.warnings) {
+        line("- " + w);
+    }
+    for (std::size_t i = 0; i < r.skippedMessages.size(); ++i) {
+        line("- skipped: " + r.skippedMessages[i]);
+    }
+}
 
 }  // namespace
 
@@ -123,7 +371,7 @@ std::string jsonReport(const ReplayResult& r) {
         params["matrix"] = rowMajor(s.params.matrix);
         params["offset_nT"] = {s.params.offset_nT.x(), s.params.offset_nT.y(),
                                s.params.offset_nT.z()};
-        if (s.model.kind == calib::ModelKind::DIAG && diagonal(s.params.matrix)) {
+        if (s.model.kind == calib::ModelKind::DIAG && isDiagonal(s.params.matrix)) {
             auto pf = calib::toPaper(s.params);
             if (pf) {
                 params["paper"] =
@@ -214,224 +462,12 @@ std::string jsonReport(const ReplayResult& r) {
 
 std::string markdownReport(const ReplayResult& r) {
     std::string o;
-    auto line = [&](const std::string& s) { o += s + "\n"; };
-    line("# magcal replay: " + r.options.file.string());
-    line("");
-    std::string models;
-    for (const auto& m : r.modelNames) {
-        models += (models.empty() ? "" : ", ") + m;
-    }
-    line("Rows read: " + std::to_string(r.rows) + ", accepted: " + std::to_string(r.accepted) +
-         ", split " + r.options.split + " (train " + std::to_string(r.train().size()) + ", val " +
-         std::to_string(r.val().size()) + ", test " + std::to_string(r.test().size()) +
-         "). Model: " + r.options.model + ". Reference: " + models + ".");
-    line("");
-
-    const SetResult* base = nullptr;
-    for (const auto& s : r.sets) {
-        if (s.name == r.baseline) {
-            base = &s;
-        }
-    }
-    line("## Test error per set (paper Table 2)");
-    line("");
-    line("| set | n | average error (nT) | RMS (nT) | max (nT) | vs " + r.baseline + " |");
-    line("|---|---:|---:|---:|---:|---:|");
-    for (const auto& s : r.sets) {
-        if (!s.error.empty()) {
-            continue;
-        }
-        std::string change = "";
-        if (base != nullptr && &s != base && base->test.mean_abs_nT > 0.0) {
-            change = (s.test.mean_abs_nT >= base->test.mean_abs_nT ? "+" : "") +
-                     fix(1, 100.0 * (s.test.mean_abs_nT / base->test.mean_abs_nT - 1.0)) + " %";
-        }
-        line("| " + s.name + " | " + std::to_string(s.test.n) + " | " + fix(1, s.test.mean_abs_nT) +
-             " | " + fix(1, s.test.rms_nT) + " | " + fix(1, s.test.max_nT) + " | " + change + " |");
-    }
-    line("| floor sqrt(σ_s² + σ_ref²) | | " + fix(1, r.floor_nT * std::sqrt(2.0 / M_PI)) + " | " +
-         fix(1, r.floor_nT) + " | | |");
-    if (r.floorEmpirical_nT > 0.0) {
-        line("| empirical floor (simulated truth) | | " +
-             fix(1, r.floorEmpirical_nT * std::sqrt(2.0 / M_PI)) + " | " +
-             fix(1, r.floorEmpirical_nT) + " | | |");
-    }
-    line("");
-    if (r.floorEmpirical_nT > 0.0) {
-        line("Empirical floor from " + r.truthFile + " (" + std::to_string(r.truthSamples) +
-             " samples): RMS(|B_true| − |B_ref|) = " + fix(1, r.truthRefErrorRms_nT) +
-             " nT, sensor noise and quantisation " + fix(1, r.truthSensor_nT) +
-             " nT. The nominal floor below uses the model's global error figure instead.");
-        line("");
-    }
-    line("Floor: σ_s = " + fix(1, r.sensorSigma_nT) +
-         " nT (sensor), σ_ref = " + fix(1, r.refSigmaRms_nT) +
-         " nT (reference-model RMS); the average-error floor is the Gaussian mean |error| "
-         "(RMS·√(2/π)).");
-    line("");
-
-    // Table 3
-    const calib::ModelKind kind = r.sets.empty() ? calib::ModelKind::DIAG : [&] {
-        for (const auto& s : r.sets) {
-            if (s.origin == "fit") {
-                return s.model.kind;
-            }
-        }
-        return r.options.model == "sym"    ? calib::ModelKind::SYM
-               : r.options.model == "bias" ? calib::ModelKind::BIAS
-                                           : calib::ModelKind::DIAG;
-    }();
-    line("## Parameters with 1σ (paper Table 3)");
-    line("");
-    std::string head = "| parameter |";
-    std::string rule = "|---|";
-    for (const auto& s : r.sets) {
-        if (s.error.empty()) {
-            head += " " + s.name + " |";
-            rule += "---:|";
-        }
-    }
-    line(head);
-    line(rule);
-    struct ParamRow {
-        std::string label;
-        std::string sigmaName;
-        std::function<double(const calib::CalibrationParams&)> get;
-        double sign;
-        int digits;
-    };
-    std::vector<ParamRow> rows;
-    if (kind == calib::ModelKind::DIAG) {
-        for (int a = 0; a < 3; ++a) {
-            rows.push_back(
-                {std::string("g") + AX[a], "M" + std::to_string(a + 1) + std::to_string(a + 1),
-                 [a](const calib::CalibrationParams& p) { return p.matrix(a, a); }, 1.0, 5});
-        }
-        for (int a = 0; a < 3; ++a) {
-            rows.push_back({std::string("b") + AX[a] + " (nT)", std::string("o_") + AX[a],
-                            [a](const calib::CalibrationParams& p) { return -p.offset_nT(a); }, 1.0,
-                            1});
-        }
-    } else {
-        if (kind == calib::ModelKind::SYM) {
-            const int ij[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
-            for (const auto& e : ij) {
-                const int a = e[0], b = e[1];
-                const std::string n = "M" + std::to_string(a + 1) + std::to_string(b + 1);
-                rows.push_back(
-                    {n, n, [a, b](const calib::CalibrationParams& p) { return p.matrix(a, b); },
-                     1.0, 5});
-            }
-        }
-        for (int a = 0; a < 3; ++a) {
-            rows.push_back({std::string("o") + AX[a] + " (nT)", std::string("o_") + AX[a],
-                            [a](const calib::CalibrationParams& p) { return p.offset_nT(a); }, 1.0,
-                            1});
-        }
-    }
-    for (std::size_t k = 0; k < r.hkNames.size(); ++k) {
-        for (int a = 0; a < 3; ++a) {
-            rows.push_back({"c[" + r.hkNames[k] + "]" + AX[a] + " (nT/unit)",
-                            "c" + std::to_string(k) + "_" + AX[a],
-                            [k, a](const calib::CalibrationParams& p) {
-                                return k < p.hkCount
-                                           ? p.hk_nT_per_unit(a, static_cast<Eigen::Index>(k))
-                                           : 0.0;
-                            },
-                            1.0, 2});
-        }
-    }
-    for (const auto& pr : rows) {
-        std::string l = "| " + pr.label + " |";
-        for (const auto& s : r.sets) {
-            if (!s.error.empty()) {
-                continue;
-            }
-            if (kind == calib::ModelKind::DIAG && !diagonal(s.params.matrix)) {
-                l += " (not diagonal) |";
-                continue;
-            }
-            const auto sig = sigmaByName(s);
-            std::string cell = fix(pr.digits, pr.sign * pr.get(s.params));
-            auto it = sig.find(pr.sigmaName);
-            if (it != sig.end()) {
-                cell += " ± " + fix(pr.digits, it->second);
-            }
-            l += " " + cell + " |";
-        }
-        line(l);
-    }
-    line("");
-    line(
-        "Paper form B_C = g∘(B_M + b); matrix form B_C = M·(B_M − o); b = −o. 1σ = sqrt of the "
-        "covariance diagonal (inverse Fisher information × reduced χ²), fitted sets only, inflated "
-        "by "
-        "sqrt(τ), τ the autocorrelation time of the training residuals (correlated reference "
-        "error; `--white-sigma` turns it off).");
-    line("");
-
-    line("## Angular change between sets (paper Fig. 11)");
-    line("");
-    line("| sets | n | mean (deg) | max (deg) | std (deg) |");
-    line("|---|---:|---:|---:|---:|");
-    for (const auto& a : r.angles) {
-        line("| " + a.a + " vs " + a.b + " | " + std::to_string(a.n) + " | " + fix(3, a.mean_deg) +
-             " | " + fix(3, a.max_deg) + " | " + fix(3, a.std_deg) + " |");
-    }
-    line("");
-    line("## Rejected samples by reason");
-    line("");
-    line("| reason | count |");
-    line("|---|---:|");
-    for (std::size_t i = 1; i < r.rejects.size(); ++i) {
-        if (r.rejects[i] > 0) {
-            line(std::string("| ") + calib::toString(static_cast<calib::RejectReason>(i)) + " | " +
-                 std::to_string(r.rejects[i]) + " |");
-        }
-    }
-    if (r.skippedRows > 0) {
-        line("| MALFORMED_ROW | " + std::to_string(r.skippedRows) + " |");
-    }
-    if (r.residualOutliers > 0) {
-        line(
-            "| RESIDUAL_OUTLIER (second pass after a first NLLS fit: deviation from the median "
-            "residual > " +
-            fix(1, r.residualLimit_nT) + " nT, or k·σ_r) | " + std::to_string(r.residualOutliers) +
-            " |");
-    }
-    line("| (accepted) | " + std::to_string(r.accepted) + " |");
-    line("");
-    line("## Fits");
-    line("");
-    line("| set | iterations | converged | reason | condition number |");
-    line("|---|---:|---|---|---:|");
-    for (const auto& s : r.sets) {
-        if (!s.error.empty()) {
-            line("| " + s.name + " | | FAILED | " + s.error + " | |");
-        } else if (s.fit) {
-            line("| " + s.name + " | " + std::to_string(s.fit->iterations) + " | " +
-                 (s.fit->converged ? "yes" : "no") + " | " + s.fit->reason + "; σ × " +
-                 fix(2, s.sigmaInflation) + " | " +
-                 [&] {
-                     char b[32];
-                     std::snprintf(b, sizeof b, "%.3g", s.observability.conditionNumber);
-                     return std::string(b);
-                 }() +
-                 " |");
-        }
-    }
-    line("");
-    line("## Observability and data warnings");
-    line("");
-    if (r.warnings.empty()) {
-        line("None.");
-    }
-    for (const auto& w : r.warnings) {
-        line("- " + w);
-    }
-    for (std::size_t i = 0; i < r.skippedMessages.size(); ++i) {
-        line("- skipped: " + r.skippedMessages[i]);
-    }
+    tableTwo(r, o);
+    tableThree(r, o);
+    angleTable(r, o);
+    rejectTable(r, o);
+    fitTable(r, o);
+    warningList(r, o);
     return o;
 }
 

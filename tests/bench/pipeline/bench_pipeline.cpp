@@ -4,8 +4,8 @@
 // BUILD/bench/pipeline_1M.csv (not by ctest). Run: tools/bench.sh pipeline.
 //
 // Counters: vs_wmm_cpu / vs_wmm_wall = replay rows/s over bare GeographicLib::MagneticModel
-// evaluations/s, both measured in the same iteration over the same file's points (issue 4
-// target for one thread: >= 0.70); speedup = 2-thread over 1-thread wall rate. Run with
+// evaluations/s, both measured in the same iteration over the same file's points (the
+// requirement for one thread: >= 0.70); speedup = 2-thread over 1-thread wall rate. Run with
 //   build/DIR/bench/bench_pipeline --benchmark_repetitions=3 --benchmark_report_aggregates_only
 // and quote the medians.
 #include <array>
@@ -102,7 +102,7 @@ struct Rates {
 };
 
 /// One pass of the bare GeographicLib::MagneticModel (WMM2025, the model the replay picks for
-/// the file's dates) over every point of the file: the baseline of issue 4's 70 % target.
+/// the file's dates) over every point of the file: the baseline of the 0.70 requirement.
 Rates bareWmmPass() {
     static const GeographicLib::MagneticModel wmm(
         "wmm2025", (magcal::replay_test::sourceDir() / "data/wmm").string());
@@ -188,7 +188,7 @@ Rates replayPass(unsigned threads, const char* methods, std::uint64_t& rows) {
     return {n / c, n / w};
 }
 
-/// Issue 4's single-thread target: replay rows/s over bare WMM evaluations/s, both measured
+/// The single-thread requirement: replay rows/s over bare WMM evaluations/s, both measured
 /// in the same iteration on the same 1M-row file (so machine load hits both alike).
 /// vs_wmm_cpu uses process CPU time (the meaningful figure on a shared machine), vs_wmm_wall
 /// the wall time.

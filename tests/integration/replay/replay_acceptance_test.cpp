@@ -1,4 +1,4 @@
-// Acceptance tests of `magcal replay` (issue 4) on small simulated files made with lib/sim:
+// Acceptance tests of `magcal replay` on small simulated files made with lib/sim:
 // brmm-like (SGD and NLLS beat the existing set), tumbling-leo (the best estimator at the floor,
 // truth within 3 sigma), the JSON schema, plots, thread determinism, and bad input.
 #include <gtest/gtest.h>

@@ -9,3 +9,12 @@ target_compile_definitions(replay_unit_test PRIVATE MAGCAL_CLI="$<TARGET_FILE:ma
 # lib/calib's NLLS fixed-size accumulation against its generic path (see the file for why here).
 magcal_add_gtest(NAME replay_nlls_fast_path_test SOURCES nlls_fast_path_test.cpp
   LIBS magcal_calib LABELS unit)
+# One test per unit of the replay pipeline (tools/replay: ingest, split, fit, report), on
+# hand-made rows and small hand-written files.
+magcal_add_gtest(NAME replay_split_test SOURCES split_test.cpp LIBS magcal_replay LABELS unit)
+magcal_add_gtest(NAME replay_fit_test SOURCES fit_test.cpp LIBS magcal_replay magcal_calib
+  LABELS unit)
+magcal_add_gtest(NAME replay_report_test SOURCES report_test.cpp
+  LIBS magcal_replay magcal_calib nlohmann_json::nlohmann_json LABELS unit)
+magcal_add_gtest(NAME replay_ingest_test SOURCES ingest_test.cpp
+  LIBS magcal_replay magcal_calib magcal_field magcal_geo LABELS unit)
