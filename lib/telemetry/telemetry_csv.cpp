@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 /// @file telemetry_csv.cpp
-/// @brief The telemetry CSV reader: chunked parsing (fast_float, an exact fast path for plain
-/// decimals, lib/core's ISO 8601 parser), no per-row allocation. The writer is csv_writer.cpp.
+/// @brief The telemetry CSV reader: chunked parsing (fast_float, lib/core's ISO 8601 parser), no
+/// per-row allocation. The writer is csv_writer.cpp.
 
 #include "telemetry/telemetry_csv.hpp"
 
@@ -488,11 +488,10 @@ struct CsvReader::Impl {
         double t = 0.0;
         for (;; ++i) {
             // Fast path for the numeric columns (time, position, field: 7 of a typical row's
-            // 8): parsed straight from the row (plainDecimal, else parseFloat), and the field
-            // ends where the number does. Taken only when that is exactly what
-            // parseDouble(trimField(field)) would accept (no leading blank or '+', the number
-            // ends at the comma or the row's end); anything else goes the general way below,
-            // with its messages.
+            // 8): parseFloat straight from the row, and the field ends where the number does. Taken
+            // only when that is exactly what parseDouble(trimField(field)) would accept (no leading
+            // blank or '+', the number ends at the comma or the row's end); anything else goes the
+            // general way below, with its messages.
             if (i < ncols && p < e && *p != ' ' && *p != '\t' && *p != '+') {
                 const Role r = roles[i];
                 const bool numeric = r == Role::TIME_UNIX || r == Role::POS0 || r == Role::POS1 ||
@@ -500,13 +499,7 @@ struct CsvReader::Impl {
                                      r == Role::MAG2;
                 double v = 0.0;
                 if (numeric) {
-                    const char* ptr = detail::plainDecimal(p, e, v);
-                    std::errc ec{};
-                    if (ptr == nullptr) {
-                        const auto r2 = detail::parseFloat(p, e, v);
-                        ptr = r2.ptr;
-                        ec = r2.ec;
-                    }
+                    const auto [ptr, ec] = detail::parseFloat(p, e, v);
                     if (ec == std::errc() && (ptr == e || *ptr == ',') &&
                         (r != Role::TIME_UNIX || std::isfinite(v))) {
                         if (r == Role::TIME_UNIX) {

@@ -545,7 +545,7 @@ TEST(TelemetryCsv, NumericFastPathMatchesTheGeneralParse) {
         {"inf,1,2,3,4,5,6", false, {}, "bad t_unix_s 'inf'"},
         {"100,1,2,3,4,5,6 7", false, {}, "bad mag_z '6 7'"},
         {"100,1,2,3,4,5", false, {}, "6 fields"},
-        // the plain-decimal (Clinger) path and what it must leave to parseFloat
+        // plain decimals at the edges: leading zeros, -0.0, mantissas either side of 2^53
         {"100,00012.50,-0.0,9007199254740992,9007199254740993,1.,-7",
          true,
          {100, 12.5, -0.0, 9007199254740992.0, 9007199254740992.0, 1, -7},
@@ -580,7 +580,7 @@ TEST(TelemetryCsv, NumericFastPathMatchesTheGeneralParse) {
 }
 
 // Every plain decimal the reader takes must be the very double std::from_chars gives for the
-// same text (the reader has its own exact fast path for short mantissas, then fast_float): 1-19
+// same text (the reader parses with fast_float plus from_chars' range rule): 1-19
 // significant digits, 0-22 fraction digits, both signs, magnitudes 1e-6 .. 1e9.
 TEST(TelemetryCsv, PlainDecimalsAreBitIdenticalToFromChars) {
     std::mt19937_64 rng(42);
