@@ -75,7 +75,7 @@ Result<T> explain(const tl::expected<T, TimeFault>& r, double t_unix_s) {
     return tl::unexpected<Error>(describe(r.error(), t_unix_s));
 }
 
-/// Settings of the time scales. The defaults are the issue's: DUT1 = 0, no extrapolation.
+/// Settings of the time scales. Defaults: DUT1 = 0, no extrapolation past the leap-second table.
 struct TimeConfig {
     double dut1_s{0.0};  ///< [s] UT1 − UTC (IERS Bulletin A "DUT1"/"UT1-UTC"), |x| ≤ 1 s
     bool allowLeapTableExtrapolation{false};  ///< after the table's end, hold the last TAI−UTC
