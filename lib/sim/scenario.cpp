@@ -174,6 +174,7 @@ public:
         return {};
     }
     bool present() const { return m_t != nullptr; }
+    std::string_view source() const { return m_src; }
 
 private:
     const toml::table* m_t;
@@ -484,7 +485,93 @@ Result<void> parseOutput(Tab& root, Scenario& sc) {
     return o.finish();
 }
 
+/// `[[events]]`: calibration changes with a time and a size (lib/sim/README.md).
+Result<void> parseEvents(Tab& root, Scenario& sc) {
+    const toml::node* n = root.get("events");
+    if (n == nullptr) {
+        return {};
+    }
+    const toml::array* arr = n->as_array();
+    if (arr == nullptr || !arr->is_array_of_tables()) {
+        return root.err(n, "events", "expected an array of tables [[events]]");
+    }
+    for (std::size_t i = 0; i < arr->size(); ++i) {
+        const toml::node* en = arr->get(i);
+        Tab e(en->as_table(), "events[" + std::to_string(i + 1) + "]", root.source(),
+              en->source().begin.line);
+        ScenarioEvent ev;
+        int kind = -1;
+        MAGCAL_TRY(e.choice("type", {"offset_step", "offset_drift", "gain_step"}, kind));
+        if (kind < 0) {
+            return e.err(nullptr, "type", "missing (offset_step|offset_drift|gain_step)");
+        }
+        ev.kind = static_cast<EventKind>(kind);
+        if (e.has("at_s") == e.has("at_orbit")) {
+            return e.err(nullptr, "at_s", "give exactly one of at_s and at_orbit");
+        }
+        MAGCAL_TRY(e.num("at_s", ev.start_s, 0.0, 400.0 * 86400.0, " s"));
+        if (e.has("at_orbit")) {
+            double v = 0.0;
+            MAGCAL_TRY(e.num("at_orbit", v, 0.0, 10000.0));
+            ev.startOrbit = v;
+        }
+        if (ev.kind == EventKind::OFFSET_DRIFT) {
+            if (e.has("until_s") && e.has("until_orbit")) {
+                return e.err(e.get("until_s"), "until_s",
+                             "give at most one of until_s and until_orbit");
+            }
+            MAGCAL_TRY(e.num("until_s", ev.end_s, 0.0, 400.0 * 86400.0, " s"));
+            if (e.has("until_orbit")) {
+                double v = 0.0;
+                MAGCAL_TRY(e.num("until_orbit", v, 0.0, 10000.0));
+                ev.endOrbit = v;
+            }
+            if (e.has("rate_nT_per_s") == e.has("rate_nT_per_orbit")) {
+                return e.err(nullptr, "rate_nT_per_s",
+                             "give exactly one of rate_nT_per_s and rate_nT_per_orbit");
+            }
+            MAGCAL_TRY(e.vec3("rate_nT_per_s", ev.rate_nT_per_s, -1e4, 1e4, " nT/s"));
+            if (e.has("rate_nT_per_orbit")) {
+                Vec3 r{0, 0, 0};
+                MAGCAL_TRY(e.vec3("rate_nT_per_orbit", r, -1e6, 1e6, " nT/orbit"));
+                ev.rate_nT_per_orbit = r;
+            }
+            if (!ev.startOrbit && !ev.endOrbit && e.has("until_s") && ev.end_s <= ev.start_s) {
+                return e.err(e.get("until_s"), "until_s", "must be later than at_s");
+            }
+            if (ev.startOrbit && ev.endOrbit && *ev.endOrbit <= *ev.startOrbit) {
+                return e.err(e.get("until_orbit"), "until_orbit", "must be later than at_orbit");
+            }
+        } else if (ev.kind == EventKind::OFFSET_STEP) {
+            if (!e.has("offset_nT")) {
+                return e.err(nullptr, "offset_nT", "missing (the step [x, y, z] in nT)");
+            }
+            MAGCAL_TRY(e.vec3("offset_nT", ev.offset_nT, -1e6, 1e6, " nT"));
+        } else {
+            if (!e.has("gain_delta")) {
+                return e.err(nullptr, "gain_delta", "missing (the change of diag(M) [x, y, z])");
+            }
+            MAGCAL_TRY(e.vec3("gain_delta", ev.gainDelta, -1.0, 1.0));
+        }
+        MAGCAL_TRY(e.finish());
+        sc.events.push_back(ev);
+    }
+    return {};
+}
+
 }  // namespace
+
+std::string_view toString(EventKind kind) noexcept {
+    switch (kind) {
+        case EventKind::OFFSET_STEP:
+            return "offset_step";
+        case EventKind::OFFSET_DRIFT:
+            return "offset_drift";
+        case EventKind::GAIN_STEP:
+            return "gain_step";
+    }
+    return "?";
+}
 
 Result<Scenario> parseScenario(std::string_view tomlText, std::string_view source) {
     toml::table doc;
@@ -505,6 +592,7 @@ Result<Scenario> parseScenario(std::string_view tomlText, std::string_view sourc
     MAGCAL_TRY(parseHousekeeping(root, sc));
     MAGCAL_TRY(parseSensor(root, sc));
     MAGCAL_TRY(parseOutput(root, sc));
+    MAGCAL_TRY(parseEvents(root, sc));
     MAGCAL_TRY(root.finish());
     if (sc.name.empty()) {
         sc.name = std::string(source);

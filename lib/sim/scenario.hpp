@@ -117,6 +117,30 @@ struct OutputSpec {
     bool counts{false};       ///< columns rm3100_x_counts,... (carried through)
 };
 
+/// A change of the true calibration during the run (`[[events]]`): what a magnetised part, a
+/// settling boom, temperature or ageing does on orbit. Times are seconds after the epoch;
+/// `at_orbit`/`until_orbit` in the file are converted with the Keplerian period by
+/// Simulator::create (the resolved values are in Simulator::scenario()).
+enum class EventKind : std::uint8_t {
+    OFFSET_STEP,   ///< o += offset_nT from start_s on
+    OFFSET_DRIFT,  ///< o += rate·(min(t, end_s) − start_s) for t > start_s
+    GAIN_STEP,     ///< diag(M) += gainDelta from start_s on
+};
+
+struct ScenarioEvent {
+    EventKind kind{EventKind::OFFSET_STEP};
+    double start_s{0.0};                    ///< [s] after the epoch
+    std::optional<double> startOrbit;       ///< given as at_orbit (resolved into start_s)
+    double end_s{1e300};                    ///< [s] drift only: the drift stops here
+    std::optional<double> endOrbit;         ///< given as until_orbit
+    Vec3 offset_nT{0, 0, 0};                ///< OFFSET_STEP: Δo [nT]
+    Vec3 rate_nT_per_s{0, 0, 0};            ///< OFFSET_DRIFT: do/dt [nT/s]
+    std::optional<Vec3> rate_nT_per_orbit;  ///< given per orbit (resolved into rate_nT_per_s)
+    Vec3 gainDelta{0, 0, 0};                ///< GAIN_STEP: Δ diag(M), dimensionless
+};
+
+std::string_view toString(EventKind kind) noexcept;
+
 struct Scenario {
     std::string name;
     std::string description;
@@ -132,6 +156,7 @@ struct Scenario {
     HousekeepingSpec housekeeping;
     SensorSpec sensor;
     OutputSpec output;
+    std::vector<ScenarioEvent> events;  ///< in file order
 };
 
 /// Parse and validate a scenario. `source` names the text in messages (a file name).

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <string>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <Eigen/LU>
 
@@ -47,6 +48,48 @@ double uniform(std::mt19937_64& g) noexcept {
 
 Eigen::Vector3d toEigen(const Vec3& v) {
     return Eigen::Vector3d(v[0], v[1], v[2]);
+}
+
+/// The paper-form fields of a truth from its matrix and offset.
+void fillDerived(TruthParams& tp) noexcept {
+    tp.diagonal = (tp.matrix - Eigen::Matrix3d(tp.matrix.diagonal().asDiagonal())).isZero(0.0);
+    tp.gain = tp.matrix.diagonal();
+    tp.bias_nT = -tp.offset_nT;
+    tp.biasNn_nT = tp.gain.cwiseProduct(tp.bias_nT);
+}
+
+/// Events in orbits → seconds; every gain step must keep M positive definite.
+Result<void> resolveEvents(Scenario& sc, double period_s, const Eigen::Matrix3d& matrix) {
+    Eigen::Matrix3d m = matrix;
+    for (std::size_t i = 0; i < sc.events.size(); ++i) {
+        ScenarioEvent& e = sc.events[i];
+        if (e.startOrbit) {
+            e.start_s = *e.startOrbit * period_s;
+        }
+        if (e.endOrbit) {
+            e.end_s = *e.endOrbit * period_s;
+        }
+        if (e.rate_nT_per_orbit) {
+            for (std::size_t a = 0; a < 3; ++a) {
+                e.rate_nT_per_s[a] = (*e.rate_nT_per_orbit)[a] / period_s;
+            }
+        }
+        if (e.kind == EventKind::OFFSET_DRIFT && e.end_s <= e.start_s) {
+            return fail(ErrorCode::INVALID_ARGUMENT, "scenario " + sc.name + ": events[" +
+                                                         std::to_string(i + 1) +
+                                                         "]: the drift ends before it starts");
+        }
+        if (e.kind == EventKind::GAIN_STEP) {
+            m.diagonal() += toEigen(e.gainDelta);
+            const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(m);
+            if (es.eigenvalues().minCoeff() <= 0.05) {
+                return fail(ErrorCode::INVALID_ARGUMENT,
+                            "scenario " + sc.name + ": events[" + std::to_string(i + 1) +
+                                "]: gain_delta makes the matrix not positive definite");
+            }
+        }
+    }
+    return {};
 }
 }  // namespace
 
@@ -133,6 +176,12 @@ Result<Simulator> Simulator::create(const Scenario& sc, const MainField& truth,
     KeplerJ2Orbit orbit(el, t0, os.j2);
 
     Scenario scn = sc;
+    if (auto ev = resolveEvents(scn, orbit.period_s(),
+                                Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(
+                                    sc.spacecraft.matrix.data()));
+        !ev) {
+        return tl::unexpected(ev.error());
+    }
     const double duration = sc.duration_s > 0.0 ? sc.duration_s : sc.orbits * orbit.period_s();
     const auto count =
         static_cast<std::uint64_t>(std::floor(duration / sc.sampleInterval_s + 1e-9));
@@ -155,16 +204,14 @@ Result<Simulator> Simulator::create(const Scenario& sc, const MainField& truth,
     TruthParams& tp = sim.m_truth;
     tp.matrix = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(sp.matrix.data());
     tp.offset_nT = toEigen(sp.offset_nT);
-    tp.diagonal = (tp.matrix - Eigen::Matrix3d(tp.matrix.diagonal().asDiagonal())).isZero(0.0);
-    tp.gain = tp.matrix.diagonal();
-    tp.bias_nT = -tp.offset_nT;
-    tp.biasNn_nT = tp.gain.cwiseProduct(tp.bias_nT);
+    fillDerived(tp);
     tp.payload_nT_per_A = toEigen(sp.payloadCoeff_nT_per_A);
     tp.array_nT_per_A = toEigen(sp.arrayCoeff_nT_per_A);
     tp.temp_nT_per_C = toEigen(sp.tempCoeff_nT_per_C);
     tp.sensorSigma_nT = sc.sensor.noise_nT;
     tp.quantum_nT = 1000.0 / sc.sensor.countsPerUt;
     sim.m_invMatrix = tp.matrix.inverse();
+    sim.m_matrixNow = tp.matrix;
 
     // Attitude.
     const AttitudeSpec& as = sc.attitude;
@@ -205,6 +252,51 @@ Result<Simulator> Simulator::create(const Scenario& sc, const MainField& truth,
                                                             86400.0 / ps.randomPerDay
                                                       : 1e300;
     return sim;
+}
+
+TruthParams Simulator::truthAt(double t_unix_s) const noexcept {
+    TruthParams tp = m_truth;
+    const double dt = t_unix_s - m_sc.epoch_unix_s;
+    for (const ScenarioEvent& e : m_sc.events) {
+        switch (e.kind) {
+            case EventKind::OFFSET_STEP:
+                if (dt >= e.start_s) {
+                    tp.offset_nT += toEigen(e.offset_nT);
+                }
+                break;
+            case EventKind::OFFSET_DRIFT:
+                if (dt > e.start_s) {
+                    tp.offset_nT += toEigen(e.rate_nT_per_s) * (std::min(dt, e.end_s) - e.start_s);
+                }
+                break;
+            case EventKind::GAIN_STEP:
+                if (dt >= e.start_s) {
+                    tp.matrix.diagonal() += toEigen(e.gainDelta);
+                }
+                break;
+        }
+    }
+    fillDerived(tp);
+    return tp;
+}
+
+std::vector<EventTruth> Simulator::eventTruths() const {
+    std::vector<EventTruth> out;
+    const double dt = m_sc.sampleInterval_s;
+    const double t0 = m_sc.epoch_unix_s;
+    const double last = static_cast<double>(m_count - 1) * dt;
+    for (const ScenarioEvent& e : m_sc.events) {
+        EventTruth et;
+        et.event = e;
+        et.t_unix_s = t0 + e.start_s;
+        et.firstSample = static_cast<std::uint64_t>(std::ceil(e.start_s / dt - 1e-9));
+        const double k = static_cast<double>(et.firstSample);
+        et.before = truthAt(et.firstSample > 0 ? t0 + (k - 1.0) * dt : t0 - 1.0);
+        et.after = e.kind == EventKind::OFFSET_DRIFT ? truthAt(t0 + std::min(last, e.end_s))
+                                                     : truthAt(t0 + k * dt);
+        out.push_back(et);
+    }
+    return out;
 }
 
 Eigen::Matrix3d Simulator::dcmBodyGcrs(double t_unix_s, const OrbitState& s) const noexcept {
@@ -342,9 +434,40 @@ SimStatus Simulator::next(SimSample& out) noexcept {
     m_temp_C = target + (m_temp_C - target) * std::exp(-step / hk.thermalTimeConstant_s);
     out.temp_C = m_temp_C;
 
-    // Spacecraft fields and sensor.
+    // Spacecraft fields and sensor, with the calibration events active at t.
     const TruthParams& tp = m_truth;
-    out.fieldRaw_S_nT = m_invMatrix * out.fieldTrue_S_nT + tp.offset_nT +
+    Eigen::Vector3d offset = tp.offset_nT;
+    Eigen::Vector3d gainSum = Eigen::Vector3d::Zero();
+    std::size_t gainSteps = 0;
+    for (const ScenarioEvent& e : m_sc.events) {
+        switch (e.kind) {
+            case EventKind::OFFSET_STEP:
+                if (dtEpoch >= e.start_s) {
+                    offset += toEigen(e.offset_nT);
+                }
+                break;
+            case EventKind::OFFSET_DRIFT:
+                if (dtEpoch > e.start_s) {
+                    offset += toEigen(e.rate_nT_per_s) * (std::min(dtEpoch, e.end_s) - e.start_s);
+                }
+                break;
+            case EventKind::GAIN_STEP:
+                if (dtEpoch >= e.start_s) {
+                    gainSum += toEigen(e.gainDelta);
+                    ++gainSteps;
+                }
+                break;
+        }
+    }
+    if (gainSteps != m_gainStepsActive) {
+        m_matrixNow = tp.matrix;
+        m_matrixNow.diagonal() += gainSum;
+        m_invMatrix = m_matrixNow.inverse();
+        m_gainStepsActive = gainSteps;
+    }
+    out.matrixTrue = m_matrixNow;
+    out.offsetTrue_nT = offset;
+    out.fieldRaw_S_nT = m_invMatrix * out.fieldTrue_S_nT + offset +
                         tp.payload_nT_per_A * out.payloadCurrent_A +
                         tp.array_nT_per_A * out.arrayCurrent_A + tp.temp_nT_per_C * out.temp_C;
     const SensorSpec& ss = m_sc.sensor;

@@ -14,6 +14,7 @@
 #include <memory>
 #include <random>
 #include <string_view>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -94,6 +95,20 @@ struct SimSample {
     double temp_C{0.0};
     bool outlier{false};
     bool saturated{false};
+    /// The true calibration at this sample (differs from Simulator::truth() after an event).
+    Eigen::Matrix3d matrixTrue{Eigen::Matrix3d::Identity()};
+    Eigen::Vector3d offsetTrue_nT{Eigen::Vector3d::Zero()};
+};
+
+/// An event of the scenario with the truth around it, on the sample grid: `before` at the
+/// last sample before the event starts, `after` at the first sample from it on (a step) or at
+/// the last sample of the drift (min(end, last sample)).
+struct EventTruth {
+    ScenarioEvent event;           ///< resolved: start_s, end_s, rate_nT_per_s set
+    std::uint64_t firstSample{0};  ///< first sample index that sees the event
+    double t_unix_s{0.0};          ///< epoch + start_s
+    TruthParams before;
+    TruthParams after;
 };
 
 enum class SimStatus : std::uint8_t { OK, END, FIELD_OUT_OF_RANGE, FRAME_FAULT };
@@ -117,7 +132,12 @@ public:
     double epoch_unix_s() const noexcept { return m_sc.epoch_unix_s; }
     double sampleInterval_s() const noexcept { return m_sc.sampleInterval_s; }
     const KeplerJ2Orbit& orbit() const noexcept { return m_orbit; }
+    /// The truth at the epoch (before any event).
     const TruthParams& truth() const noexcept { return m_truth; }
+    /// The truth at time t (events applied). noexcept, no allocation.
+    TruthParams truthAt(double t_unix_s) const noexcept;
+    /// Each event with the truth before and after it (allocates; off the sample path).
+    std::vector<EventTruth> eventTruths() const;
     const Scenario& scenario() const noexcept { return m_sc; }
 
     /// GCRS → body DCM of the attitude mode at t for the given orbit state.
@@ -134,6 +154,8 @@ private:
     geo::FrameTransformer m_frames;
     TruthParams m_truth;
     Eigen::Matrix3d m_invMatrix{Eigen::Matrix3d::Identity()};
+    Eigen::Matrix3d m_matrixNow{Eigen::Matrix3d::Identity()};  ///< M with the active gain steps
+    std::size_t m_gainStepsActive{0};
     Eigen::Matrix3d m_dcmBody0{Eigen::Matrix3d::Identity()};
     Eigen::Matrix3d m_dcmSensorBody{Eigen::Matrix3d::Identity()};
     Eigen::Vector3d m_rate_B_rad_s{Eigen::Vector3d::Zero()};

@@ -233,20 +233,24 @@ ExitCode runSimulate(const SimulateOptions& o) {
     }
 
     if (!o.truth.empty()) {
-        nlohmann::json params;
-        std::vector<double> m(9);
-        for (int r = 0; r < 3; ++r) {
-            for (int c = 0; c < 3; ++c) {
-                m[static_cast<std::size_t>(r * 3 + c)] = truth.matrix(r, c);
+        // matrix, offset_nT and the paper form of one truth (the epoch's, or around an event).
+        auto setJson = [](const sim::TruthParams& tp) {
+            nlohmann::json js;
+            std::vector<double> m(9);
+            for (int r = 0; r < 3; ++r) {
+                for (int c = 0; c < 3; ++c) {
+                    m[static_cast<std::size_t>(r * 3 + c)] = tp.matrix(r, c);
+                }
             }
-        }
-        params["matrix"] = m;
-        params["offset_nT"] = vec(truth.offset_nT);
-        if (truth.diagonal) {
-            params["paper"] = {{"g", vec(truth.gain)},
-                               {"b_nT", vec(truth.bias_nT)},
-                               {"b_nn_nT", vec(truth.biasNn_nT)}};
-        }
+            js["matrix"] = m;
+            js["offset_nT"] = vec(tp.offset_nT);
+            if (tp.diagonal) {
+                js["paper"] = {
+                    {"g", vec(tp.gain)}, {"b_nT", vec(tp.bias_nT)}, {"b_nn_nT", vec(tp.biasNn_nT)}};
+            }
+            return js;
+        };
+        nlohmann::json params = setJson(truth);
         nlohmann::json hkj = nlohmann::json::object();
         nlohmann::json unobservable = nlohmann::json::array();
         auto addHk = [&](const char* col, const Eigen::Vector3d& c, bool written) {
@@ -288,6 +292,33 @@ ExitCode runSimulate(const SimulateOptions& o) {
             j["onboard"] = nullptr;
         }
         j["hk_not_in_telemetry"] = unobservable;
+        // Calibration events (lib/sim/README.md): `params` is the truth at the epoch; each
+        // event carries the truth at the last sample before it and after it.
+        nlohmann::json events = nlohmann::json::array();
+        for (const sim::EventTruth& et : simulator->eventTruths()) {
+            const sim::ScenarioEvent& e = et.event;
+            nlohmann::json ej;
+            ej["type"] = std::string(sim::toString(e.kind));
+            ej["t_unix_s"] = et.t_unix_s;
+            ej["t_utc"] = time::formatIso8601(et.t_unix_s).value_or("");
+            ej["start_s"] = e.start_s;
+            ej["start_orbit"] = e.start_s / simulator->orbit().period_s();
+            ej["first_sample"] = et.firstSample;
+            if (e.kind == sim::EventKind::OFFSET_STEP) {
+                ej["offset_nT"] = {e.offset_nT[0], e.offset_nT[1], e.offset_nT[2]};
+            } else if (e.kind == sim::EventKind::OFFSET_DRIFT) {
+                ej["rate_nT_per_s"] = {e.rate_nT_per_s[0], e.rate_nT_per_s[1], e.rate_nT_per_s[2]};
+                ej["end_s"] = e.end_s < 1e299 ? nlohmann::json(e.end_s) : nlohmann::json(nullptr);
+            } else {
+                ej["gain_delta"] = {e.gainDelta[0], e.gainDelta[1], e.gainDelta[2]};
+            }
+            ej["before"] = setJson(et.before);
+            ej["after"] = setJson(et.after);
+            events.push_back(ej);
+        }
+        j["events"] = events;
+        j["params_end"] = setJson(simulator->truthAt(
+            sc.epoch_unix_s + static_cast<double>(n > 0 ? n - 1 : 0) * sc.sampleInterval_s));
         j["sensor"] = {{"sigma_nT", truth.sensorSigma_nT},
                        {"quantum_nT", truth.quantum_nT},
                        {"saturation_nT", sc.sensor.saturation_uT * 1000.0},
@@ -337,15 +368,15 @@ void setupSimulate(CLI::App& sub, ExitCode& exitCode) {
         "temp_c [degC], hk_array_current_a [A]). Deterministic: the same scenario and seed give\n"
         "identical bytes. Scenario keys, units and defaults: lib/sim/README.md.");
     sub.add_option("scenario", opts->scenario,
-                   "scenario name (brmm-like, tumbling-leo, nadir-leo, storm, payload-heavy: "
-                   "data/scenarios/NAME.toml) or a path to a .toml file")
+                   "scenario name (brmm-like, tumbling-leo, nadir-leo, storm, payload-heavy, "
+                   "step-change, drift: data/scenarios/NAME.toml) or a path to a .toml file")
         ->required();
     sub.add_option("--out", opts->out, "telemetry CSV to write (written to FILE.tmp, then renamed)")
         ->required();
-    sub.add_option(
-        "--truth", opts->truth,
-        "write the truth as JSON: params (matrix, offset_nT, paper g/b_nT/b_nn_nT when "
-        "diagonal, hk_nT_per_unit), sensor sigma_nT, scenario, seed, onboard set, stats");
+    sub.add_option("--truth", opts->truth,
+                   "write the truth as JSON: params (matrix, offset_nT, paper g/b_nT/b_nn_nT when "
+                   "diagonal, hk_nT_per_unit) at the epoch, events (each with the truth before and "
+                   "after it), params_end, sensor sigma_nT, scenario, seed, onboard set, stats");
     sub.add_option_function<std::uint64_t>(
         "--seed", [opts](std::uint64_t v) { opts->seed = v; },
         "random seed (integer >= 0; default: the scenario's scenario.seed)");

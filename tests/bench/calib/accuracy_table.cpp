@@ -14,6 +14,7 @@
 
 #include "../../unit/calib/synthetic.hpp"
 #include "calib/calib.hpp"
+#include "calib/ekf.hpp"
 
 using namespace magcal::calib;
 using magcal::Result;
@@ -43,6 +44,12 @@ int main(int argc, char** argv) {
         {"twostep",
          [](const DataSplit& s, ModelSpec m, std::mt19937_64&) { return fitTwoStep(s, m); }},
         {"rls", [](const DataSplit& s, ModelSpec m, std::mt19937_64&) { return fitRls(s, m); }},
+        {"ekf (Q = 0)",
+         [](const DataSplit& s, ModelSpec m, std::mt19937_64&) {
+             return fitEkf(s, m, EkfConfig::constantParameters());
+         }},
+        {"ekf (default Q)",
+         [](const DataSplit& s, ModelSpec m, std::mt19937_64&) { return fitEkf(s, m); }},
         {"sgd-pre", [](const DataSplit& s, ModelSpec m,
                        std::mt19937_64& r) { return fitSgd(s, m, sgdPresetPre(), r); }},
         {"sgd (tuned, decay+avg)",

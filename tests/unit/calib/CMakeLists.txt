@@ -10,3 +10,8 @@ magcal_add_gtest(NAME calib_no_alloc_test SOURCES no_alloc_test.cpp
 magcal_add_gtest(NAME calib_sgd_loss_test SOURCES sgd_loss_test.cpp LIBS magcal_calib LABELS unit)
 # rls with housekeeping terms (RlsHk::ESTIMATE, rls_hk.hpp): truth, NEES, bias without hk.
 magcal_add_gtest(NAME calib_rls_hk_test SOURCES rls_hk_test.cpp LIBS magcal_calib LABELS unit)
+# ekf (efficiency, NEES, hk, checkpoint, process noise) and the change detector's maths.
+magcal_add_gtest(NAME calib_ekf_test SOURCES ekf_test.cpp change_detector_test.cpp
+                 LIBS magcal_calib LABELS unit)
+magcal_add_gtest(NAME calib_ekf_no_alloc_test SOURCES ekf_no_alloc_test.cpp
+                 LIBS magcal_calib magcal_test_counting_allocator LABELS unit)
