@@ -142,8 +142,9 @@ UpdateCode EkfEstimator::update(const Observation& obs) noexcept {
     ParamVec g(m_n);
     double s = 0.0;
     const int iterations = std::max(1, m_cfg.iterations);
-    m_lastInnovation = lin.residual_nT;
-    m_lastR = lin.variance_nT2;
+    const double innovation = lin.residual_nT;
+    const double measurementVariance = lin.variance_nT2;
+    double innovationVariance = 0.0;
     CalibrationParams at = m_params;
     ParamVec theta = theta0;
     for (int it = 0; it < iterations; ++it) {
@@ -159,7 +160,7 @@ UpdateCode EkfEstimator::update(const Observation& obs) noexcept {
             break;
         }
         if (it == 0) {
-            m_lastS = s;
+            innovationVariance = s;
         }
         const double lever = -lin.residual_nT - lin.jacobian.dot(theta0 - theta);
         theta = theta0 + g * (lever / s);
@@ -177,6 +178,9 @@ UpdateCode EkfEstimator::update(const Observation& obs) noexcept {
             m_p(j, i) = v;
         }
     }
+    m_lastInnovation = innovation;
+    m_lastR = measurementVariance;
+    m_lastS = innovationVariance;
     m_theta = theta;
     m_params = at;
     m_params.hkCount = m_spec.hkCount;

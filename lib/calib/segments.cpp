@@ -206,6 +206,8 @@ Result<Segmentation> segmentRecording(std::span<const Observation> rows,
         if (s.gain < 0.0) {
             continue;
         }
+        CalibrationParams leftSet = whole->params;
+        CalibrationParams rightSet = whole->params;
         // Refine: each side linearised at its own fit, then scan again.
         for (int it = 0; it < 2; ++it) {
             const std::size_t t = pw.edge(s.block);
@@ -214,8 +216,10 @@ Result<Segmentation> segmentRecording(std::span<const Observation> rows,
             if (!left || !right) {
                 return tl::unexpected(left ? right.error() : left.error());
             }
-            const Prefix pl(rows, w.a, w.b, block, cfg.spec, left->params);
-            const Prefix pr(rows, w.a, w.b, block, cfg.spec, right->params);
+            leftSet = left->params;
+            rightSet = right->params;
+            const Prefix pl(rows, w.a, w.b, block, cfg.spec, leftSet);
+            const Prefix pr(rows, w.a, w.b, block, cfg.spec, rightSet);
             const Split r = bestSplit(pl, pr, chiWhole, minRows);
             if (r.gain < 0.0) {
                 break;
@@ -229,9 +233,16 @@ Result<Segmentation> segmentRecording(std::span<const Observation> rows,
         const double dof = static_cast<double>(len) - 2.0 * p;
         const double s2 = dof > 0.0 ? (s.chiLeft + s.chiRight) / dof : 1.0;
         // Correlated residuals carry less information than their count: the gain is in units
-        // of the within-part variance times N/N_eff.
-        const double kappa = correlationInflation(rows, w.a, w.b, cfg.correlationBlockSamples,
-                                                  cfg.spec, whole->params);
+        // of the within-part variance times N/N_eff, both of the residuals at the two parts'
+        // fits (at the whole segment's fit a real change would read as correlation).
+        const std::size_t cut = pw.edge(s.block);
+        const double kl = correlationInflation(rows, w.a, cut, cfg.correlationBlockSamples,
+                                               cfg.spec, leftSet);
+        const double kr = correlationInflation(rows, cut, w.b, cfg.correlationBlockSamples,
+                                               cfg.spec, rightSet);
+        const double kappa = (kl * static_cast<double>(cut - w.a) +
+                              kr * static_cast<double>(w.b - cut)) /
+                             static_cast<double>(len);
         const double gain = s.gain / std::max(s2 * kappa, 1e-300);
         const double penalty =
             cfg.penaltyScale * static_cast<double>(p + 1) * std::log(static_cast<double>(len));

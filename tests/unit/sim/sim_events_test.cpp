@@ -24,7 +24,7 @@
 namespace {
 /// σ_ref of the observations: conservative for the scenario's external field (auroral 50 nT
 /// per axis inside the zone, ring current 12 nT), as the WMM error model's 138 nT is. With
-/// 20–60 nT the auroral passes, correlated over minutes, read as changes to the detector
+/// 30–60 nT the auroral passes, correlated over minutes, read as changes to the detector
 /// (7–31 false alarms in 8 orbits).
 constexpr double REF_SIGMA_NT = 100.0;
 using namespace magcal;
