@@ -236,13 +236,13 @@ Result<Segmentation> segmentRecording(std::span<const Observation> rows,
         // of the within-part variance times N/N_eff, both of the residuals at the two parts'
         // fits (at the whole segment's fit a real change would read as correlation).
         const std::size_t cut = pw.edge(s.block);
-        const double kl = correlationInflation(rows, w.a, cut, cfg.correlationBlockSamples,
-                                               cfg.spec, leftSet);
-        const double kr = correlationInflation(rows, cut, w.b, cfg.correlationBlockSamples,
-                                               cfg.spec, rightSet);
-        const double kappa = (kl * static_cast<double>(cut - w.a) +
-                              kr * static_cast<double>(w.b - cut)) /
-                             static_cast<double>(len);
+        const double kl =
+            correlationInflation(rows, w.a, cut, cfg.correlationBlockSamples, cfg.spec, leftSet);
+        const double kr =
+            correlationInflation(rows, cut, w.b, cfg.correlationBlockSamples, cfg.spec, rightSet);
+        const double kappa =
+            (kl * static_cast<double>(cut - w.a) + kr * static_cast<double>(w.b - cut)) /
+            static_cast<double>(len);
         const double gain = s.gain / std::max(s2 * kappa, 1e-300);
         const double penalty =
             cfg.penaltyScale * static_cast<double>(p + 1) * std::log(static_cast<double>(len));
