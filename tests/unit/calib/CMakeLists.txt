@@ -21,3 +21,8 @@ if(TARGET magcal_sim AND TARGET magcal_field)
                    SOURCES boom_cold_test.cpp correlated_mc_test.cpp
                    LIBS magcal_calib magcal_sim magcal_field magcal_geo LABELS unit TIMEOUT 300)
 endif()
+# ekf (efficiency, NEES, hk, checkpoint, process noise) and the change detector's maths.
+magcal_add_gtest(NAME calib_ekf_test SOURCES ekf_test.cpp change_detector_test.cpp
+                 LIBS magcal_calib LABELS unit)
+magcal_add_gtest(NAME calib_ekf_no_alloc_test SOURCES ekf_no_alloc_test.cpp
+                 LIBS magcal_calib magcal_test_counting_allocator LABELS unit)
