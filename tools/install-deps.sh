@@ -5,7 +5,7 @@ set -euo pipefail
 
 PACKAGES=(
   # toolchain
-  build-essential cmake ninja-build pkg-config git clang-format
+  build-essential cmake ninja-build pkg-config git clang-format ccache
   # numerics and reference field (lib/)
   libeigen3-dev libgeographiclib-dev geographiclib-tools liberfa-dev
   # configuration, command line, JSON, results

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <map>
 #include <optional>
 #include <utility>
@@ -262,10 +263,19 @@ double decimalRate(std::string_view aText, std::string_view bText, double dt) {
         const auto div = static_cast<long long>(dtRound);
         for (int j = 0; j <= 3; ++j) {
             if (pow10(j) % div == 0) {
+                // 17 digits each fit a long long, but aligning the scales or the division's
+                // factor may not: then the double arithmetic below.
                 const int scale = std::max(a->scale, b->scale);
-                const long long diff =
-                    b->mantissa * pow10(scale - b->scale) - a->mantissa * pow10(scale - a->scale);
-                return toNearestDouble(Decimal{diff * (pow10(j) / div), scale + j});
+                long long bs = 0, as = 0, diff = 0, q = 0;
+                if (scale + j <= 18 &&
+                    !__builtin_mul_overflow(b->mantissa, pow10(scale - b->scale), &bs) &&
+                    !__builtin_mul_overflow(a->mantissa, pow10(scale - a->scale), &as) &&
+                    !__builtin_sub_overflow(bs, as, &diff) &&
+                    !__builtin_mul_overflow(diff, pow10(j) / div, &q) &&
+                    q != std::numeric_limits<long long>::min()) {
+                    return toNearestDouble(Decimal{q, scale + j});
+                }
+                break;
             }
         }
     }
@@ -326,11 +336,15 @@ Result<ImportedModel> parseWmmCof(std::string_view text, std::string_view fileNa
     }
 
     // Model token "WMM-2025", "WMM-2015v2", "WMMHR-2025" → name, ID and description.
+    // A token without a dash splits after its third character ("WMM2025"); a shorter one is
+    // all prefix.
     const std::string token(header[1]);
     const std::size_t dash = token.find('-');
-    std::string prefix =
-        upper(dash == std::string::npos ? token.substr(0, 3) : token.substr(0, dash));
-    std::string rest = dash == std::string::npos ? token.substr(3) : token.substr(dash + 1);
+    const std::size_t cut =
+        dash == std::string::npos ? std::min<std::size_t>(3, token.size()) : dash;
+    std::string prefix = upper(token.substr(0, cut));
+    std::string rest =
+        token.substr(std::min(token.size(), dash == std::string::npos ? cut : cut + 1));
     std::string name = lower(prefix + rest);
     std::erase_if(name, [](char c) {
         return !(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.');
@@ -404,6 +418,16 @@ Result<ImportedModel> parseWmmCof(std::string_view text, std::string_view fileNa
                                    std::to_string(k + 3));
             }
             v[k] = *d;
+        }
+        for (std::size_t k = 0; k < 4; ++k) {
+            const double limit = k < 2 ? MAX_COEFFICIENT_nT : MAX_SECULAR_VARIATION_nT_per_yr;
+            if (!(std::fabs(v[k]) <= limit)) {
+                return corrupt(fileName, line.number,
+                               std::string(k < 2 ? "coefficient " : "secular variation ") +
+                                   std::string(tk[k + 2]) + (k < 2 ? " nT" : " nT/yr") +
+                                   " in field " + std::to_string(k + 3) + " exceeds " + fmt(limit) +
+                                   " in magnitude");
+            }
         }
         if (*m == 0 && (v[1] != 0.0 || v[3] != 0.0)) {
             return corrupt(fileName, line.number,
@@ -484,8 +508,9 @@ Result<ImportedModel> parseIagaShc(std::string_view text, std::string_view fileN
     std::vector<double> epochs;
     for (auto t : epochTokens) {
         const auto d = toDouble(t);
-        if (!d) {
-            return corrupt(fileName, lines[i].number, "bad epoch '" + std::string(t) + "'");
+        if (!d || *d < 1000.0 || *d > 9999.0) {
+            return corrupt(fileName, lines[i].number,
+                           "bad epoch '" + std::string(t) + "' (a year in [1000, 9999])");
         }
         epochs.push_back(*d);
     }
@@ -528,8 +553,14 @@ Result<ImportedModel> parseIagaShc(std::string_view text, std::string_view fileN
                 "bad degree/order '" + std::string(tk[0]) + " " + std::string(tk[1]) + "'");
         }
         for (std::size_t k = 2; k < tk.size(); ++k) {
-            if (!toDouble(tk[k])) {
+            const auto v = toDouble(tk[k]);
+            if (!v) {
                 return corrupt(fileName, line.number, "bad number '" + std::string(tk[k]) + "'");
+            }
+            if (!(std::fabs(*v) <= MAX_COEFFICIENT_nT)) {
+                return corrupt(fileName, line.number,
+                               "coefficient " + std::string(tk[k]) + " nT exceeds " +
+                                   fmt(MAX_COEFFICIENT_nT) + " in magnitude");
             }
         }
         std::vector<std::string_view> values(tk.begin() + 2, tk.end());
@@ -600,6 +631,14 @@ Result<ImportedModel> parseIagaShc(std::string_view text, std::string_view fileN
         const double g = decimalRate(gh.first[nt - 2], gh.first[nt - 1], dt);
         const double h =
             gh.second.empty() ? 0.0 : decimalRate(gh.second[nt - 2], gh.second[nt - 1], dt);
+        if (!(std::fabs(g) <= MAX_SECULAR_VARIATION_nT_per_yr &&
+              std::fabs(h) <= MAX_SECULAR_VARIATION_nT_per_yr)) {
+            return corrupt(fileName, lines.back().number,
+                           "secular variation of n=" + std::to_string(nm.first) +
+                               " m=" + std::to_string(nm.second) + " (" + fmt(g) + ", " + fmt(h) +
+                               " nT/yr over the last " + fmt(dt) + " yr) exceeds " +
+                               fmt(MAX_SECULAR_VARIATION_nT_per_yr) + " in magnitude");
+        }
         sv[nm] = {g, h};
     }
     model.sets.push_back(buildSet(sv, largestNonzeroDegree(sv)));
@@ -643,14 +682,17 @@ Result<void> validate(const ImportedModel& model) {
         if (s.degree < 0 || s.C.size() != cCount(s.degree) || s.S.size() != sCount(s.degree)) {
             return bad("a coefficient set does not match its degree " + std::to_string(s.degree));
         }
-        for (double v : s.C) {
-            if (!std::isfinite(v)) {
-                return bad("non-finite coefficient");
-            }
-        }
-        for (double v : s.S) {
-            if (!std::isfinite(v)) {
-                return bad("non-finite coefficient");
+        const bool isSv = &s == &model.sets.back();
+        const double limit = isSv ? MAX_SECULAR_VARIATION_nT_per_yr : MAX_COEFFICIENT_nT;
+        for (const auto* values : {&s.C, &s.S}) {
+            for (double v : *values) {
+                if (!std::isfinite(v)) {
+                    return bad("non-finite coefficient");
+                }
+                if (!(std::fabs(v) <= limit)) {
+                    return bad((isSv ? "secular variation " : "coefficient ") + fmt(v) +
+                               " exceeds " + fmt(limit) + " in magnitude");
+                }
             }
         }
     }

@@ -24,8 +24,13 @@
 #include <vector>
 
 #include "core/result.hpp"
+#include "field/one_pass_sum.hpp"
 
 namespace magcal::field {
+
+// MAX_COEFFICIENT_nT (one_pass_sum.hpp): the largest |g| or |h| imported, and loaded.
+/// The largest |dg/dt| or |dh/dt| accepted [nT/yr]; Earth's are below 100 nT/yr.
+inline constexpr double MAX_SECULAR_VARIATION_nT_per_yr = 1e4;
 
 /// One set of Schmidt semi-normalised coefficients in GeographicLib's storage order.
 struct CoefficientSet {
@@ -74,7 +79,8 @@ Result<ImportedModel> parseIagaShc(std::string_view text, std::string_view fileN
 Result<ImportedModel> parseCoefficientFile(std::string_view text, std::string_view fileName);
 
 /// Checks a model before writing: name valid, ID exactly 8 printable characters, sets =
-/// numModels + 1, vector sizes match the degrees, all values finite, times ordered.
+/// numModels + 1, vector sizes match the degrees, all values finite and within
+/// MAX_COEFFICIENT_nT (the last set, the SV: MAX_SECULAR_VARIATION_nT_per_yr), times ordered.
 Result<void> validate(const ImportedModel& model);
 
 /// The `.wmm` metadata text (format WMMF-2). `conversionDate` (YYYY-MM-DD, may be empty) is

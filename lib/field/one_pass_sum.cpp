@@ -8,6 +8,9 @@
 #include <array>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
 #include <exception>
 #include <fstream>
 #include <map>
@@ -60,7 +63,128 @@ std::string_view trim(std::string_view s) {
     return s.substr(b, e - b + 1);
 }
 
+std::string fmtCoefficient(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6g", v);
+    return buf;
+}
+
+/// A little-endian int32 from 4 bytes.
+std::int32_t int32At(const unsigned char* b) noexcept {
+    const std::uint32_t u =
+        static_cast<std::uint32_t>(b[0]) | static_cast<std::uint32_t>(b[1]) << 8 |
+        static_cast<std::uint32_t>(b[2]) << 16 | static_cast<std::uint32_t>(b[3]) << 24;
+    return static_cast<std::int32_t>(u);
+}
+
 }  // namespace
+
+Result<void> checkModelFiles(const fs::path& metaPath, const fs::path& cofPath) {
+    std::error_code ec;
+    const std::uintmax_t metaBytes = fs::file_size(metaPath, ec);
+    if (ec) {
+        return fail(ErrorCode::NOT_FOUND, "cannot read " + metaPath.string() + ": " + ec.message());
+    }
+    if (metaBytes > MAX_WMM_METADATA_BYTES) {
+        return fail(ErrorCode::CORRUPT, metaPath.string() + " is " + std::to_string(metaBytes) +
+                                            " bytes, above the " +
+                                            std::to_string(MAX_WMM_METADATA_BYTES) +
+                                            "-byte limit of a model's metadata");
+    }
+    const std::uintmax_t cofBytes = fs::file_size(cofPath, ec);
+    if (ec) {
+        return fail(ErrorCode::NOT_FOUND, "cannot read " + cofPath.string() + ": " + ec.message());
+    }
+    if (cofBytes > MAX_WMM_COF_BYTES) {
+        return fail(ErrorCode::CORRUPT,
+                    cofPath.string() + " is " + std::to_string(cofBytes) + " bytes, above the " +
+                        std::to_string(MAX_WMM_COF_BYTES) + "-byte limit of a coefficient file");
+    }
+    // NumModels and NumConstants as GeographicLib will read them (defaults 1 and 0).
+    long long numModels = 1, numConstants = 0;
+    {
+        std::ifstream meta(metaPath);
+        std::string line;
+        while (std::getline(meta, line)) {
+            std::string_view l = trim(line);
+            const auto sp = l.find_first_of(" \t");
+            if (l.empty() || l.front() == '#' || sp == std::string_view::npos) {
+                continue;
+            }
+            const std::string_view key = l.substr(0, sp);
+            const std::string_view value = trim(l.substr(sp));
+            long long* target = key == "NumModels"      ? &numModels
+                                : key == "NumConstants" ? &numConstants
+                                                        : nullptr;
+            if (target != nullptr) {
+                const auto [p, err] =
+                    std::from_chars(value.data(), value.data() + value.size(), *target);
+                if (err != std::errc{} || *target < 0) {
+                    return fail(ErrorCode::CORRUPT, metaPath.string() + ": " + std::string(key) +
+                                                        " '" + std::string(value) +
+                                                        "' is not a count");
+                }
+            }
+        }
+    }
+    std::ifstream cof(cofPath, std::ios::binary);
+    std::vector<unsigned char> bytes(static_cast<std::size_t>(cofBytes));
+    if (!cof || !cof.read(reinterpret_cast<char*>(bytes.data()),
+                          static_cast<std::streamsize>(bytes.size()))) {
+        return fail(ErrorCode::NOT_FOUND, "cannot read " + cofPath.string());
+    }
+    constexpr std::size_t ID_BYTES = 8;
+    std::size_t at = ID_BYTES;
+    long long sets = 0;
+    while (bytes.size() >= at + 8) {
+        const long long N = int32At(&bytes[at]);
+        const long long M = int32At(&bytes[at + 4]);
+        at += 8;
+        // 65535 keeps the sizes below in range; the size cap allows degree ~4000 anyway.
+        if (!((N >= M && M >= 0) || (N == -1 && M == -1)) || N > 65535) {
+            return fail(ErrorCode::CORRUPT, cofPath.string() + ": set " + std::to_string(sets) +
+                                                " has degree " + std::to_string(N) + " and order " +
+                                                std::to_string(M));
+        }
+        // GeographicLib's Csize(N, M) and Ssize(N, M): (M+1)(2N-M+2)/2 and Csize - (N+1).
+        const long long cCount = (M + 1) * (2 * N - M + 2) / 2;
+        const long long sCount = cCount - (N + 1);
+        const auto need = static_cast<std::size_t>(8 * (cCount + sCount));
+        if (need > bytes.size() - at) {
+            return fail(ErrorCode::CORRUPT, cofPath.string() + ": set " + std::to_string(sets) +
+                                                " (degree " + std::to_string(N) + ", order " +
+                                                std::to_string(M) + ") needs " +
+                                                std::to_string(need) + " bytes, " +
+                                                std::to_string(bytes.size() - at) + " are left");
+        }
+        // Every value finite and within the importer's bound: a coefficient near 1e308 nT
+        // loads, then overflows the sums to inf or NaN at every point.
+        for (std::size_t k = 0; k < need; k += 8) {
+            double v = 0.0;
+            std::uint64_t u = 0;
+            for (std::size_t b = 0; b < 8; ++b) {
+                u |= static_cast<std::uint64_t>(bytes[at + k + b]) << (8 * b);
+            }
+            std::memcpy(&v, &u, sizeof v);
+            if (!(std::fabs(v) <= MAX_COEFFICIENT_nT)) {
+                return fail(ErrorCode::CORRUPT,
+                            cofPath.string() + ": set " + std::to_string(sets) + " holds " +
+                                fmtCoefficient(v) + ", not a finite value within " +
+                                fmtCoefficient(MAX_COEFFICIENT_nT) + " nT (or nT/yr)");
+            }
+        }
+        at += need;
+        ++sets;
+    }
+    if (numModels + numConstants + 1 > sets) {
+        return fail(ErrorCode::CORRUPT,
+                    metaPath.string() + ": NumModels " + std::to_string(numModels) +
+                        " and NumConstants " + std::to_string(numConstants) + " need " +
+                        std::to_string(numModels + numConstants + 1) + " coefficient sets, " +
+                        cofPath.string() + " holds " + std::to_string(sets));
+    }
+    return {};
+}
 
 struct OnePassSum::Impl {
     /// One interval between epochs: base and rate sets of degree `degree`, order `order`.
@@ -87,6 +211,9 @@ OnePassSum::~OnePassSum() = default;
 Result<OnePassSum> OnePassSum::load(const fs::path& dir, const std::string& name) {
     const fs::path metaPath = dir / (name + ".wmm");
     const fs::path cofPath = dir / (name + ".wmm.cof");
+    if (auto sizes = checkModelFiles(metaPath, cofPath); !sizes) {
+        return tl::unexpected(sizes.error());
+    }
     std::ifstream meta(metaPath);
     if (!meta) {
         return fail(ErrorCode::NOT_FOUND, "cannot open " + metaPath.string());

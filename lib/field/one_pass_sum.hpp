@@ -20,6 +20,7 @@
 /// set C_n (plus any constant sets) and the rate set (C_{n+1} − C_n)/ΔEpoch, or the secular
 /// variation after the last epoch, padded to the larger degree of the two.
 
+#include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -27,6 +28,25 @@
 #include "core/result.hpp"
 
 namespace magcal::field {
+
+/// The largest |g| or |h| (any set, SV included) imported or loaded [nT, nT/yr]. Earth's largest
+/// Gauss coefficient, g(1,0), is about 30 000 nT; a value far above this is a typo or a corrupt
+/// file, and near 1e308 it makes the field and its SV overflow to infinity instead of failing.
+inline constexpr double MAX_COEFFICIENT_nT = 1e6;
+/// The largest `.wmm` metadata file read [bytes] (the shipped ones are about 1.5 kB).
+inline constexpr std::uintmax_t MAX_WMM_METADATA_BYTES = 1U << 20;
+/// The largest `.wmm.cof` file read [bytes] (wmmhr2025, degree 133, is 0.3 MB).
+inline constexpr std::uintmax_t MAX_WMM_COF_BYTES = 64U << 20;
+
+/// Checks the two files' sizes and the `.cof` file's layout before anything allocates what they
+/// claim: both at most their cap, every set's (N, M) header a valid degree and order whose
+/// coefficients fit in the bytes left, every coefficient finite and within MAX_COEFFICIENT_nT
+/// (SV sets too), and NumModels + NumConstants + 1 (from the metadata) at
+/// most the number of sets present. GeographicLib's reader would otherwise size its vectors
+/// from a corrupt degree or NumModels (gigabytes) before noticing the file is short.
+/// @return CORRUPT naming the file, the set and the sizes; NOT_FOUND when a file cannot be read
+Result<void> checkModelFiles(const std::filesystem::path& metaPath,
+                             const std::filesystem::path& cofPath);
 
 /// The combined coefficient sets of one model, evaluated allocation-free and `const`.
 class OnePassSum {

@@ -149,6 +149,9 @@ Result<ReferenceField> ReferenceField::load(const fs::path& dir, std::string_vie
         return fail(ErrorCode::INVALID_ARGUMENT,
                     "model '" + nameStr + "': sigma of F " + fmt(sigma_nT) + " nT is not finite");
     }
+    if (auto sizes = checkModelFiles(meta, cof); !sizes) {
+        return fail(sizes.error().code, "model '" + nameStr + "': " + sizes.error().message);
+    }
     std::unique_ptr<Impl> impl;
     try {
         // GeographicLib reads both files here and throws GeographicErr when either is missing,

@@ -19,6 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bounded_read.hpp"
 #include "command_registry.hpp"
 #include "core/number_text.hpp"
 #include "core/time.hpp"
@@ -84,6 +85,20 @@ Result<std::array<double, 3>> parseTriple(std::string_view text, std::string_vie
     return out;
 }
 
+Result<void> checkLatLon(double lat_deg, double lon_deg, std::string_view what) {
+    if (!(lat_deg >= -90.0 && lat_deg <= 90.0)) {
+        return fail(
+            ErrorCode::INVALID_ARGUMENT,
+            std::string(what) + ": latitude " + numberText(lat_deg) + " deg is outside [-90, 90]");
+    }
+    if (!(lon_deg >= -180.0 && lon_deg <= 360.0)) {
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    std::string(what) + ": longitude " + numberText(lon_deg) +
+                        " deg is outside [-180, 360] (east-positive degrees, not wrapped)");
+    }
+    return {};
+}
+
 geo::FrameConfig frameConfig(const FieldOptions& opts) {
     geo::FrameConfig cfg;
     cfg.time.dut1_s = opts.dut1_s;
@@ -141,6 +156,12 @@ int runPoint(const FieldOptions& opts) {
         reportError(pos.error());
         return EXIT_BAD_INPUT;
     }
+    if (*frame == geo::PositionFrame::GEODETIC) {
+        if (auto ll = checkLatLon((*pos)[0], (*pos)[1], "--pos"); !ll) {
+            reportError(ll.error());
+            return EXIT_BAD_INPUT;
+        }
+    }
     auto year = time::explain(time::decimalYear(*t), *t);
     if (!year) {
         reportError(year.error());
@@ -169,6 +190,27 @@ int runPoint(const FieldOptions& opts) {
         const Error e = models->describe(st, q);
         const auto when = time::formatIso8601(*t, 3);
         reportError(Error{e.code, e.message + " (at " + (when ? *when : opts.time) + ")"});
+        return EXIT_BAD_INPUT;
+    }
+    // A model file with absurd coefficients (hand-edited, or imported before the import
+    // bounded them) overflows; print nothing rather than inf with exit 0.
+    const double outputs[] = {s.field_ned_nT[0],
+                              s.field_ned_nT[1],
+                              s.field_ned_nT[2],
+                              s.H_nT,
+                              s.F_nT,
+                              s.I_rad,
+                              s.D_rad,
+                              s.sv_ned_nT_per_yr[0],
+                              s.sv_ned_nT_per_yr[1],
+                              s.sv_ned_nT_per_yr[2],
+                              s.dF_nT_per_yr};
+    if (!std::all_of(std::begin(outputs), std::end(outputs),
+                     [](double v) { return std::isfinite(v); })) {
+        reportError(Error{ErrorCode::CORRUPT, "model " + s.model->name + " (" +
+                                                  s.model->file.string() +
+                                                  ") gives a non-finite field or secular "
+                                                  "variation here: its coefficients are corrupt"});
         return EXIT_BAD_INPUT;
     }
     const auto iso = time::formatIso8601(*t, 3);
@@ -270,14 +312,12 @@ Result<void> writeAtomically(const fs::path& target, const std::string& bytes) {
 }
 
 int runImport(const FieldOptions& opts) {
-    std::ifstream in(opts.importFile, std::ios::binary);
-    if (!in) {
-        reportError(Error{ErrorCode::NOT_FOUND, "import-cof: cannot open " + opts.importFile});
+    auto text = readBoundedFile(opts.importFile, MAX_COEFFICIENT_FILE_BYTES, "coefficient file");
+    if (!text) {
+        reportError(Error{text.error().code, "import-cof: " + text.error().message});
         return EXIT_BAD_INPUT;
     }
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    auto model = field::parseCoefficientFile(ss.str(), opts.importFile);
+    auto model = field::parseCoefficientFile(*text, opts.importFile);
     if (!model) {
         reportError(model.error());
         return EXIT_BAD_INPUT;

@@ -54,14 +54,20 @@ void setupReplay(CLI::App& sub, ExitCode& exitCode) {
     sub.add_option("--field-model", o.fieldModel, "reference model: auto (by date) or a name")
         ->default_val("auto");
     sub.add_option("--model-dir", f->modelDirs, "extra directory searched for model files");
-    sub.add_option("--sensor-sigma", o.sensorSigma_nT, "sensor noise 1 sigma per axis [nT]")
-        ->default_val(15.0);
+    // The library takes a negative --ref-sigma as "the model's figure"; on the command line a
+    // negative value is a mistake, so it is refused here rather than silently replaced.
+    sub.add_option("--sensor-sigma", o.sensorSigma_nT, "sensor noise 1 sigma per axis [nT], > 0")
+        ->default_val(15.0)
+        ->check(CLI::PositiveNumber);
     sub.add_option("--ref-sigma", o.refSigma_nT,
-                   "reference-field 1 sigma [nT]; default: the model's error figure");
-    sub.add_option("--outlier-k", o.outlierK, "robust outlier threshold in sigmas (0 = off)")
-        ->default_val(5.0);
-    sub.add_option("--threads", o.threads, "threads for the reference and the fits")
-        ->default_val(2);
+                   "reference-field 1 sigma [nT], >= 0; default: the model's error figure")
+        ->check(CLI::NonNegativeNumber);
+    sub.add_option("--outlier-k", o.outlierK, "robust outlier threshold in sigmas, >= 0 (0 = off)")
+        ->default_val(5.0)
+        ->check(CLI::NonNegativeNumber);
+    sub.add_option("--threads", o.threads, "threads for the reference and the fits, 1..64")
+        ->default_val(2)
+        ->check(CLI::Range(1U, 64U));
     sub.add_option("--seed", o.seed, "seed of the SGD shuffling")->default_val(1);
     sub.add_flag("--white-sigma", f->whiteSigma,
                  "report the white-noise 1 sigma (no inflation for correlated residuals)");

@@ -18,6 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bounded_read.hpp"
 #include "command_registry.hpp"
 #include "core/time.hpp"
 #include "field/model_catalogue.hpp"
@@ -103,13 +104,12 @@ ExitCode runSimulate(const SimulateOptions& o) {
     if (!path) {
         return bad(path.error().message);
     }
-    std::ifstream in(*path, std::ios::binary);
-    std::stringstream text;
-    text << in.rdbuf();
-    if (!in && !in.eof()) {
-        return bad("cannot read " + path->string());
+    // A scenario is a few hundred bytes of TOML; 1 MiB bounds a device or a wrong file.
+    auto text = cli::readBoundedFile(path->string(), 1U << 20, "scenario file");
+    if (!text) {
+        return bad(text.error().message);
     }
-    auto parsed = sim::parseScenario(text.str(), path->string());
+    auto parsed = sim::parseScenario(*text, path->string());
     if (!parsed) {
         return bad(parsed.error().message);
     }

@@ -4,6 +4,8 @@
 /// (flag, environment, build tree, install tree), number parsing and output formatting.
 
 #include <array>
+#include <cstddef>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <optional>
@@ -48,6 +50,18 @@ Result<double> parseNumber(std::string_view text, std::string_view what);
 
 /// Parses "A,B,C" into three finite numbers.
 Result<std::array<double, 3>> parseTriple(std::string_view text, std::string_view what);
+
+/// The largest coefficient file `import-cof` reads [bytes]; WMMHR.COF (degree 133) is 0.6 MB.
+inline constexpr std::uint64_t MAX_COEFFICIENT_FILE_BYTES = 64U << 20;
+/// The longest CSV row `--csv` reads [bytes] (lib/telemetry's chunk size, as `replay`).
+inline constexpr std::size_t MAX_CSV_LINE_BYTES = 1U << 20;
+
+/// Checks a geodetic position: latitude in [-90, 90] deg and longitude in [-180, 360] deg
+/// (east-positive, either convention). Anything else is refused rather than wrapped: lon 400 or
+/// 1e9 is a unit or column mistake, not a place.
+/// @param[in] lat_deg, lon_deg [deg]
+/// @param[in] what  the source for the message, e.g. "--pos" or "lon_deg"
+Result<void> checkLatLon(double lat_deg, double lon_deg, std::string_view what);
 
 /// The frame configuration from the options (DUT1, leap-second policy).
 geo::FrameConfig frameConfig(const FieldOptions& opts);

@@ -10,6 +10,7 @@
 
 #include <array>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -78,6 +79,28 @@ std::string statusText(std::uint8_t warnings) {
     return s;
 }
 
+enum class LineRead : std::uint8_t { LINE, END, TOO_LONG };
+
+/// std::getline with a cap: a file without line ends (2 GB of zero bytes) is refused after
+/// `maxBytes` instead of being read whole into one string.
+LineRead readLine(std::istream& in, std::string& line, std::size_t maxBytes) {
+    line.clear();
+    std::streambuf* buf = in.rdbuf();
+    for (;;) {
+        const int c = buf->sbumpc();
+        if (c == std::char_traits<char>::eof()) {
+            return line.empty() ? LineRead::END : LineRead::LINE;
+        }
+        if (c == '\n') {
+            return LineRead::LINE;
+        }
+        if (line.size() >= maxBytes) {
+            return LineRead::TOO_LONG;
+        }
+        line.push_back(static_cast<char>(c));
+    }
+}
+
 }  // namespace
 
 int runCsv(const FieldOptions& opts, const field::ModelSet& models) {
@@ -85,7 +108,13 @@ int runCsv(const FieldOptions& opts, const field::ModelSet& models) {
     std::istream* in = &std::cin;
     const std::string inName = opts.csv == "-" ? std::string("<stdin>") : opts.csv;
     if (opts.csv != "-") {
-        file.open(opts.csv);
+        std::error_code ec;
+        if (std::filesystem::is_directory(opts.csv, ec)) {
+            reportError(Error{ErrorCode::INVALID_ARGUMENT,
+                              "--csv: " + opts.csv + " is a directory, not a telemetry CSV"});
+            return EXIT_BAD_INPUT;
+        }
+        file.open(opts.csv, std::ios::binary);
         if (!file) {
             reportError(Error{ErrorCode::NOT_FOUND, "--csv: cannot open " + opts.csv});
             return EXIT_BAD_INPUT;
@@ -111,15 +140,35 @@ int runCsv(const FieldOptions& opts, const field::ModelSet& models) {
 
     std::string line;
     std::size_t lineNo = 0;
-    // Header.
-    while (std::getline(*in, line)) {
+    bool tooLong = false;
+    // Reads the next line into `line`; false at the end or on a line above the cap (tooLong).
+    auto next = [&] {
+        const LineRead r = readLine(*in, line, MAX_CSV_LINE_BYTES);
+        if (r == LineRead::END) {
+            return false;
+        }
         ++lineNo;
+        tooLong = r == LineRead::TOO_LONG;
+        return !tooLong;
+    };
+    auto reportTooLong = [&] {
+        reportError(Error{ErrorCode::INVALID_ARGUMENT,
+                          inName + ":" + std::to_string(lineNo) + ": line longer than " +
+                              std::to_string(MAX_CSV_LINE_BYTES) +
+                              " bytes, the limit of a CSV row (not a telemetry CSV?)"});
+        return EXIT_BAD_INPUT;
+    };
+    // Header.
+    while (next()) {
         if (!line.empty() && line.back() == '\r') {
             line.pop_back();
         }
         if (!line.empty()) {
             break;
         }
+    }
+    if (tooLong) {
+        return reportTooLong();
     }
     if (line.empty()) {
         reportError(Error{ErrorCode::INVALID_ARGUMENT, inName + ": no header row"});
@@ -186,8 +235,7 @@ int runCsv(const FieldOptions& opts, const field::ModelSet& models) {
             std::fprintf(stderr, "magcal field: %s\n", msg.c_str());
         }
     };
-    while (std::getline(*in, line)) {
-        ++lineNo;
+    while (next()) {
         if (!line.empty() && line.back() == '\r') {
             line.pop_back();
         }
@@ -219,6 +267,11 @@ int runCsv(const FieldOptions& opts, const field::ModelSet& models) {
                 bad = v.error();
             } else {
                 pos[k] = *v;
+            }
+        }
+        if (!bad && group->frame == geo::PositionFrame::GEODETIC) {
+            if (auto ll = checkLatLon(pos[0], pos[1], "lat_deg/lon_deg"); !ll) {
+                bad = ll.error();
             }
         }
         if (bad) {
@@ -267,6 +320,14 @@ int runCsv(const FieldOptions& opts, const field::ModelSet& models) {
                      s.field_ned_nT[0], s.field_ned_nT[1], s.field_ned_nT[2], s.H_nT, s.F_nT,
                      s.I_rad * units::DEG_PER_RAD, s.D_rad * units::DEG_PER_RAD, s.sigmaF_nT,
                      status.c_str());
+    }
+    if (tooLong) {
+        return reportTooLong();
+    }
+    if (in->bad()) {
+        reportError(Error{ErrorCode::IO_ERROR,
+                          inName + ":" + std::to_string(lineNo) + ": read error after this line"});
+        return EXIT_BAD_INPUT;
     }
     if (skipped + noReference > 0) {
         std::fprintf(stderr,

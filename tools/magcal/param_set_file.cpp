@@ -1,10 +1,11 @@
 /// @file param_set_file.cpp
 #include "param_set_file.hpp"
 
+#include <algorithm>
 #include <cmath>
-#include <fstream>
-#include <sstream>
+#include <limits>
 
+#include "bounded_read.hpp"
 #include "dds/names.hpp"
 #include "dds_cli.hpp"
 
@@ -18,6 +19,34 @@ std::string at(std::string_view where, const std::string& key) {
     return std::string(where) + ": " + key;
 }
 
+/// A value for a message: its JSON text, cut after 60 characters (a bad value may be a
+/// megabyte-long array); invalid UTF-8 is replaced rather than thrown on.
+std::string brief(const json& v) {
+    constexpr std::size_t MAX_CHARS = 60;
+    std::string text = v.dump(-1, ' ', false, json::error_handler_t::replace);
+    if (text.size() > MAX_CHARS) {
+        text.resize(MAX_CHARS);
+        text += "... (" + std::string(v.type_name()) + ")";
+    }
+    return text;
+}
+
+/// The optional unsigned 32-bit `key` of `obj` (a sensor id): nullopt when absent, an error
+/// naming the key and value when it is not an integer in [0, 2^32 - 1].
+Result<std::optional<std::uint32_t>> optionalU32(const json& obj, const char* key,
+                                                 std::string_view where, const std::string& path) {
+    const auto it = obj.find(key);
+    if (it == obj.end()) {
+        return std::optional<std::uint32_t>{};
+    }
+    const bool integral = it->is_number_unsigned() || (it->is_number_integer() && *it >= 0);
+    if (!integral || it->get<std::uint64_t>() > std::numeric_limits<std::uint32_t>::max()) {
+        return fail(ErrorCode::INVALID_ARGUMENT, at(where, path + key) + " = " + brief(*it) +
+                                                     " is not an integer in [0, 4294967295]");
+    }
+    return std::optional<std::uint32_t>(static_cast<std::uint32_t>(it->get<std::uint64_t>()));
+}
+
 /// Read exactly N finite numbers from doc[key].
 template <std::size_t N>
 Result<void> numbers(const json& obj, const char* key, double (&out)[N], std::string_view where,
@@ -29,13 +58,13 @@ Result<void> numbers(const json& obj, const char* key, double (&out)[N], std::st
     if (!it->is_array() || it->size() != N) {
         return fail(ErrorCode::INVALID_ARGUMENT, at(where, path + key) + " must be an array of " +
                                                      std::to_string(N) + " numbers, got " +
-                                                     it->dump());
+                                                     brief(*it));
     }
     for (std::size_t i = 0; i < N; ++i) {
         const auto& v = (*it)[i];
         if (!v.is_number() || !std::isfinite(v.get<double>())) {
             return fail(ErrorCode::INVALID_ARGUMENT, at(where, path + key) + "[" +
-                                                         std::to_string(i) + "] = " + v.dump() +
+                                                         std::to_string(i) + "] = " + brief(v) +
                                                          " is not a finite number");
         }
         out[i] = v.get<double>();
@@ -121,7 +150,11 @@ Result<magcal_ParamSet> fromParamSetJson(const json& s, std::string_view where,
         return tl::unexpected(r.error());
     }
     unsigned used = 0;
-    if (const auto hk = s.find("hk"); hk != s.end() && hk->is_array()) {
+    if (const auto hk = s.find("hk"); hk != s.end() && !hk->is_array()) {
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    at(where, path + "hk") + " must be an array, got " + brief(*hk));
+    }
+    if (const auto hk = s.find("hk"); hk != s.end()) {
         for (std::size_t k = 0; k < hk->size(); ++k) {
             const auto& term = (*hk)[k];
             const std::string p = path + "hk[" + std::to_string(k) + "]";
@@ -163,7 +196,11 @@ Result<magcal_ParamSet> fromReplaySet(const json& s, std::string_view where,
         return tl::unexpected(r.error());
     }
     unsigned used = 0;
-    if (const auto hk = params->find("hk_nT_per_unit"); hk != params->end() && hk->is_object()) {
+    if (const auto hk = params->find("hk_nT_per_unit"); hk != params->end() && !hk->is_object()) {
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    at(where, pp + "hk_nT_per_unit") + " must be an object, got " + brief(*hk));
+    }
+    if (const auto hk = params->find("hk_nT_per_unit"); hk != params->end()) {
         for (const auto& [col, coeff] : hk->items()) {
             const std::string p = pp + "hk_nT_per_unit." + col;
             auto ch = channelFrom(col, where, p);
@@ -183,7 +220,19 @@ Result<magcal_ParamSet> fromReplayReport(const json& doc, std::string_view selec
     const auto& sets = doc["sets"];
     std::string names;
     for (std::size_t i = 0; i < sets.size(); ++i) {
-        const auto name = sets[i].value("name", std::string());
+        const std::string p = "sets[" + std::to_string(i) + "]";
+        if (!sets[i].is_object()) {
+            return fail(ErrorCode::INVALID_ARGUMENT,
+                        at(where, p) + " must be an object, got " + brief(sets[i]));
+        }
+        std::string name;
+        if (const auto n = sets[i].find("name"); n != sets[i].end()) {
+            if (!n->is_string()) {
+                return fail(ErrorCode::INVALID_ARGUMENT,
+                            at(where, p + ".name") + " must be a string, got " + brief(*n));
+            }
+            name = n->get<std::string>();
+        }
         names += (names.empty() ? "" : ", ") + name;
         if (!selector.empty() && name == selector) {
             return fromReplaySet(sets[i], where, "sets[" + std::to_string(i) + "].");
@@ -231,7 +280,11 @@ Result<magcal_ParamSet> fromParamsArray(const json& doc, std::string_view select
             return fail(ErrorCode::INVALID_ARGUMENT,
                         at(where, "[" + std::to_string(i) + "].set") + " is missing");
         }
-        if (!want || e.value("sensor_id", 0U) == *want) {
+        auto id = optionalU32(e, "sensor_id", where, "[" + std::to_string(i) + "].");
+        if (!id) {
+            return tl::unexpected(id.error());
+        }
+        if (!want || id->value_or(0U) == *want) {
             return fromParamSetJson(e["set"], where, "[" + std::to_string(i) + "].set.");
         }
     }
@@ -256,11 +309,14 @@ Result<magcal_ParamSet> paramSetFromJson(const json& doc, std::string_view selec
         return fromReplayReport(doc, selector, where);
     }
     if (doc.contains("set") && doc["set"].is_object()) {
-        if (!selector.empty() && doc.contains("sensor_id") &&
-            std::to_string(doc.value("sensor_id", 0U)) != selector) {
+        auto id = optionalU32(doc, "sensor_id", where, "");
+        if (!id) {
+            return tl::unexpected(id.error());
+        }
+        if (!selector.empty() && *id && std::to_string(**id) != selector) {
             return fail(ErrorCode::NOT_FOUND, std::string(where) + ": holds sensor " +
-                                                  std::to_string(doc.value("sensor_id", 0U)) +
-                                                  ", not " + std::string(selector));
+                                                  std::to_string(**id) + ", not " +
+                                                  std::string(selector));
         }
         return fromParamSetJson(doc["set"], where, "set.");
     }
@@ -272,26 +328,45 @@ Result<magcal_ParamSet> paramSetFromJson(const json& doc, std::string_view selec
                     ": not a parameter-set document (no \"sets\", \"set\" or \"matrix\" key)");
 }
 
-Result<magcal_ParamSet> loadParamSetFile(std::string_view spec,
-                                         std::optional<std::uint32_t> sensor) {
-    std::string path(spec);
-    std::string selector;
-    if (const auto hash = path.rfind('#'); hash != std::string::npos) {
-        selector = path.substr(hash + 1);
-        path.resize(hash);
+std::optional<std::size_t> jsonTooDeep(std::string_view text, std::size_t maxDepth) {
+    std::size_t depth = 0;
+    bool inString = false;
+    for (std::size_t i = 0; i < text.size(); ++i) {
+        const char c = text[i];
+        if (inString) {
+            if (c == '\\') {
+                ++i;  // the escaped character cannot end the string
+            } else if (c == '"') {
+                inString = false;
+            }
+        } else if (c == '"') {
+            inString = true;
+        } else if (c == '[' || c == '{') {
+            if (++depth > maxDepth) {
+                return i;
+            }
+        } else if ((c == ']' || c == '}') && depth > 0) {
+            --depth;
+        }
     }
-    std::ifstream in(path);
-    if (!in) {
-        return fail(ErrorCode::NOT_FOUND,
-                    "SET '" + std::string(spec) +
-                        "' is neither a SET string (g=..;b=.. or M=..;o=..), a word (active, "
-                        "candidate, factory) nor a readable file");
-    }
-    std::stringstream text;
-    text << in.rdbuf();
-    const std::string body = text.str();
+    return std::nullopt;
+}
+
+Result<magcal_ParamSet> paramSetFromText(std::string_view body, std::string_view selector,
+                                         std::optional<std::uint32_t> sensor,
+                                         std::string_view where) {
+    const std::string path(where);
     const auto first = body.find_first_not_of(" \t\r\n");
     if (first != std::string::npos && (body[first] == '{' || body[first] == '[')) {
+        // nlohmann's parser is iterative, but dump() and the destructor of older releases
+        // recurse: a document of 80 000 nested arrays overflowed the stack. No valid parameter
+        // set nests deeper than a few levels.
+        if (const auto deep = jsonTooDeep(body, MAX_PARAM_SET_JSON_DEPTH)) {
+            const auto line = 1 + std::count(body.begin(), body.begin() + *deep, '\n');
+            return fail(ErrorCode::INVALID_ARGUMENT,
+                        path + ":" + std::to_string(line) + ": JSON nested deeper than " +
+                            std::to_string(MAX_PARAM_SET_JSON_DEPTH) + " levels");
+        }
         const json doc = json::parse(body, nullptr, /*allow_exceptions=*/false);
         if (doc.is_discarded()) {
             return fail(ErrorCode::INVALID_ARGUMENT, path + ": not valid JSON");
@@ -300,15 +375,44 @@ Result<magcal_ParamSet> loadParamSetFile(std::string_view spec,
     }
     if (!selector.empty()) {
         return fail(ErrorCode::INVALID_ARGUMENT,
-                    path + "#" + selector + ": only JSON files have named sets");
+                    path + "#" + std::string(selector) + ": only JSON files have named sets");
     }
     const auto last = body.find_last_not_of(" \t\r\n");
-    const std::string set = first == std::string::npos ? "" : body.substr(first, last - first + 1);
+    const std::string set =
+        first == std::string::npos ? "" : std::string(body.substr(first, last - first + 1));
     auto parsed = dds::parseParamSet(set);
     if (!parsed) {
         return fail(parsed.error().code, path + ": " + parsed.error().message);
     }
     return parsed;
+}
+
+Result<magcal_ParamSet> loadParamSetFile(std::string_view spec,
+                                         std::optional<std::uint32_t> sensor) {
+    std::string path(spec);
+    std::string selector;
+    if (const auto hash = path.rfind('#'); hash != std::string::npos) {
+        selector = path.substr(hash + 1);
+        path.resize(hash);
+    }
+    auto body = readBoundedFile(path, MAX_PARAM_SET_FILE_BYTES, "parameter-set file");
+    if (!body) {
+        if (body.error().code == ErrorCode::NOT_FOUND) {
+            return fail(ErrorCode::NOT_FOUND,
+                        "SET '" + std::string(spec) +
+                            "' is neither a SET string (g=..;b=.. or M=..;o=..), a word (active, "
+                            "candidate, factory) nor a readable file (" +
+                            body.error().message + ")");
+        }
+        return tl::unexpected(body.error());
+    }
+    try {
+        return paramSetFromText(*body, selector, sensor, path);
+    } catch (const std::exception& e) {
+        // Every JSON access above checks the type first; this only keeps a missed case an
+        // error naming the file instead of "internal error".
+        return fail(ErrorCode::INVALID_ARGUMENT, path + ": " + e.what());
+    }
 }
 
 }  // namespace magcal::cli

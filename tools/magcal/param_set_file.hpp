@@ -14,6 +14,7 @@
 ///   "hk": [{"channel": "payload-current-a", "coeff_S_nT_per_unit": [3]}]}` (hk optional);
 /// - any other file: its text, trimmed, as a SET string (`g=..;b=..` or `M=..;o=..`).
 
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -37,7 +38,27 @@ Result<magcal_ParamSet> paramSetFromJson(const nlohmann::json& doc, std::string_
                                          std::optional<std::uint32_t> sensor,
                                          std::string_view where);
 
-/// Read `FILE[#SELECTOR]` and interpret it (JSON shapes above, else a SET string).
+/// The largest parameter-set file read [bytes]: a replay report with every method's set is a
+/// few tens of kB; anything near this is not a parameter set (and `/dev/zero` never ends).
+inline constexpr std::uint64_t MAX_PARAM_SET_FILE_BYTES = 16U << 20;
+/// The deepest JSON nesting accepted (a replay report nests 4 levels).
+inline constexpr std::size_t MAX_PARAM_SET_JSON_DEPTH = 64;
+
+/// The offset of the first '[' or '{' that opens level maxDepth + 1 of the JSON text (strings
+/// skipped), or nullopt when the text nests at most maxDepth levels. No allocation, no recursion.
+std::optional<std::size_t> jsonTooDeep(std::string_view text, std::size_t maxDepth);
+
+/// Interpret the text of a file (JSON shapes above, else a SET string). Pure.
+/// @param[in] body      the file's bytes
+/// @param[in] selector  as in paramSetFromJson
+/// @param[in] sensor    as in paramSetFromJson
+/// @param[in] where     file name, for messages (with the line for a too-deep document)
+Result<magcal_ParamSet> paramSetFromText(std::string_view body, std::string_view selector,
+                                         std::optional<std::uint32_t> sensor,
+                                         std::string_view where);
+
+/// Read `FILE[#SELECTOR]` and interpret it (JSON shapes above, else a SET string). The file
+/// must be a regular file of at most MAX_PARAM_SET_FILE_BYTES.
 /// @param[in] spec    path, optionally followed by `#SELECTOR`
 /// @param[in] sensor  as in paramSetFromJson
 Result<magcal_ParamSet> loadParamSetFile(std::string_view spec,

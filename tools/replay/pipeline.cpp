@@ -981,10 +981,18 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     res.floor_nT = std::sqrt(res.sensorSigma_nT * res.sensorSigma_nT +
                              res.refSigmaRms_nT * res.refSigmaRms_nT);
     if (acceptedRow.empty()) {
+        std::string counts;
+        for (std::size_t r = 0; r < res.rejects.size(); ++r) {
+            if (res.rejects[r] > 0) {
+                counts += (counts.empty() ? "" : ", ") +
+                          std::string(calib::toString(static_cast<calib::RejectReason>(r))) + " " +
+                          std::to_string(res.rejects[r]);
+            }
+        }
         return fail(ErrorCode::INVALID_ARGUMENT,
-                    file +
-                        ": no sample passed screening (see the reject counts; is the data "
-                        "calibrated onboard and --uncalibrate missing?)");
+                    file + ": no sample passed screening (" + std::to_string(res.data.size()) +
+                        " rows rejected: " + counts +
+                        "; is the data calibrated onboard and --uncalibrate missing?)");
     }
 
     // ---- split: 0 train, 1 val, 2 test
@@ -1020,6 +1028,11 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
                 } else {
                     part[k] = 2;
                 }
+            }
+            if (before.size() == n) {
+                return fail(ErrorCode::INVALID_ARGUMENT,
+                            "--split '" + opts.split + "': every accepted sample of " + file +
+                                " is before the date, so the test set would be empty");
             }
             randomAssign(std::move(before), 1.0 - split->b, split->b, split->seed, false);
             break;
