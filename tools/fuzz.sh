@@ -16,6 +16,7 @@
 # file into tests/fuzz/regressions/NAME/ (the suite replays it; fix the bug first).
 #
 # Environment: FUZZ_JOBS (parallel builds, default 2), FUZZ_FLAGS (extra libFuzzer flags),
+# FUZZ_NO_BUILD=1 (run what is built, e.g. while another build runs in build/fuzz),
 # CC/CXX (default clang-14/clang++-14). Needs clang-14 and libclang-rt-14-dev (the libFuzzer
 # runtime; Debian also ships it as libfuzzer-14-dev).
 set -euo pipefail
@@ -65,12 +66,14 @@ done
 if command -v ccache >/dev/null; then
   export CMAKE_C_COMPILER_LAUNCHER=ccache CMAKE_CXX_COMPILER_LAUNCHER=ccache
 fi
-cmake --preset fuzz >/dev/null
-targets=()
-for h in "${selected[@]}"; do
-  targets+=("fuzz_$h")
-done
-nice cmake --build --preset fuzz -j "${FUZZ_JOBS:-2}" --target "${targets[@]}"
+if [ "${FUZZ_NO_BUILD:-0}" != "1" ]; then
+  cmake --preset fuzz >/dev/null
+  targets=()
+  for h in "${selected[@]}"; do
+    targets+=("fuzz_$h")
+  done
+  nice cmake --build --preset fuzz -j "${FUZZ_JOBS:-2}" --target "${targets[@]}"
+fi
 [ $build_only -eq 1 ] && exit 0
 
 bin=build/fuzz/fuzz
