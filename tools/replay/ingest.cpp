@@ -490,10 +490,18 @@ private:
         m_res.floor_nT = std::sqrt(m_res.sensorSigma_nT * m_res.sensorSigma_nT +
                                    m_res.refSigmaRms_nT * m_res.refSigmaRms_nT);
         if (accepted == 0) {
+            std::string counts;
+            for (std::size_t r = 0; r < m_res.rejects.size(); ++r) {
+                if (m_res.rejects[r] > 0) {
+                    counts += (counts.empty() ? "" : ", ") +
+                              std::string(calib::toString(static_cast<calib::RejectReason>(r))) +
+                              " " + std::to_string(m_res.rejects[r]);
+                }
+            }
             return fail(ErrorCode::INVALID_ARGUMENT,
-                        m_file +
-                            ": no sample passed screening (see the reject counts; is the data "
-                            "calibrated onboard and --uncalibrate missing?)");
+                        m_file + ": no sample passed screening (" +
+                            std::to_string(m_res.data.size()) + " rows rejected: " + counts +
+                            "; is the data calibrated onboard and --uncalibrate missing?)");
         }
         return {};
     }

@@ -296,6 +296,12 @@ Result<void> applySplit(const SplitSpec& split, const calib::ModelSpec& spec,
                         std::to_string(res.trainCount) + " training samples, too few for " +
                         std::to_string(calib::paramCount(spec)) + " parameters");
     }
+    if (res.testRows.empty() && split.kind == SplitSpec::Kind::DATE) {
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    "--split '" + res.options.split + "': every accepted sample of " +
+                        res.options.file.string() +
+                        " is before the date, so the test set would be empty");
+    }
     if (res.testRows.empty()) {
         res.warnings.push_back("the test split is empty: Table 2 uses no data");
     }
