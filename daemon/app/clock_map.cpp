@@ -4,6 +4,7 @@
 #include <time.h>
 
 #include <algorithm>
+#include <chrono>
 
 namespace magcal::daemon {
 
@@ -14,6 +15,16 @@ std::int64_t read(clockid_t id) noexcept {
     return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 }  // namespace
+
+double monotonic_s() noexcept {
+    using namespace std::chrono;
+    return duration<double>(steady_clock::now().time_since_epoch()).count();
+}
+
+double wallclock_s() noexcept {
+    using namespace std::chrono;
+    return duration<double>(system_clock::now().time_since_epoch()).count();
+}
 
 ClockPair tightestPair(std::span<const ClockSample> tries) noexcept {
     ClockPair best;

@@ -36,6 +36,11 @@ ClockPair tightestPair(std::span<const ClockSample> tries) noexcept;
 /// Read MONOTONIC, REALTIME, MONOTONIC once.
 ClockSample readClocks() noexcept;
 
+/// [s] CLOCK_MONOTONIC now: the daemon's schedule (pacing, control slots, retries).
+double monotonic_s() noexcept;
+/// [s] CLOCK_REALTIME now (UTC, POSIX time): stamps of what the daemon publishes or stores.
+double wallclock_s() noexcept;
+
 class MonotonicToUtc {
 public:
     /// @param[in] refreshInterval_ns [ns] how often refreshDue() asks for a new pair

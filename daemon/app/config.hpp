@@ -6,9 +6,15 @@
 /// The schema (`configSchema()`) is the single source of truth: every key has a type, a unit, a
 /// range (or a set of allowed values), a default and a one-line description. `Config` holds the
 /// typed values; its member initialisers are NOT the defaults — `defaultConfig()` fills it from
-/// the schema, so the two cannot drift apart. `dumpConfig()` prints the schema as valid TOML with
-/// comments (`magcald --dump-config`). Parsing fails on the first bad key, naming the key, the
-/// value, the allowed range and the file and line; unknown keys are errors.
+/// the schema, so the two cannot drift apart. Where a library struct is configured by a key
+/// (policy::PolicyConfig, the driver's Rm3100Config, calib::SgdStreamConfig) the schema reads
+/// that struct's default, except for the documented deployment choices (sensor.driver,
+/// sensor.drdy_timeout_s, calibration.sgd_rate_gain), whose library default is a generic one.
+/// Every choice is parsed once into its typed field (`driverKind`, `modelKind`, ...) when the
+/// configuration is built; nothing compares a choice's text after that. `dumpConfig()` prints the
+/// schema as valid TOML with comments (`magcald --dump-config`). Parsing fails on the first bad
+/// key, naming the key, the value, the allowed range and the file and line; unknown keys are
+/// errors.
 ///
 /// Not real-time: parsing allocates. Call it at start-up and on SIGHUP only.
 
@@ -19,13 +25,33 @@
 #include <variant>
 #include <vector>
 
+#include "app/log.hpp"
+#include "app/orbit_buffer.hpp"
+#include "calib/types.hpp"
 #include "core/result.hpp"
+#include "policy/policy.hpp"
 
 namespace magcal::daemon {
+
+/// `sensor.driver`, parsed.
+enum class SensorDriver : std::uint8_t { RM3100, EMULATOR, RM3100_EMULATED };
+/// `sim.epoch`, parsed.
+enum class SimEpoch : std::uint8_t { SCENARIO, NOW };
+/// `calibration.payload_screen`, parsed.
+enum class PayloadScreen : std::uint8_t { AUTO, ON, OFF };
+/// `calibration.estimators`, parsed: which run, and which one feeds the policy.
+struct EstimatorRuns {
+    bool sgd{false};
+    bool sgdPre{false};
+    bool rls{false};
+    bool ekf{false};
+    bool rlsFirst{false};  ///< `rls` is listed first: its set is the policy's candidate
+};
 
 /// `[sensor]`: which magnetometer and how to talk to it.
 struct SensorConfig {
     std::string driver;                 ///< "rm3100" (spidev + gpiod) or "emulator"
+    SensorDriver driverKind{};          ///< `driver`, parsed
     std::string spiDevice;              ///< e.g. /dev/spidev0.0
     std::int64_t spiMode{};             ///< SPI mode, 0 or 3
     std::int64_t speed_hz{};            ///< [Hz] SCLK
@@ -46,7 +72,9 @@ struct SimConfig {
     double orbitDropoutAfter_s{};  ///< [s] fault injection: stop publishing adcs/orbit; 0 = never
     double sensorDeadAfter_s{};    ///< [s] fault injection: the emulated bus dies; 0 = never
     std::string orbitFrame;        ///< "gcrs" | "teme" | "itrs": frame of the simulated adcs/orbit
+    OrbitFrame orbitFrameKind{};   ///< `orbitFrame`, parsed
     std::string epoch;             ///< "scenario" | "now": the simulation's start time
+    SimEpoch epochKind{};          ///< `epoch`, parsed
 };
 
 /// `[field]`: reference field model.
@@ -77,7 +105,9 @@ struct OrbitConfig {
 /// `[calibration]`: model and online estimators.
 struct CalibrationConfig {
     std::string model;                    ///< bias | diag | sym
+    calib::ModelKind modelKind{};         ///< `model`, parsed
     std::vector<std::string> estimators;  ///< subset of sgd, sgd-pre, rls, ekf
+    EstimatorRuns runs;                   ///< `estimators`, parsed
     double sgdRateGain{};                 ///< [1/nT^2] SGD learning rate for gains
     double sgdRateBias{};                 ///< [-] SGD learning rate for biases
     std::int64_t batchSize{};             ///< SGD mini-batch size
@@ -86,16 +116,19 @@ struct CalibrationConfig {
     /// housekeeping regressor channels of the `+hk` model terms (HK_CHANNEL_NAMES), <= 4;
     /// empty = no hk terms
     std::vector<std::string> hkChannels;
-    std::string payloadScreen;  ///< auto | on | off: the paper's payload-current rule
+    std::vector<std::uint32_t> hkChannelIds;  ///< `hkChannels` as idl HkChannel ids, in order
+    std::string payloadScreen;                ///< auto | on | off: the paper's payload-current rule
+    PayloadScreen payloadScreenKind{};        ///< `payloadScreen`, parsed
 };
 
 /// Whether the paper's payload-current screen applies: `on`, `off`, or `auto` = on unless
 /// `payload_current_A` is one of calibration.hk_channels (its bias is then modelled).
 bool payloadScreenOn(const CalibrationConfig& c) noexcept;
 
-/// `[policy]`: activation policy and bounds (issue 8).
+/// `[policy]`: activation policy and bounds (defaults: policy::PolicyConfig's).
 struct PolicyConfig {
     std::string mode;                     ///< auto | manual | frozen
+    policy::Mode modeKind{};              ///< `mode`, parsed
     double gainMin{};                     ///< [-] lower bound on diagonal gains
     double gainMax{};                     ///< [-] upper bound on diagonal gains
     double offDiagMax{};                  ///< [-] bound on |off-diagonal| soft-iron terms
@@ -143,7 +176,8 @@ struct RealtimeConfig {
 
 /// `[log]`.
 struct LogConfig {
-    std::string level;  ///< debug | info | notice | warning | error
+    std::string level;                    ///< debug | info | notice | warning | error
+    LogLevel levelValue{LogLevel::INFO};  ///< `level`, parsed
 };
 
 /// The whole configuration. Obtain it from `defaultConfig()` or `parseConfig()`.
@@ -202,6 +236,12 @@ const ParamSpec* findParam(std::string_view key) noexcept;
 
 /// The configuration with every key at its default.
 Config defaultConfig();
+
+/// Parse every choice's text into its typed field (driverKind, modelKind, runs, hkChannelIds,
+/// ...). parseConfig, setConfigValue and defaultConfig do it; call it only after changing a
+/// choice's text in a Config directly. Values outside the choices (not validated) map to the
+/// first choice.
+void resolveChoices(Config& cfg);
 
 /// Parse a TOML document. Keys not given keep their defaults.
 /// @param[in] text TOML text

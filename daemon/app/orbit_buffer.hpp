@@ -201,6 +201,13 @@ bool isFinite(const HousekeepingSample& hk) noexcept;
 inline constexpr std::string_view HK_CHANNEL_NAMES[HK_CHANNEL_COUNT] = {
     "payload_current_A",    "array_current_A", "mtq_x_Am2", "mtq_y_Am2", "mtq_z_Am2",
     "sensor_temperature_C", "aux_0",           "aux_1",     "aux_2",     "aux_3"};
+/// The channels the simulator drives (idl HkChannel numbering = HK_CHANNEL_NAMES index + 1).
+inline constexpr std::uint32_t HK_PAYLOAD_CURRENT_A = 1;
+inline constexpr std::uint32_t HK_ARRAY_CURRENT_A = 2;
+inline constexpr std::uint32_t HK_SENSOR_TEMPERATURE_C = 6;
+static_assert(HK_CHANNEL_NAMES[HK_PAYLOAD_CURRENT_A - 1] == "payload_current_A");
+static_assert(HK_CHANNEL_NAMES[HK_ARRAY_CURRENT_A - 1] == "array_current_A");
+static_assert(HK_CHANNEL_NAMES[HK_SENSOR_TEMPERATURE_C - 1] == "sensor_temperature_C");
 /// Channel (idl HkChannel numbering) of a config name; 0 when unknown.
 std::uint32_t hkChannelFromName(std::string_view name) noexcept;
 /// Config name of a channel; "none" when out of range.

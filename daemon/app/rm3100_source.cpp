@@ -13,6 +13,8 @@
 #include <cstdio>
 #include <cstring>
 
+#include "app/clock_map.hpp"
+
 namespace magcal::daemon {
 
 namespace {
@@ -152,7 +154,8 @@ Result<void> Rm3100Source::start(bus::SpiBus& spi, bus::DataReadyLine& drdy,
                     "the DRDY-driven source needs the driver in CONTINUOUS mode");
     }
     m_line = &drdy;
-    m_dev = std::make_unique<rm3100::Rm3100>(spi, drdy, dc);
+    m_polledLine = std::make_unique<PolledLine>(drdy);
+    m_dev = std::make_unique<rm3100::Rm3100>(spi, *m_polledLine, dc);
     if (auto r = m_dev->init(); !r) {
         return tl::unexpected<Error>(rm3100::toError(r.error()));
     }
@@ -168,8 +171,13 @@ std::int64_t Rm3100Source::toUtc_ns(std::int64_t line_ns) const noexcept {
                                                         : m_emulatedEpoch_ns + line_ns;
 }
 
-Rm3100Source::Next Rm3100Source::next(SampleInput& in, std::int64_t maxWait_ns,
-                                      int wakeFd) noexcept {
+SourceStatus Rm3100Source::next(SampleInput& in, double deadline_mono_s, int wakeFd) noexcept {
+    const double wait_s = deadline_mono_s - monotonic_s();
+    return nextWithin(in, wait_s > 0 ? static_cast<std::int64_t>(wait_s * 1e9) + 1 : 0, wakeFd);
+}
+
+Rm3100Source::Next Rm3100Source::nextWithin(SampleInput& in, std::int64_t maxWait_ns,
+                                            int wakeFd) noexcept {
     const std::int64_t now = m_line->now_ns();
     if (m_line->clock() == bus::LineClock::MONOTONIC && m_clock.refreshDue(now)) {
         (void)m_clock.refresh();  // before the wait, never between an edge and its publish
@@ -222,9 +230,12 @@ Rm3100Source::Next Rm3100Source::next(SampleInput& in, std::int64_t maxWait_ns,
         if (got == 0 && m_line->now_ns() < deadline) {
             return Next::IDLE;
         }
-        // An edge, or DRDY is overdue: read() takes it or runs the timeout path.
+        // An edge, or DRDY is overdue: read() takes it or runs the timeout path, without
+        // waiting again.
     }
+    m_polledLine->setPolled(!selfPaced);
     auto s = m_dev->read();
+    m_polledLine->setPolled(false);
     m_lastRead_ns = m_line->now_ns();
     if (!s) {
         m_lastError = s.error();

@@ -14,12 +14,15 @@
 /// All three run the same `rm3100::Rm3100` driver in CONTINUOUS mode: init() = REVID probe +
 /// BIST + configure.
 ///
-/// `next()` is the sample wait: poll {DRDY fd, a wake fd (the signalfd)} up to a timeout for
-/// control work; on an edge `Rm3100::read()`, the edge's CLOCK_MONOTONIC stamp mapped to UTC
-/// (`MonotonicToUtc`, refreshed every 5 s before the wait, never between edge and publish).
-/// No edge within the driver's DRDY timeout → `read()` anyway, which runs the driver's fault
-/// path (STATUS poll, counted timeouts, re-init after `sensor.reinit_after_faults`). While the
-/// driver is in STATUS-poll fallback or faulted it paces itself, so `next()` calls it directly.
+/// `next()` is the sample wait: poll {DRDY fd, a wake fd (the signalfd)} up to the caller's
+/// deadline for control work; on an edge `Rm3100::read()`, the edge's CLOCK_MONOTONIC stamp
+/// mapped to UTC (`MonotonicToUtc`, refreshed every 5 s before the wait, never between edge and
+/// publish). No edge within the driver's DRDY timeout → `read()` anyway, which runs the
+/// driver's fault path (STATUS poll, counted timeouts, re-init after
+/// `sensor.reinit_after_faults`). DRDY is waited on once: after this poll the driver's own
+/// wait (DataReadyLine::waitEdge) only takes the pending edge, through a line wrapper that
+/// turns its timeout into 0. While the driver is in STATUS-poll fallback or faulted it paces
+/// itself, so `next()` calls it directly and its waits are its own.
 
 #include <cstdint>
 #include <memory>
@@ -28,6 +31,7 @@
 #include "app/clock_map.hpp"
 #include "app/config.hpp"
 #include "app/sample_loop.hpp"
+#include "app/sample_source.hpp"
 #include "app/wake_lead.hpp"
 #include "bus/data_ready_line.hpp"
 #include "bus/linux_gpiod.hpp"
@@ -54,14 +58,11 @@ struct EmulatedSensorOptions {
 /// The driver settings from `[sensor]` (CONTINUOUS mode).
 rm3100::Rm3100Config driverConfig(const SensorConfig& cfg);
 
-class Rm3100Source {
+class Rm3100Source final : public SampleSource {
 public:
-    enum class Next : std::uint8_t {
-        SAMPLE,        ///< `in` holds a sample (t_unix_s, field_S_nT, saturated)
-        SENSOR_FAULT,  ///< read() failed (counted by the driver; lastError())
-        IDLE,          ///< the wait timed out with the DRDY deadline not yet reached
-        WAKE,          ///< the wake fd is readable (a signal): nothing read
-    };
+    /// SAMPLE, SENSOR_FAULT, IDLE (the wait ended with the DRDY deadline not yet reached) or
+    /// WAKE; never END or SIM_FAULT.
+    using Next = SourceStatus;
 
     /// Open spidev + DRDY line from `[sensor]` and initialise the sensor.
     /// @return the source, or an error naming the device and its key (sensor.spi_device,
@@ -76,11 +77,15 @@ public:
                                                         const rm3100::Rm3100Config& dc,
                                                         std::string description);
 
-    /// Wait for and read the next sample (see the file comment).
+    /// Nothing to set up: the spin comes from setSpin().
+    void begin(double) noexcept override {}
+    /// Wait for and read the next sample (see the file comment), up to `deadline_mono_s`.
+    SourceStatus next(SampleInput& in, double deadline_mono_s, int wakeFd) noexcept override;
+    /// The same with the wait given as a duration.
     /// @param[in] maxWait_ns [ns] longest wait for an edge before returning IDLE (control work)
     /// @param[in] wakeFd a fd that ends the wait when readable (-1: none)
     /// Real-time: no allocation; blocks at most maxWait_ns, or the driver's bounded read().
-    Next next(SampleInput& in, std::int64_t maxWait_ns, int wakeFd) noexcept;
+    Next nextWithin(SampleInput& in, std::int64_t maxWait_ns, int wakeFd) noexcept;
 
     /// [ns] spin window (`realtime.spin_us`): sleep until this long before the expected edge,
     /// then poll the DRDY fd without blocking until the edge comes (at most this long after it
@@ -94,8 +99,8 @@ public:
     const WakeLead& wakeLead() const noexcept { return m_lead; }
 
     rm3100::Rm3100& device() noexcept { return *m_dev; }
-    const rm3100::Rm3100& device() const noexcept { return *m_dev; }
-    rm3100::DeviceError lastError() const noexcept { return m_lastError; }
+    const rm3100::Rm3100& device() const noexcept override { return *m_dev; }
+    rm3100::DeviceError lastError() const noexcept override { return m_lastError; }
     const MonotonicToUtc& clockMap() const noexcept { return m_clock; }
     /// [ns, line clock] the last sample's edge (DRDY) time.
     std::int64_t lastEdge_ns() const noexcept { return m_lastEdge_ns; }
@@ -105,6 +110,26 @@ public:
     std::string summary() const;
 
 private:
+    /// The line the driver sees: the real one, except that after next()'s own poll a wait is
+    /// only a check for the pending edge (timeout 0), so DRDY is not waited on twice.
+    class PolledLine final : public bus::DataReadyLine {
+    public:
+        explicit PolledLine(bus::DataReadyLine& line) noexcept : m_line(line) {}
+        void setPolled(bool polled) noexcept { m_polled = polled; }
+        bus::BusResult<std::optional<bus::EdgeEvent>> waitEdge(
+            std::chrono::nanoseconds timeout) noexcept override {
+            return m_line.waitEdge(m_polled ? std::chrono::nanoseconds(0) : timeout);
+        }
+        int fd() const noexcept override { return m_line.fd(); }
+        std::int64_t now_ns() const noexcept override { return m_line.now_ns(); }
+        bus::LineClock clock() const noexcept override { return m_line.clock(); }
+        std::string_view name() const noexcept override { return m_line.name(); }
+
+    private:
+        bus::DataReadyLine& m_line;
+        bool m_polled{false};
+    };
+
     Rm3100Source() = default;
     Result<void> start(bus::SpiBus& spi, bus::DataReadyLine& drdy, const rm3100::Rm3100Config& dc);
     std::int64_t toUtc_ns(std::int64_t line_ns) const noexcept;
@@ -115,6 +140,7 @@ private:
     std::unique_ptr<rm3100::Rm3100Emulator> m_emu;
     std::unique_ptr<rm3100::EmulatorMonotonicLine> m_emuLine;
     bus::DataReadyLine* m_line{nullptr};
+    std::unique_ptr<PolledLine> m_polledLine;  ///< what the driver waits on
     std::unique_ptr<rm3100::Rm3100> m_dev;
     std::string m_description;
     MonotonicToUtc m_clock;

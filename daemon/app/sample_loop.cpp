@@ -30,7 +30,6 @@ void store(const Eigen::Vector3d& v, std::array<double, 3>& out) noexcept {
 
 SampleLoop::SampleLoop(const field::ModelSet& models, geo::FrameTransformer frames,
                        const OrbitBuffer& orbit, const SampleLoopConfig& cfg,
-                       const calib::CalibrationParams& active,
                        const calib::CalibrationParams& learnedStart)
     : m_models(models),
       m_frames(frames),
@@ -39,7 +38,6 @@ SampleLoop::SampleLoop(const field::ModelSet& models, geo::FrameTransformer fram
       m_screen(cfg.screening),
       m_sgd(cfg.model, cfg.sgd, learnedStart),
       m_rls(cfg.model, cfg.shadowRls),
-      m_active(active),
       m_learned(learnedStart) {}
 
 bool SampleLoop::restoreSgd(const calib::SgdStreamState& s) noexcept {
@@ -57,13 +55,25 @@ void SampleLoop::resetLearning(const calib::CalibrationParams& start) noexcept {
     m_learnPending = false;  // a sample evaluated before the reset is not learned into it
 }
 
-SampleOutput SampleLoop::process(const SampleInput& in) noexcept {
-    SampleOutput out = evaluate(in);
+SampleOutput SampleLoop::process(const SampleInput& in,
+                                 const calib::CalibrationParams& active) noexcept {
+    SampleOutput out = evaluate(in, active);
+    calibrate(in, active, out);
     learn(out);
     return out;
 }
 
-SampleOutput SampleLoop::evaluate(const SampleInput& in) noexcept {
+void SampleLoop::calibrate(const SampleInput& in, const calib::CalibrationParams& set,
+                           SampleOutput& out) noexcept {
+    calib::Observation obs;
+    obs.field_S_nT = in.field_S_nT;
+    obs.hk = in.hk;
+    obs.hkCount = std::min<std::uint8_t>(in.hkCount, static_cast<std::uint8_t>(calib::MAX_HK));
+    store(calib::apply(set, obs), out.calibrated_S_nT);
+}
+
+SampleOutput SampleLoop::evaluate(const SampleInput& in,
+                                  const calib::CalibrationParams& active) noexcept {
     SampleOutput out;
     m_learnPending = false;
     ++m_counters.samples;
@@ -75,11 +85,9 @@ SampleOutput SampleLoop::evaluate(const SampleInput& in) noexcept {
     si.obs.hkCount = std::min<std::uint8_t>(in.hkCount, static_cast<std::uint8_t>(calib::MAX_HK));
     si.saturated = in.saturated;
     si.payloadCurrent_A = in.payloadCurrent_A;
-    // The active set always calibrates (design.md: output continues, flagged, whatever the
-    // inputs do), its hk terms on this sample's regressors (calib::apply uses
-    // min(set, sample) hk terms). A non-finite raw field gives a non-finite output, which the
-    // screen rejects.
-    store(calib::apply(m_active, si.obs), out.calibrated_S_nT);
+    // The learned set's vector, its hk terms on this sample's regressors (calib::apply uses
+    // min(set, sample) hk terms); the published one is the policy's (PolicyRunner::onSample).
+    // A non-finite raw field gives a non-finite output, which the screen rejects.
     store(calib::apply(m_learned, si.obs), out.learned_S_nT);
 
     if (std::isfinite(in.t_unix_s) && in.t_unix_s < m_lastT) {
@@ -135,7 +143,7 @@ SampleOutput SampleLoop::evaluate(const SampleInput& in) noexcept {
             }
         }
     }
-    out.reason = m_screen.check(si, m_active);
+    out.reason = m_screen.check(si, active);
     if (out.reason == calib::RejectReason::ACCEPTED && (out.flags & out_flag::TIME_BACKWARDS)) {
         // Learning assumes ordered samples; an old one is reported but not learned from.
         out.reason = calib::RejectReason::NON_FINITE;

@@ -1,9 +1,11 @@
 #pragma once
 /// @file sample_loop.hpp
 /// @brief The per-sample hot path of magcald (design.md "Data flow of one sample"): orbit
-/// buffer at the sample time → ITRS/geodetic → reference |B_ref| + σ_ref → screening (reason
-/// counted) → streaming SGD (the paper's update) → calibrated vectors with the active and the
-/// learned set. Allocation-free after construction (tests/unit/daemon/sample_loop_test.cpp).
+/// buffer at the sample time → ITRS/geodetic → reference |B_ref| + σ_ref → screening with the
+/// active set (reason counted) → streaming SGD (the paper's update) → the vector calibrated
+/// with the learned set. The active set is not the loop's: the caller passes the policy's set
+/// in use for screening (PolicyRunner calibrates the published vector with it). Allocation-free
+/// after construction (tests/unit/daemon/sample_loop_test.cpp).
 
 #include <array>
 #include <cstdint>
@@ -50,7 +52,9 @@ inline constexpr std::uint8_t HK_STALE = 0x08;
 
 /// What the loop produced for one sample.
 struct SampleOutput {
-    std::array<double, 3> calibrated_S_nT{};   ///< [nT] with the active set (always produced)
+    /// [nT] with the set in use: set by PolicyRunner::onSample (the daemon), or by process()
+    /// and calibrate() with the set they are given; evaluate() leaves it as it is.
+    std::array<double, 3> calibrated_S_nT{};
     std::array<double, 3> learned_S_nT{};      ///< [nT] with the learned (SGD) set
     double refMagnitude_nT{0.0};               ///< [nT] |B_ref| (0 when no position)
     double refSigma_nT{0.0};                   ///< [nT] 1σ of |B_ref|
@@ -95,25 +99,26 @@ public:
     /// @param[in] orbit the orbit input buffer (must outlive the loop)
     SampleLoop(const field::ModelSet& models, geo::FrameTransformer frames,
                const OrbitBuffer& orbit, const SampleLoopConfig& cfg,
-               const calib::CalibrationParams& active,
                const calib::CalibrationParams& learnedStart);
 
-    /// Process one sample: evaluate() then learn(). noexcept, no allocation.
-    SampleOutput process(const SampleInput& in) noexcept;
+    /// Process one sample without a policy (tests, tools): evaluate(), calibrate() with
+    /// `active`, then learn(). noexcept, no allocation.
+    SampleOutput process(const SampleInput& in, const calib::CalibrationParams& active) noexcept;
 
-    /// The first part of process(): reference, screening, calibrated vectors with the active
-    /// and the (not yet updated) learned set, counters; no estimator update. What is learned
+    /// The first part of process(): reference, screening with `active`, the vector calibrated
+    /// with the (not yet updated) learned set, counters; no estimator update. What is learned
     /// from this sample is kept for learn(). noexcept, no allocation.
-    SampleOutput evaluate(const SampleInput& in) noexcept;
+    SampleOutput evaluate(const SampleInput& in, const calib::CalibrationParams& active) noexcept;
+    /// out.calibrated_S_nT = `set` applied to the sample (its hk terms on in.hk).
+    static void calibrate(const SampleInput& in, const calib::CalibrationParams& set,
+                          SampleOutput& out) noexcept;
     /// The second part: the estimator updates (SGD step, shadow RLS) of the last evaluate()d
     /// sample, if it is to be learned from; sets out.learnedChanged. A second call (or one
     /// without an evaluate() before) does nothing. The daemon calls it after publishing the
     /// sample, so the updates are off the DRDY → published path. noexcept, no allocation.
     void learn(SampleOutput& out) noexcept;
 
-    const calib::CalibrationParams& active() const noexcept { return m_active; }
     const calib::CalibrationParams& learned() const noexcept { return m_learned; }
-    void setActive(const calib::CalibrationParams& p) noexcept { m_active = p; }
     /// Restart the online estimators from `start` (the policy's "reset"); control path.
     void resetLearning(const calib::CalibrationParams& start) noexcept;
     const SampleCounters& counters() const noexcept { return m_counters; }
@@ -134,7 +139,6 @@ private:
     calib::Screening m_screen;
     calib::SgdStream m_sgd;
     ShadowRls m_rls;
-    calib::CalibrationParams m_active;
     calib::CalibrationParams m_learned;
     SampleCounters m_counters{};
     double m_lastT{-1e300};

@@ -2,9 +2,10 @@
 /// @file shadow_estimators.hpp
 /// @brief The shadow estimator run beside streaming SGD on the accepted samples: lib/calib's
 /// sequential RLS (`calib::RlsEstimator`, centred least squares in information form). It never
-/// calibrates the output; its set is published on magcal/params (estimator RLS) at each
-/// checkpoint and persisted in the estimator blob "rls", so the policy (issue 8) can compare
-/// it with the SGD set. update() is real-time safe (no allocation; daemon sample_loop_test).
+/// calibrates the output and is not published on its own; it is persisted in the estimator blob
+/// "rls", printed in the simulation summary, and is the policy's challenger when `rls` is the
+/// first of calibration.estimators. update() is real-time safe (no allocation; daemon
+/// sample_loop_test).
 ///
 /// +hk models: the RLS estimates the configured channels' terms too (`calib::RlsHk::ESTIMATE`,
 /// 3 coefficients per channel, the SGD set's representation), from every learned sample: the

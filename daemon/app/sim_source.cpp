@@ -61,6 +61,17 @@ bool simOrbitInFrame(geo::FrameTransformer& frames, const geo::FrameConfig& cfg,
     return true;
 }
 
+calib::CalibrationParams scenarioFactorySet(const sim::Scenario& sc) {
+    calib::CalibrationParams p;
+    if (sc.output.onboardCalibration) {
+        for (int i = 0; i < 3; ++i) {
+            p.matrix(i, i) = sc.output.onboardGain[static_cast<std::size_t>(i)];
+            p.offset_nT(i) = -sc.output.onboardBias_nT[static_cast<std::size_t>(i)];
+        }
+    }
+    return p;
+}
+
 Result<std::unique_ptr<SimSource>> SimSource::create(const SimSourceOptions& opt) {
     auto path = resolveScenario(opt.scenario);
     if (!path) {

@@ -14,6 +14,7 @@
 
 #include "app/orbit_buffer.hpp"
 #include "app/sample_loop.hpp"
+#include "calib/types.hpp"
 #include "core/result.hpp"
 #include "geo/transformer.hpp"
 #include "rm3100/rm3100.hpp"
@@ -37,6 +38,10 @@ Result<std::filesystem::path> resolveScenario(const std::string& arg);
 bool simOrbitInFrame(geo::FrameTransformer& frames, const geo::FrameConfig& cfg, OrbitFrame frame,
                      double t_unix_s, const Eigen::Vector3d& pos_gcrs_m,
                      const Eigen::Vector3d& vel_gcrs_m_s, OrbitState& out) noexcept;
+
+/// The factory set of a simulation: the scenario's on-board ("existing analytical") set when it
+/// has one, B_C = g∘(B_M + b) as M = diag(g), o = −b; else the identity.
+calib::CalibrationParams scenarioFactorySet(const sim::Scenario& sc);
 
 struct SimSourceOptions {
     std::string scenario{"tumbling-leo"};
@@ -66,6 +71,7 @@ public:
 
     rm3100::Rm3100Emulator& emulator() noexcept { return *m_emu; }
     rm3100::Rm3100& device() noexcept { return *m_dev; }
+    const rm3100::Rm3100& device() const noexcept { return *m_dev; }
     const sim::Simulator& simulator() const noexcept { return *m_sim; }
     const sim::Scenario& scenario() const noexcept { return m_sim->scenario(); }
     /// Orbital period [s] of the scenario's orbit.

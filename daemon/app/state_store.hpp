@@ -21,8 +21,8 @@
 /// waits for I/O. A newer hand-over of a record whose write is still pending replaces the pending
 /// one (coalesced, counted in `RecordStatus::coalescedWrites`). Results come back as values:
 /// `service(now)`, `status()`, `storageFailing()` and `summary()` take them in. Reads (`open()`)
-/// stay synchronous. `StoreOptions::backgroundWrites = false` writes inline instead (the former
-/// behaviour; the benchmark's baseline).
+/// stay synchronous. `StoreOptions::backgroundWrites = false` writes inline instead (tests; the
+/// benchmark's baseline).
 ///
 /// Storage failures are values: a failed write keeps the new state in memory, marks the record
 /// dirty and schedules a retry with exponential backoff (`service(now)` hands the retry to the

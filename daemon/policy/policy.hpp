@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #pragma once
 /// @file policy.hpp
-/// @brief The online-calibration operations logic of magcald (issue 8): parameter bounds, the
+/// @brief The online-calibration operations logic of magcald: parameter bounds, the
 /// activation policy (auto / manual / frozen) with held-out validation, automatic rollback, the
 /// observability gate, the operator commands with idempotency, and the on-orbit A/B comparison.
 ///
@@ -397,6 +397,11 @@ private:
     void finishCompare(double t, CompareState endState) noexcept;
     std::uint32_t rollbackWindow() const noexcept;
     CommandResult execute(const Command& cmd, double now);
+    // The longer commands of execute() (policy_commands.cpp); `r` carries the active version.
+    CommandResult activateCandidate(const Command& cmd, double now, CommandResult r);
+    CommandResult revert(const Command& cmd, double now, CommandResult r);
+    CommandResult armCompare(const Command& cmd, double now, CommandResult r);
+    bool comparing() const noexcept;
 
     PolicyConfig m_cfg;
     Mode m_mode;

@@ -1,4 +1,7 @@
-magcal_add_benchmark(NAME bench_daemon SOURCES bench_daemon.cpp LIBS magcal_daemon_core)
+magcal_add_benchmark(NAME bench_daemon SOURCES bench_daemon.cpp LIBS magcal_daemon_io)
+# The checkpoint cost to the calling thread, inline vs hand-over to the state store's I/O thread
+# (daemon/app/README.md "State files").
+magcal_add_benchmark(NAME bench_state_store SOURCES bench_state_store.cpp LIBS magcal_daemon_io)
 
 # The separate subscriber process of bench-magcald.sh's latency run (not a Google Benchmark:
 # it measures another process).

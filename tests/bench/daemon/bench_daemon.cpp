@@ -1,9 +1,13 @@
 // SPDX-License-Identifier: Apache-2.0
 // Costs of the daemon foundations: the per-sample orbit query (must be small next to the
 // ~2.4 µs WMM evaluation), the watchdog decision, CRC-32, a durable state-store write and a
-// config parse (start-up/SIGHUP only).
+// config parse (start-up/SIGHUP only); and the timing side of the DRDY source's spin
+// (realtime.spin_us): samples missed while spinning, beside the preemptions of the same run.
 #include <benchmark/benchmark.h>
 
+#include <sys/resource.h>
+
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <vector>
@@ -12,7 +16,10 @@
 #include "app/crc32.hpp"
 #include "app/health.hpp"
 #include "app/orbit_buffer.hpp"
+#include "app/rm3100_source.hpp"
 #include "app/state_store.hpp"
+#include "rm3100/emulator_monotonic_line.hpp"
+#include "rm3100/rm3100_emulator.hpp"
 
 namespace {
 
@@ -137,6 +144,67 @@ void BM_ConfigParseFullDump(benchmark::State& state) {
     }
 }
 BENCHMARK(BM_ConfigParseFullDump)->Unit(benchmark::kMicrosecond);
+
+/// 0.3 s of the emulated RM3100 at ~285 Hz (TMRC 0x93, CC 100) read through Rm3100Source with
+/// a 0.3 ms spin before each expected edge. A sample is missed when the chip completes the next
+/// conversion before the last one was read: spinning must not cause that, preemption (a busy
+/// machine, a descheduled vCPU) can. Counters per run: samples, missed, involuntary context
+/// switches of this thread (a descheduled vCPU does not show up there).
+void BM_Rm3100SourceSpinMissedSamples(benchmark::State& state) {
+    rm3100::Rm3100Config dc;
+    dc.mode = rm3100::Mode::CONTINUOUS;
+    dc.cycleCount = 100;
+    dc.tmrc = 0x93;
+    dc.maxConsecutiveFailures = 3;
+    double samples = 0, missed = 0, preempted = 0;
+    for (auto _ : state) {
+        state.PauseTiming();
+        rm3100::EmulatorConfig ec;
+        ec.timeMode = rm3100::TimeMode::REAL_TIME;
+        ec.noise_nT = 0.0;
+        auto emu = rm3100::Rm3100Emulator::create(ec, [](double) -> rm3100::Field3 {
+            return {20000.0, -5000.0, 30000.0};
+        });
+        if (!emu) {
+            state.SkipWithError(emu.error().message.c_str());
+            break;
+        }
+        auto line = rm3100::EmulatorMonotonicLine::create(**emu);
+        if (!line) {
+            state.SkipWithError(line.error().message.c_str());
+            break;
+        }
+        auto src = Rm3100Source::create(**line, **line, dc, "bench emulator");
+        if (!src) {
+            state.SkipWithError(src.error().message.c_str());
+            break;
+        }
+        (*src)->setSpin(static_cast<std::int64_t>(state.range(0)) * 1000);
+        state.ResumeTiming();
+        rusage before{};
+        ::getrusage(RUSAGE_THREAD, &before);
+        SampleInput in;
+        const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(300);
+        while (std::chrono::steady_clock::now() < end) {
+            if ((*src)->nextWithin(in, 20'000'000, -1) == Rm3100Source::Next::SAMPLE) {
+                samples += 1;
+            }
+        }
+        rusage after{};
+        ::getrusage(RUSAGE_THREAD, &after);
+        missed += static_cast<double>((*src)->device().health().missedSamples);
+        preempted += static_cast<double>(after.ru_nivcsw - before.ru_nivcsw);
+    }
+    state.counters["samples"] = benchmark::Counter(samples, benchmark::Counter::kAvgIterations);
+    state.counters["missed"] = benchmark::Counter(missed, benchmark::Counter::kAvgIterations);
+    state.counters["preempted"] = benchmark::Counter(preempted, benchmark::Counter::kAvgIterations);
+}
+BENCHMARK(BM_Rm3100SourceSpinMissedSamples)
+    ->Arg(0)
+    ->Arg(300)
+    ->ArgName("spin_us")
+    ->Iterations(3)
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

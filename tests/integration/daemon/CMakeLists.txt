@@ -1,4 +1,4 @@
-# Integration checks of the daemon's systemd units (issue 7 "CI checks the installed unit").
+# Integration checks of the daemon's systemd units (CI checks the installed unit).
 # The units are the ones configured by systemd/install.cmake, i.e. with the real install paths;
 # ExecStart's binary is swapped for an existing executable (magcald once it is built).
 if(MAGCAL_UNIT_FILE)
@@ -46,7 +46,7 @@ endif()
 # the hardware path on the emulated chip beside the publisher above).
 if(TARGET magcald AND TARGET magcald_adcs_publisher)
   magcal_add_gtest(NAME daemon_magcald_process_test SOURCES magcald_process_test.cpp
-                   LIBS magcal_daemon_core LABELS integration TIMEOUT 90 RESOURCE_LOCK roudi)
+                   LIBS magcal_daemon_io LABELS integration TIMEOUT 90 RESOURCE_LOCK roudi)
   target_compile_definitions(daemon_magcald_process_test PRIVATE
                              MAGCALD_PATH="$<TARGET_FILE:magcald>"
                              MAGCALD_ADCS_PUBLISHER_PATH="$<TARGET_FILE:magcald_adcs_publisher>")

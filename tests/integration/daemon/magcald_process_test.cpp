@@ -602,7 +602,7 @@ double summaryRms_nT(const std::string& out, const std::string& row) {
     return std::stod(out.substr(p + 1));
 }
 
-// +hk (issue 7) at process level, payload-heavy with its three bias-driving channels (~1.2 s
+// +hk at process level, payload-heavy with its three bias-driving channels (~1.2 s
 // per run): the summary scores the sets with their hk terms (without them the learned set read
 // ~900 nT; measured with them 28.5 nT learned, 29.0 nT truth, 24.4 nT floor), and the learned-set
 // record keeps the hk terms with their channels, so a restart resumes from them.

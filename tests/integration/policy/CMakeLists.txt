@@ -1,4 +1,4 @@
-# Acceptance of issue 8 (online calibration operations): magcald in simulation as a child
+# Acceptance of the online calibration operations: magcald in simulation as a child
 # process, `magcal command` as separate processes, this test as a DDS observer. Domains 212..229.
 # RESOURCE_LOCK roudi: magcald uses shared memory when a RouDi is up, so these must not run while
 # another test starts or stops RouDi (as the daemon e2e tests).

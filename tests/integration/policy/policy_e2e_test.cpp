@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: Apache-2.0
-// Acceptance of issue 8 (online calibration operations), end to end: magcald in simulation as
+// Acceptance of the online calibration operations, end to end: magcald in simulation as
 // a child process (emulator + simulator, its own DDS domain and state directory), operated by
 // `magcal command` as separate processes, observed by this process over DDS.
 //   - manual mode: a candidate waits, activate applies it, revert previous restores; versions

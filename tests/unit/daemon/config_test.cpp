@@ -1,6 +1,9 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "app/config.hpp"
 
+#include "calib/sgd.hpp"
+#include "rm3100/rm3100.hpp"
+
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -253,6 +256,94 @@ TEST(ConfigDefaultFile, ShippedMagcaldTomlIsValid) {
     auto r = loadConfigFile(path);
     ASSERT_TRUE(r.has_value()) << r.error().message;
     EXPECT_EQ(r->sensor.driver, "emulator");
+}
+
+// The shipped file sets only keys of the schema, with the schema's types and ranges (parse),
+// and to the schema's default, except the deployment choices the file makes on purpose:
+// the driver (the deployment's sensor), and the paper's diag model with plain SGD where the
+// schema defaults to sym with sgd-pre. Any other difference is a drift between the two.
+TEST(ConfigDefaultFile, ShippedMagcaldTomlSetsTheSchemaDefaultsExceptItsDeploymentChoices) {
+    const std::string path = std::string(MAGCAL_SOURCE_DIR) + "/systemd/magcald.toml";
+    std::ifstream in(path);
+    ASSERT_TRUE(in) << path;
+    std::stringstream text;
+    text << in.rdbuf();
+    auto shipped = parseConfig(text.str(), path);
+    ASSERT_TRUE(shipped.has_value()) << shipped.error().message;
+    const std::set<std::string> deploymentChoices = {"sensor.driver", "calibration.model",
+                                                     "calibration.estimators"};
+    const ConfigDiff diff = diffConfig(defaultConfig(), *shipped);
+    for (const auto& key : diff.changed) {
+        EXPECT_TRUE(deploymentChoices.count(key) == 1)
+            << path << ": " << key << " differs from the schema's default";
+    }
+    // Every key the file sets is a schema key (parseConfig refuses others); and it sets some.
+    std::size_t set = 0;
+    text.clear();
+    text.seekg(0);
+    for (std::string line; std::getline(text, line);) {
+        set +=
+            line.find(" = ") != std::string::npos && !line.empty() && line.front() != '#' ? 1 : 0;
+    }
+    EXPECT_GT(set, 10U);
+}
+
+// Every choice is parsed once into its typed field, from the file, a flag or the defaults.
+TEST(ConfigChoices, AreParsedIntoTheirTypedFields) {
+    const Config d = defaultConfig();
+    EXPECT_EQ(d.sensor.driverKind, SensorDriver::EMULATOR);
+    EXPECT_EQ(d.calibration.modelKind, calib::ModelKind::SYM);
+    EXPECT_TRUE(d.calibration.runs.sgdPre);
+    EXPECT_TRUE(d.calibration.runs.rls);
+    EXPECT_FALSE(d.calibration.runs.rlsFirst);
+    EXPECT_EQ(d.policy.modeKind, policy::Mode::AUTO);
+    EXPECT_EQ(d.log.levelValue, LogLevel::INFO);
+    EXPECT_EQ(d.sim.orbitFrameKind, OrbitFrame::GCRS);
+    EXPECT_EQ(d.sim.epochKind, SimEpoch::SCENARIO);
+    EXPECT_EQ(d.calibration.payloadScreenKind, PayloadScreen::AUTO);
+    auto c = parseConfig(
+        "[sensor]\ndriver = \"rm3100-emulated\"\n[sim]\norbit_frame = \"teme\"\n"
+        "epoch = \"now\"\n[calibration]\nmodel = \"bias\"\nestimators = [\"rls\", \"sgd\"]\n"
+        "hk_channels = [\"array_current_A\", \"payload_current_A\"]\npayload_screen = \"off\"\n"
+        "[policy]\nmode = \"frozen\"\n[log]\nlevel = \"warning\"\n",
+        "choices.toml");
+    ASSERT_TRUE(c.has_value()) << c.error().message;
+    EXPECT_EQ(c->sensor.driverKind, SensorDriver::RM3100_EMULATED);
+    EXPECT_EQ(c->sim.orbitFrameKind, OrbitFrame::TEME);
+    EXPECT_EQ(c->sim.epochKind, SimEpoch::NOW);
+    EXPECT_EQ(c->calibration.modelKind, calib::ModelKind::BIAS);
+    EXPECT_TRUE(c->calibration.runs.rlsFirst);
+    EXPECT_TRUE(c->calibration.runs.sgd);
+    EXPECT_FALSE(c->calibration.runs.sgdPre);
+    EXPECT_EQ(c->calibration.hkChannelIds,
+              (std::vector<std::uint32_t>{HK_ARRAY_CURRENT_A, HK_PAYLOAD_CURRENT_A}));
+    EXPECT_EQ(c->calibration.payloadScreenKind, PayloadScreen::OFF);
+    EXPECT_FALSE(payloadScreenOn(c->calibration));
+    EXPECT_EQ(c->policy.modeKind, policy::Mode::FROZEN);
+    EXPECT_EQ(c->log.levelValue, LogLevel::WARNING);
+    Config f = *c;
+    ASSERT_TRUE(setConfigValue(f, "sensor.driver", "rm3100"));
+    EXPECT_EQ(f.sensor.driverKind, SensorDriver::RM3100);
+    ASSERT_TRUE(setConfigValue(f, "sim.orbit_frame", "itrs"));
+    EXPECT_EQ(f.sim.orbitFrameKind, OrbitFrame::ITRS);
+}
+
+// The library structs' defaults are the schema's for the keys that configure them.
+TEST(ConfigSchema, LibraryDefaultsAreReadFromTheirStructs) {
+    const Config d = defaultConfig();
+    const policy::PolicyConfig p{};
+    EXPECT_EQ(d.policy.gainMin, p.bounds.gainMin);
+    EXPECT_EQ(d.policy.maxOffsetChange_nT, p.bounds.maxOffsetChange_nT);
+    EXPECT_EQ(d.policy.minValidationSamples, p.minValidationSamples);
+    EXPECT_EQ(d.calibration.holdoutEvery, p.holdoutEvery);
+    EXPECT_EQ(static_cast<std::size_t>(d.state.historyLen), p.historyLen);
+    const rm3100::Rm3100Config r{};
+    EXPECT_EQ(d.sensor.cycleCount, r.cycleCount);
+    EXPECT_EQ(d.sensor.tmrc, r.tmrc);
+    EXPECT_EQ(d.sensor.reinitAfterFaults, r.maxConsecutiveFailures);
+    const calib::SgdStreamConfig g{};
+    EXPECT_EQ(d.calibration.batchSize, g.batchSize);
+    EXPECT_EQ(d.calibration.sgdRateBias, g.biasLearningRate);
 }
 
 TEST(ConfigFile, MissingFileIsNotFoundWithThePath) {

@@ -56,7 +56,7 @@ struct Rig {
         EXPECT_TRUE(m) << m.error().message;
         models.emplace(std::move(*m));
         loop.emplace(*models, geo::FrameTransformer{}, orbit, loopConfig(),
-                     calib::CalibrationParams{}, calib::CalibrationParams{});
+                     calib::CalibrationParams{});
     }
     /// Process n samples (orbit fed); returns the number accepted.
     int run(int n) {
@@ -74,7 +74,10 @@ struct Rig {
                 s.vel_m_s[static_cast<std::size_t>(k)] = truth.orbit.vel_gcrs_m_s[k];
             }
             (void)orbit.push(s);
-            accepted += loop->process(in).reason == calib::RejectReason::ACCEPTED ? 1 : 0;
+            accepted += loop->process(in, calib::CalibrationParams{}).reason ==
+                                calib::RejectReason::ACCEPTED
+                            ? 1
+                            : 0;
         }
         return accepted;
     }
@@ -139,7 +142,7 @@ TEST(EstimatorState, CheckpointRestoreContinueEqualsAnUninterruptedRun) {
     // The restart: a new loop from the persisted learned set, then the blobs.
     const calib::CalibrationParams persisted = resumed.loop->learned();
     resumed.loop.emplace(*resumed.models, geo::FrameTransformer{}, resumed.orbit, loopConfig(),
-                         calib::CalibrationParams{}, persisted);
+                         persisted);
     Logger log(LogLevel::ERROR);
     EXPECT_EQ(restoreEstimators(*resumed.loop, blobs, loopConfig().model, VERSION, log), 2);
     (void)resumed.run(SECOND);
@@ -174,7 +177,7 @@ TEST(EstimatorState, WithoutTheBlobsTheResumeDiffers) {
     (void)fresh.run(FIRST);
     const calib::CalibrationParams persisted = fresh.loop->learned();
     fresh.loop.emplace(*fresh.models, geo::FrameTransformer{}, fresh.orbit, loopConfig(),
-                       calib::CalibrationParams{}, persisted);
+                       persisted);
     (void)fresh.run(SECOND);
     EXPECT_GT(maxAbsDiff(straight.loop->learned(), fresh.loop->learned()), 1e-2);
     EXPECT_LT(fresh.loop->shadowRls().samples(), straight.loop->shadowRls().samples());
@@ -218,7 +221,7 @@ TEST(EstimatorState, BadBlobsAreRefusedNamingTheProblem) {
     // A blob written with another learned set is not restored (SGD would continue a
     // different set); RLS still is.
     SampleLoop fresh(*rig.models, geo::FrameTransformer{}, rig.orbit, loopConfig(),
-                     calib::CalibrationParams{}, calib::CalibrationParams{});
+                     calib::CalibrationParams{});
     Logger log(LogLevel::ERROR);
     EXPECT_EQ(restoreEstimators(fresh, blobs, sym, 4, log), 1);
     EXPECT_EQ(fresh.sgd().samples(), 0U);
@@ -257,7 +260,7 @@ TEST(EstimatorState, RlsSchema1BlobIsStillReadWithoutHkTerms) {
     EXPECT_EQ(c->model.hkCount, 0);
     // Restored into a fresh loop, the RLS set is the running loop's, bit for bit.
     SampleLoop fresh(*rig.models, geo::FrameTransformer{}, rig.orbit, loopConfig(),
-                     calib::CalibrationParams{}, calib::CalibrationParams{});
+                     calib::CalibrationParams{});
     Logger log(LogLevel::ERROR);
     EXPECT_EQ(restoreEstimators(fresh, {v1}, sym, 0, log), 1);
     calib::CalibrationParams a;

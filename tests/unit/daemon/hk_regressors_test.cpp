@@ -18,6 +18,7 @@
 #include <Eigen/LU>
 
 #include "app/config.hpp"
+#include "app/dds_convert.hpp"
 #include "app/estimator_state.hpp"
 #include "app/file_system.hpp"
 #include "app/log.hpp"
@@ -62,7 +63,7 @@ SampleLoopConfig loopConfig(const std::vector<std::uint32_t>& channels, bool pay
     return lc;
 }
 
-/// The simulator side's adcs/housekeeping for a sample (what app.cpp publishes).
+/// The simulator side's adcs/housekeeping for a sample (what PacedSimSource publishes).
 HousekeepingSample housekeepingOf(const sim::SimSample& t) {
     HousekeepingSample hs;
     hs.t_unix_s = t.t_unix_s;
@@ -82,6 +83,7 @@ struct Rig {
     OrbitBuffer orbit{64, 10.0, 120.0};
     HousekeepingHolder hk{5.0};  // orbit.hk_staleness_limit_s default
     std::optional<SampleLoop> loop;
+    calib::CalibrationParams active;  ///< the set in use (the policy's, in the daemon)
     SampleLoopConfig cfg;
     SampleInput in;
     sim::SimSample truth;
@@ -100,8 +102,7 @@ struct Rig {
         auto m = field::ModelSet::load("auto", dirs);
         EXPECT_TRUE(m) << m.error().message;
         models.emplace(std::move(*m));
-        loop.emplace(*models, geo::FrameTransformer{}, orbit, cfg, calib::CalibrationParams{},
-                     calib::CalibrationParams{});
+        loop.emplace(*models, geo::FrameTransformer{}, orbit, cfg, calib::CalibrationParams{});
     }
     /// One sample through the daemon's input path (orbit, housekeeping → regressors → loop).
     /// False at the end of the scenario.
@@ -127,7 +128,7 @@ struct Rig {
         std::copy(reg.value.begin(), reg.value.begin() + reg.count, in.hk.begin());
         in.hkCount = reg.count;
         in.hkFresh = reg.fresh;
-        out = loop->process(in);
+        out = loop->process(in, active);
         return true;
     }
     /// The observation the loop built for the current sample (for Fisher and residuals).
@@ -186,7 +187,7 @@ FullRun runPayloadHeavy(const std::vector<std::uint32_t>& channels, bool payload
     while (rig.step(out)) {
         ++r.samples;
         if (r.samples >= 2000 && r.samples % 1000 == 0) {
-            rig.loop->setActive(rig.loop->learned());
+            rig.active = rig.loop->learned();
         }
         if (out.reason == calib::RejectReason::ACCEPTED && !(out.flags & out_flag::HK_STALE)) {
             calib::Observation o = rig.observation(out);
@@ -484,7 +485,7 @@ TEST(HkRegressors, ShadowRlsLearnsTheHkTermsFromEveryLearnedSample) {
             EXPECT_LT(std::abs(est - nlv(i)), 0.3 * sigma) << "c" << k << " axis " << a;
         }
     }
-    // On magcal/params (policy_runner.hpp toIdl, what publishActive sends when the RLS set is
+    // On magcal/params (dds_convert.hpp toIdl, what publishActive sends when the RLS set is
     // activated: `rls` first in calibration.estimators) the RLS set carries its three hk terms
     // labelled with the configured channels, as the SGD set does.
     magcal_CalibrationParams wire;
@@ -519,7 +520,7 @@ TEST(HkRegressors, StaleHousekeepingIsCalibratedWithTheActiveSetButNotLearned) {
     calib::CalibrationParams active = rig.loop->learned();
     active.hkCount = 1;
     active.hk_nT_per_unit.col(0) = Eigen::Vector3d(-850.0, 1240.0, 560.0);
-    rig.loop->setActive(active);
+    rig.active = active;
     const std::uint64_t learnedBefore = rig.loop->sgd().samples();
     const std::uint64_t acceptedBefore = rig.loop->counters().accepted;
     std::uint64_t freshAccepted = 0;  // the first sample after the stop is still fresh
@@ -634,7 +635,7 @@ TEST(HkRegressors, EstimatorBlobKeepsTheHkTermsAndTheirChannels) {
     // Restart from the blob: continues exactly (the hk coefficient included).
     const calib::CalibrationParams persisted = resumed.loop->learned();
     resumed.loop.emplace(*resumed.models, geo::FrameTransformer{}, resumed.orbit, resumed.cfg,
-                         calib::CalibrationParams{}, persisted);
+                         persisted);
     Logger log(LogLevel::ERROR);
     EXPECT_EQ(restoreEstimators(*resumed.loop, blobs, spec, 5, log), 2);
     for (int i = 0; i < 300; ++i) {
@@ -653,7 +654,7 @@ TEST(HkRegressors, EstimatorBlobKeepsTheHkTermsAndTheirChannels) {
     EXPECT_NE(e.error().message.find("array_current_A"), std::string::npos) << e.error().message;
     // restoreEstimators refuses it too (logged) for a loop with other channels: SGD starts fresh.
     SampleLoop other(*resumed.models, geo::FrameTransformer{}, resumed.orbit,
-                     loopConfig({ARRAY}, false), calib::CalibrationParams{}, persisted);
+                     loopConfig({ARRAY}, false), persisted);
     // RLS records its channels too (blob schema 2): refused as well, both start fresh.
     EXPECT_EQ(restoreEstimators(other, blobs, spec, 5, log), 0);
     EXPECT_EQ(other.shadowRls().samples(), 0U);
@@ -745,20 +746,20 @@ TEST(HkRegressors, PolicyRunnerCalibratesWithTheHkTermsAndFlagsStaleHousekeeping
     EXPECT_DOUBLE_EQ(out.calibrated_S_nT[1], want.y());
     EXPECT_GT(std::abs(out.calibrated_S_nT[1] - in.field_S_nT[1]), 1000.0);
     magcal_Status st{};
-    runner.fillStatus(st);
+    toIdl(runner.status(), st);
     EXPECT_FALSE(st.flags & magcal_STATUS_HK_STALE);
 
     in.t_unix_s += 1.0;
     out.flags = out_flag::HK_STALE;
     (void)runner.onSample(in, out, factory);
     st = magcal_Status{};
-    runner.fillStatus(st);
+    toIdl(runner.status(), st);
     EXPECT_TRUE(st.flags & magcal_STATUS_HK_STALE);
     in.t_unix_s += 1.0;
     out.flags = 0;
     (void)runner.onSample(in, out, factory);
     st = magcal_Status{};
-    runner.fillStatus(st);
+    toIdl(runner.status(), st);
     EXPECT_FALSE(st.flags & magcal_STATUS_HK_STALE) << "fresh again";
 
     // The per-sample part with hk terms (regressor moments for the gate) allocates nothing.
@@ -776,7 +777,7 @@ TEST(HkRegressors, PolicyRunnerCalibratesWithTheHkTermsAndFlagsStaleHousekeeping
     EXPECT_EQ(allocations, 0U);
 }
 
-/// Welford mean and centred scatter of the first `c` regressors of `obs` (as PolicyRunner).
+/// Welford mean and centred scatter of the first `c` regressors of `obs` (as policy::HkMoments).
 void hkMoments(const std::vector<calib::Observation>& obs, int c, std::uint64_t& n,
                Eigen::Vector4d& mean, Eigen::Matrix4d& scatter) {
     n = 0;
@@ -803,7 +804,7 @@ TEST(HkRegressors, ObservabilityGateFlagsHkTermsTheSamplesCannotDetermine) {
     Eigen::Matrix4d scatter;
     hkMoments(all.learnedAll, 3, n, mean, scatter);
     std::vector<std::string> weak;
-    addWeakHkTerms(3, n, mean, scatter, weak);
+    policy::addWeakHkTerms(3, n, mean, scatter, weak);
     EXPECT_TRUE(weak.empty()) << weak.front();
     // A constant temperature is the offset again; a channel proportional to another one cannot
     // be told from it; an always-zero channel has no effect (not weak).
@@ -813,7 +814,7 @@ TEST(HkRegressors, ObservabilityGateFlagsHkTermsTheSamplesCannotDetermine) {
     }
     hkMoments(synth, 4, n, mean, scatter);
     weak.clear();
-    addWeakHkTerms(4, n, mean, scatter, weak);
+    policy::addWeakHkTerms(4, n, mean, scatter, weak);
     ASSERT_EQ(weak.size(), 3U);
     EXPECT_EQ(weak[0], "c0");
     EXPECT_EQ(weak[1], "c1");

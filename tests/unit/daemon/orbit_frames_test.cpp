@@ -41,8 +41,8 @@ Run runInFrame(OrbitFrame frame, int n) {
     SampleLoopConfig lc;
     lc.model.kind = calib::ModelKind::SYM;
     lc.screening.maxPositionAge_s = 10.0;
-    SampleLoop loop(*models, geo::FrameTransformer{}, orbit, lc, calib::CalibrationParams{},
-                    calib::CalibrationParams{});
+    const calib::CalibrationParams active;  // identity: the raw field is what is compared
+    SampleLoop loop(*models, geo::FrameTransformer{}, orbit, lc, calib::CalibrationParams{});
     geo::FrameTransformer simFrames;  // the simulator side's own transformer
     SampleInput in;
     sim::SimSample truth;
@@ -58,7 +58,7 @@ Run runInFrame(OrbitFrame frame, int n) {
             EXPECT_EQ(s.frame, frame);
             (void)orbit.push(s);
         }
-        const SampleOutput out = loop.process(in);
+        const SampleOutput out = loop.process(in, active);
         const double b =
             std::hypot(out.calibrated_S_nT[0], out.calibrated_S_nT[1], out.calibrated_S_nT[2]);
         r.ref_nT.push_back(out.refMagnitude_nT);

@@ -186,7 +186,7 @@ RunResult runFor(Rm3100Source& src, double seconds) {
     const auto end = std::chrono::steady_clock::now() +
                      std::chrono::microseconds(static_cast<long>(seconds * 1e6));
     while (std::chrono::steady_clock::now() < end) {
-        switch (src.next(in, 20'000'000, -1)) {
+        switch (src.nextWithin(in, 20'000'000, -1)) {
             case Rm3100Source::Next::SAMPLE: {
                 const std::int64_t real = clockNs(CLOCK_REALTIME);
                 const auto t_ns = static_cast<std::int64_t>(in.t_unix_s * 1e9);
@@ -227,42 +227,51 @@ TEST(Rm3100Source, SamplesFlowWithUtcStampsOfTheirEdges) {
     EXPECT_EQ(c.source->device().health().drdyTimeouts, 0U);
     // The field comes through the SPI framing and the gain: 20000, -5000, 30000 nT within 1 LSB.
     SampleInput in;
-    while (c.source->next(in, 20'000'000, -1) != Rm3100Source::Next::SAMPLE) {
+    while (c.source->nextWithin(in, 20'000'000, -1) != Rm3100Source::Next::SAMPLE) {
     }
     EXPECT_NEAR(in.field_S_nT[0], 20000.0, 30.0);
     EXPECT_NEAR(in.field_S_nT[1], -5000.0, 30.0);
     EXPECT_NEAR(in.field_S_nT[2], 30000.0, 30.0);
 }
 
+// Spinning before the expected edge (realtime.spin_us) reads the same stream as blocking in
+// poll: every sample the driver reads reaches the caller, in order, on its own edge (no DRDY
+// timeout, no STATUS-poll sample). That is what this test asserts. Whether an edge is missed
+// (the next conversion completing before this thread read the last one) depends on the
+// scheduler: a vCPU can be descheduled without this thread seeing an involuntary context
+// switch, so it is measured, not asserted: tests/bench/daemon/bench_daemon.cpp
+// BM_Rm3100SourceSpinMissedSamples reports the missed samples of the same run beside the
+// preemptions.
 TEST(Rm3100Source, SpinningBeforeTheExpectedEdgeStillTakesEveryEdge) {
     EmulatedChip c = makeChip();
     ASSERT_TRUE(c.source);
     c.source->setSpin(300'000);  // 0.3 ms of a 3.5 ms period
-    const double period_s = static_cast<double>(c.source->device().expectedPeriod_ns()) * 1e-9;
-    rusage before{};
-    ::getrusage(RUSAGE_THREAD, &before);
-    const RunResult r = runFor(*c.source, 0.3);
-    rusage after{};
-    ::getrusage(RUSAGE_THREAD, &after);
-    EXPECT_GT(r.samples, static_cast<int>(0.5 * 0.3 / period_s));
-    EXPECT_EQ(r.faults, 0);
-    EXPECT_TRUE(r.increasing);
-    EXPECT_EQ(c.source->device().health().drdyTimeouts, 0U);
-    // A sample is missed when the chip completes the next conversion before this thread read
-    // the last one. Spinning must not cause that; being preempted by another task for longer
-    // than a period (3.5 ms) on a loaded machine can. So misses are allowed only in a run in
-    // which the kernel preempted this thread (involuntary context switches), and then are
-    // printed; on an idle machine (CI) the run must miss none.
-    const long preempted = after.ru_nivcsw - before.ru_nivcsw;
-    const auto missed = c.source->device().health().missedSamples;
-    if (preempted == 0) {
-        EXPECT_EQ(missed, 0U) << "missed samples without being preempted";
-    } else if (missed > 0) {
-        std::printf(
-            "[ note ] %llu of %d samples missed while this thread was preempted %ld "
-            "times (machine load)\n",
-            static_cast<unsigned long long>(missed), r.samples, preempted);
+    EXPECT_EQ(c.source->wakeLead().lead_ns(), 300'000) << "fixed spin: the lead is spin_us";
+    // A number of samples, not a time: how many arrive in a given time is the scheduler's.
+    constexpr int WANTED = 60;
+    SampleInput in;
+    int samples = 0;
+    int faults = 0;
+    bool increasing = true;
+    double last = 0.0;
+    const auto cap = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while (samples < WANTED && std::chrono::steady_clock::now() < cap) {
+        const auto nx = c.source->nextWithin(in, 20'000'000, -1);
+        if (nx == Rm3100Source::Next::SAMPLE) {
+            increasing = increasing && in.t_unix_s > last;
+            last = in.t_unix_s;
+            ++samples;
+        } else if (nx == Rm3100Source::Next::SENSOR_FAULT) {
+            ++faults;
+        }
     }
+    const auto& h = c.source->device().health();
+    ASSERT_EQ(samples, WANTED) << "samples stopped flowing";
+    EXPECT_EQ(faults, 0);
+    EXPECT_TRUE(increasing);
+    EXPECT_EQ(h.samples, static_cast<std::uint64_t>(samples)) << "every read reached the caller";
+    EXPECT_EQ(h.drdyTimeouts, 0U);
+    EXPECT_EQ(h.statusPollSamples, 0U) << "every sample came on its edge";
 }
 
 TEST(Rm3100Source, StuckDrdyIsCountedAndSamplesContinueByStatusPolling) {
@@ -317,7 +326,7 @@ TEST(Rm3100Source, NextAllocatesNothingPerSample) {
     {
         test::AllocationScope scope;
         for (int i = 0; i < 400 && samples < 100; ++i) {
-            if (c.source->next(in, 20'000'000, -1) == Rm3100Source::Next::SAMPLE) {
+            if (c.source->nextWithin(in, 20'000'000, -1) == Rm3100Source::Next::SAMPLE) {
                 ++samples;
             }
         }

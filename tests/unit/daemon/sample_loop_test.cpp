@@ -23,6 +23,7 @@ struct Rig {
     std::optional<field::ModelSet> models;
     OrbitBuffer orbit{64, 10.0, 120.0};
     std::optional<SampleLoop> loop;
+    calib::CalibrationParams active;  ///< the set in use (the policy's, in the daemon)
     SampleInput in;
     sim::SimSample truth;
 
@@ -45,8 +46,7 @@ struct Rig {
         lc.sgd.biasLearningRate = 0.01;
         lc.sgd.batchSize = 25;
         lc.screening.maxPositionAge_s = 10.0;
-        loop.emplace(*models, geo::FrameTransformer{}, orbit, lc, calib::CalibrationParams{},
-                     calib::CalibrationParams{});
+        loop.emplace(*models, geo::FrameTransformer{}, orbit, lc, calib::CalibrationParams{});
     }
     /// Next sensor sample; with `feedOrbit` the simulator's orbit state is pushed first.
     SimSource::Next step(bool feedOrbit) {
@@ -69,7 +69,7 @@ TEST(SampleLoop, NothingIsAllocatedPerSample) {
     Rig rig;
     for (int i = 0; i < 50; ++i) {  // warm-up: first frame refresh, first SGD step
         ASSERT_EQ(rig.step(true), SimSource::Next::SAMPLE);
-        (void)rig.loop->process(rig.in);
+        (void)rig.loop->process(rig.in, rig.active);
     }
     std::size_t allocations = 0;
     std::uint64_t accepted = 0;
@@ -79,7 +79,7 @@ TEST(SampleLoop, NothingIsAllocatedPerSample) {
             if (rig.step(true) != SimSource::Next::SAMPLE) {
                 break;
             }
-            const SampleOutput out = rig.loop->process(rig.in);
+            const SampleOutput out = rig.loop->process(rig.in, rig.active);
             accepted += out.reason == calib::RejectReason::ACCEPTED ? 1 : 0;
         }
         allocations = scope.allocations();
@@ -89,15 +89,17 @@ TEST(SampleLoop, NothingIsAllocatedPerSample) {
     EXPECT_GT(rig.loop->counters().sgdSteps, 5U);
 }
 
-// The daemon publishes between evaluate() and learn() (publish before bookkeeping); that split
-// must compute exactly what process() does: same outputs, same learned set, bit for bit.
+// The daemon publishes between evaluate() and learn() (publish before bookkeeping), calibrating
+// in between with the set in use; that split must compute exactly what process() does: same
+// outputs, same learned set, bit for bit.
 TEST(SampleLoop, EvaluateThenLearnIsProcess) {
     Rig a, b;
     int accepted = 0, steps = 0, n = 0;
     while (a.step(true) == SimSource::Next::SAMPLE) {
         ASSERT_EQ(b.step(true), SimSource::Next::SAMPLE);
-        const SampleOutput pa = a.loop->process(a.in);
-        SampleOutput pb = b.loop->evaluate(b.in);
+        const SampleOutput pa = a.loop->process(a.in, a.active);
+        SampleOutput pb = b.loop->evaluate(b.in, b.active);
+        SampleLoop::calibrate(b.in, b.active, pb);
         b.loop->learn(pb);
         ++n;
         ASSERT_EQ(pa.reason, pb.reason) << "sample " << n;
@@ -122,20 +124,20 @@ TEST(SampleLoop, StaleOrbitIsRejectedAndCalibratedWithTheActiveSet) {
     Rig rig;
     for (int i = 0; i < 20; ++i) {
         ASSERT_EQ(rig.step(true), SimSource::Next::SAMPLE);
-        EXPECT_EQ(rig.loop->process(rig.in).reason, calib::RejectReason::ACCEPTED);
+        EXPECT_EQ(rig.loop->process(rig.in, rig.active).reason, calib::RejectReason::ACCEPTED);
     }
     // The orbit input stops: 2 s samples, 10 s limit.
     int stale = 0;
     for (int i = 0; i < 20; ++i) {
         ASSERT_EQ(rig.step(false), SimSource::Next::SAMPLE);
-        const SampleOutput out = rig.loop->process(rig.in);
+        const SampleOutput out = rig.loop->process(rig.in, rig.active);
         if (out.reason == calib::RejectReason::POSITION_STALE) {
             ++stale;
             EXPECT_EQ(out.orbit, OrbitStatus::STALE);
             EXPECT_TRUE(out.flags & out_flag::REJECTED);
             const Eigen::Vector3d raw(rig.in.field_S_nT[0], rig.in.field_S_nT[1],
                                       rig.in.field_S_nT[2]);
-            const Eigen::Vector3d want = calib::apply(rig.loop->active(), raw);
+            const Eigen::Vector3d want = calib::apply(rig.active, raw);
             EXPECT_DOUBLE_EQ(out.calibrated_S_nT[0], want.x());
             EXPECT_DOUBLE_EQ(out.calibrated_S_nT[2], want.z());
         }
@@ -150,25 +152,25 @@ TEST(SampleLoop, NanInputAndTimeGoingBackwardsAreRejectedNotLearned) {
     Rig rig;
     for (int i = 0; i < 30; ++i) {
         ASSERT_EQ(rig.step(true), SimSource::Next::SAMPLE);
-        (void)rig.loop->process(rig.in);
+        (void)rig.loop->process(rig.in, rig.active);
     }
     const auto acceptedBefore = rig.loop->counters().accepted;
     SampleInput nan = rig.in;
     nan.field_S_nT[1] = std::nan("");
-    EXPECT_EQ(rig.loop->process(nan).reason, calib::RejectReason::NON_FINITE);
+    EXPECT_EQ(rig.loop->process(nan, rig.active).reason, calib::RejectReason::NON_FINITE);
     SampleInput nanTime = rig.in;
     nanTime.t_unix_s = std::nan("");
-    EXPECT_NE(rig.loop->process(nanTime).reason, calib::RejectReason::ACCEPTED);
+    EXPECT_NE(rig.loop->process(nanTime, rig.active).reason, calib::RejectReason::ACCEPTED);
     SampleInput back = rig.in;
     back.t_unix_s -= 100.0;
-    const SampleOutput b = rig.loop->process(back);
+    const SampleOutput b = rig.loop->process(back, rig.active);
     EXPECT_TRUE(b.flags & out_flag::TIME_BACKWARDS);
     EXPECT_NE(b.reason, calib::RejectReason::ACCEPTED);
     EXPECT_EQ(rig.loop->counters().accepted, acceptedBefore);
     EXPECT_EQ(rig.loop->counters().timeBackwards, 1U);
     // And the loop goes on.
     ASSERT_EQ(rig.step(true), SimSource::Next::SAMPLE);
-    EXPECT_EQ(rig.loop->process(rig.in).reason, calib::RejectReason::ACCEPTED);
+    EXPECT_EQ(rig.loop->process(rig.in, rig.active).reason, calib::RejectReason::ACCEPTED);
 }
 
 TEST(SimSource, DeadBusIsCountedAndTheSensorIsReinitialised) {
@@ -202,7 +204,7 @@ TEST(SimSource, StuckDrdyFallsBackToStatusPollingAndSamplesContinue) {
     for (int i = 0; i < 40; ++i) {
         if (rig.step(true) == SimSource::Next::SAMPLE) {
             ++samples;
-            (void)rig.loop->process(rig.in);
+            (void)rig.loop->process(rig.in, rig.active);
         }
     }
     EXPECT_GE(samples, 30);
@@ -221,7 +223,7 @@ TEST(SimSource, BitFlipsAreCountedOrScreenedAndTheLoopKeepsRunning) {
         const auto nx = rig.step(true);
         if (nx == SimSource::Next::SAMPLE) {
             ++samples;
-            (void)rig.loop->process(rig.in);
+            (void)rig.loop->process(rig.in, rig.active);
         } else if (nx == SimSource::Next::SENSOR_FAULT) {
             ++faults;
         } else {

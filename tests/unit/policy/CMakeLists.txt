@@ -5,9 +5,10 @@ magcal_add_gtest(NAME policy_test SOURCES policy_test.cpp LIBS magcal_policy mag
 # The counting operator new lives in its own executable.
 magcal_add_gtest(NAME policy_no_alloc_test SOURCES no_alloc_test.cpp
                  LIBS magcal_policy magcal_calib magcal_test_counting_allocator LABELS unit)
-# magcald's policy wiring (daemon/app/policy_runner.*): IDL conversions, commands with acks and
+# magcald's policy wiring (daemon/app/policy_runner.*, dds_convert.*): IDL conversions, commands
+# with acks and
 # the command history, persistence across a restart, bounds, status, compare result.
 magcal_add_gtest(NAME policy_runner_test SOURCES policy_runner_test.cpp
-                 LIBS magcal_daemon_policy LABELS unit)
+                 LIBS magcal_daemon_runtime LABELS unit)
 magcal_add_gtest(NAME policy_runner_no_alloc_test SOURCES policy_runner_no_alloc_test.cpp
-                 LIBS magcal_daemon_policy magcal_test_counting_allocator LABELS unit)
+                 LIBS magcal_daemon_runtime magcal_test_counting_allocator LABELS unit)

@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "app/dds_convert.hpp"
 #include "app/file_system.hpp"
 #include "app/policy_runner.hpp"
 #include "counting_allocator.hpp"
@@ -65,11 +66,11 @@ TEST(PolicyRunnerNoAlloc, PerSamplePathAllocatesNothingAcrossActivationAndCompar
         {
             magcal::test::AllocationScope scope;
             (void)orbit.push(os);
-            runner.onSunVector(sun);
+            runner.onSunVector(d::fromIdl(sun));  // as DdsAdapter::takeInputs
             in.learn = runner.learnNext();
             out.orbit = orbit.at(in.t_unix_s, out.orbitState);  // as SampleLoop::process
             const d::PolicyRunner::Step st = runner.onSample(in, out, learned);
-            compareB += (st.qualityFlags & magcal_QUALITY_COMPARE_B) ? 1 : 0;
+            compareB += st.compareB ? 1 : 0;
             allocations += scope.allocations();
         }
         // Control path (may allocate): events, and a comparison once the learned set is active.
@@ -81,7 +82,7 @@ TEST(PolicyRunnerNoAlloc, PerSamplePathAllocatesNothingAcrossActivationAndCompar
             c.compare_orbits = 2;
             d::toIdl(wrongSet(), magcal_MODEL_DIAG, c.set_a);
             d::toIdl(truthSet(), magcal_MODEL_DIAG, c.set_b);
-            EXPECT_TRUE(runner.onCommand(c, 0, 0.0).accepted);
+            EXPECT_TRUE(runner.onCommand(d::fromIdl(c), 0.0).accepted);
             commanded = true;
         }
     }

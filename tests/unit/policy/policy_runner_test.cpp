@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: Apache-2.0
-// magcald's policy wiring (daemon/app/policy_runner.*): the IDL conversions, commands through
-// the IDL with acks and the state store's command history, candidate/activate/revert with
-// persistence across a restart, bounds refusal, the status fields, and the compare result.
+// magcald's policy wiring (daemon/app/policy_runner.*) and its IDL side (dds_convert.*): the
+// IDL conversions, commands through the IDL with acks and the state store's command history,
+// candidate/activate/revert with persistence across a restart, bounds refusal, the status fields,
+// and the compare result.
 #include "app/policy_runner.hpp"
 
 #include <cstring>
@@ -10,6 +11,7 @@
 
 #include <gtest/gtest.h>
 
+#include "app/dds_convert.hpp"
 #include "app/file_system.hpp"
 #include "synthetic.hpp"
 
@@ -80,13 +82,17 @@ struct Harness {
           orbit(64, 100.0, 1000.0),
           gen(11),
           runner((store.open(), options(mode)), factory, frames(), store, log, 1.8e9) {
-        sinks.publishActive = [this](const pol::VersionedSet& v, magcal_ParamOrigin o) {
+        // As the DDS adapter converts them (DdsAdapter::publishParams, publishCompare).
+        sinks.publishActive = [this](const pol::VersionedSet& v) {
             published.push_back(v);
-            origins.push_back(o);
+            origins.push_back(static_cast<magcal_ParamOrigin>(v.origin));
         };
-        sinks.publishCompare = [this](const magcal_CompareResult& r) { compares.push_back(r); };
+        sinks.publishCompare = [this](const pol::CompareResult& r, std::int64_t wall_ns) {
+            magcal_CompareResult cr;
+            d::toIdl(r, 3, magcal_MODEL_DIAG, wall_ns, cr);
+            compares.push_back(cr);
+        };
         sinks.resetEstimators = [this](const CalibrationParams&) { ++resets; };
-        sinks.setActive = [this](const CalibrationParams& p) { screenedWith = p; };
         runner.restore();
     }
     /// Run n samples with `learned` as the estimator's set; returns samples trained on.
@@ -115,10 +121,18 @@ struct Harness {
         runner.drainEvents(sinks, 1, 0.0);
         return trained;
     }
+    /// A command as magcald handles one: converted from the IDL, executed, acked in the IDL.
     magcal_CommandAck send(const magcal_Command& c) {
-        const magcal_CommandAck a = runner.onCommand(c, 42, 0.0);
+        const pol::CommandResult r = runner.onCommand(d::fromIdl(c), 0.0);
         runner.drainEvents(sinks, 43, 0.0);
+        magcal_CommandAck a;
+        d::toIdl(r, 3, 42, a);
         return a;
+    }
+    magcal_Status status() const {
+        magcal_Status st{};
+        d::toIdl(runner.status(), st);
+        return st;
     }
 
     d::PosixFileSystem posix;
@@ -132,7 +146,6 @@ struct Harness {
     std::vector<magcal_ParamOrigin> origins;
     std::vector<magcal_CompareResult> compares;
     int resets{0};
-    CalibrationParams screenedWith{};
     d::PolicyRunner::Step lastStep{};
     std::array<double, 3> lastCalibrated{};
     std::array<double, 3> lastRaw{};
@@ -182,7 +195,7 @@ TEST(PolicyRunnerIdl, ParamSetAndCommandConvertBothWays) {
 
 TEST(PolicyRunnerIdl, ConfigKeysReachThePolicy) {
     magcal::daemon::Config cfg = magcal::daemon::defaultConfig();
-    cfg.policy.mode = "manual";
+    ASSERT_TRUE(d::setConfigValue(cfg, "policy.mode", "manual"));
     cfg.policy.maxCompareOrbits = 5;
     cfg.policy.rollbackWindow = 33;
     cfg.policy.hkCoeffMax_nT = 1234.0;
@@ -208,13 +221,13 @@ TEST(PolicyRunnerIdl, GateJudgesWeakDirectionsWithThePolicysConditionLimit) {
     o.weak.push_back(w);
     o.weakParameters = {"M33", "o_z"};
     // calib flagged it (ratio 1936 > 1e3); the policy's limit 1e4 does not.
-    const calib::Observability lax = d::gateObservability(o, 1e4, 50.0);
+    const calib::Observability lax = pol::gateObservability(o, 1e4, 50.0);
     EXPECT_TRUE(lax.weakParameters.empty());
     EXPECT_DOUBLE_EQ(lax.conditionNumber, 2.0e3);
-    const calib::Observability strict = d::gateObservability(o, 1e3, 50.0);
+    const calib::Observability strict = pol::gateObservability(o, 1e3, 50.0);
     EXPECT_EQ(strict.weakParameters, (std::vector<std::string>{"M33", "o_z"}));
     // An absolute σ above the limit is weak whatever the ratio.
-    const calib::Observability sigma = d::gateObservability(o, 1e4, 20.0);
+    const calib::Observability sigma = pol::gateObservability(o, 1e4, 20.0);
     EXPECT_EQ(sigma.weakParameters.size(), 2U);
     EXPECT_EQ(pol::summarise(sigma).weakCount, 2U);
 }
@@ -234,8 +247,7 @@ TEST(PolicyRunner, ManualCandidateActivateRevertPersistAndSurviveARestart) {
         Harness h(dir.str(), pol::Mode::MANUAL, wrongSet());
         h.run(600, truthSet());
         ASSERT_NE(h.runner.policy().candidate(), nullptr) << "the better learned set waits";
-        magcal_Status st{};
-        h.runner.fillStatus(st);
+        const magcal_Status st = h.status();
         EXPECT_TRUE(st.flags & magcal_STATUS_CANDIDATE_PENDING);
         EXPECT_EQ(st.mode, magcal_MODE_MANUAL);
         EXPECT_EQ(st.candidate_param_version, h.runner.policy().candidate()->version);
@@ -250,7 +262,8 @@ TEST(PolicyRunner, ManualCandidateActivateRevertPersistAndSurviveARestart) {
         EXPECT_EQ(h.origins[0], magcal_ORIGIN_LEARNED);
         EXPECT_GT(h.published[0].version, st.candidate_param_version - 1);
         EXPECT_EQ(a.param_version, h.published[0].version);
-        EXPECT_TRUE(h.screenedWith.matrix.isApprox(truthSet().matrix, 1e-2));
+        // What SamplePipeline screens the next samples with: the policy's active set.
+        EXPECT_TRUE(h.runner.policy().active().params.matrix.isApprox(truthSet().matrix, 1e-2));
         ASSERT_TRUE(h.store.active().has_value());
         EXPECT_EQ(h.store.active()->version, h.published[0].version);
         EXPECT_EQ(h.store.active()->parentVersion, st.candidate_param_version);
@@ -334,9 +347,9 @@ TEST(PolicyRunner, CompareRunsBothSetsFlagsPhaseBAndPublishesTheResult) {
     magcal_Status st{};
     for (int i = 0; i < 700 && h.compares.empty(); ++i) {
         h.run(1, wrongSet());
-        if (h.lastStep.qualityFlags & magcal_QUALITY_COMPARE_B) {
+        if (h.lastStep.compareB) {
             sawB = true;
-            h.runner.fillStatus(st);
+            st = h.status();
         }
     }
     EXPECT_TRUE(sawB);

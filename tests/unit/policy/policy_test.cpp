@@ -11,9 +11,9 @@
 
 #include <Eigen/Geometry>
 
+#include "app/store_mapping.hpp"
 #include "calib/calib.hpp"
 #include "policy/policy.hpp"
-#include "policy/store_mapping.hpp"
 #include "synthetic.hpp"
 
 namespace {
@@ -708,13 +708,14 @@ TEST(PolicyStoreMapping, RoundTripAndRestart) {
     v.activated_unix_s = 1.8e9;
     v.validationRms_nT = 12.5;
     const std::array<std::uint32_t, 1> ch{1};
-    const magcal::daemon::StoredParameterSet s = pol::toStored(v, 3, "sym+hk", "test", ch);
+    const magcal::daemon::StoredParameterSet s =
+        magcal::daemon::toStored(v, 3, "sym+hk", "test", ch);
     EXPECT_EQ(s.version, 7u);
     EXPECT_EQ(s.origin, magcal::daemon::ParamOrigin::GROUND);
     EXPECT_DOUBLE_EQ(s.matrix[1], 0.01);
     ASSERT_EQ(s.hk.size(), 1u);
     EXPECT_EQ(s.hk[0].channel, 1u);
-    const pol::VersionedSet back = pol::fromStored(s);
+    const pol::VersionedSet back = magcal::daemon::fromStored(s);
     EXPECT_EQ(back.version, v.version);
     EXPECT_EQ(back.origin, v.origin);
     EXPECT_TRUE(back.params.matrix == v.params.matrix);
@@ -729,15 +730,17 @@ TEST(PolicyStoreMapping, RoundTripAndRestart) {
     load.setA = truthSet();
     const pol::CommandResult r = p.handle(load, 5.0);
     ASSERT_TRUE(r.accepted);
-    const magcal::daemon::CommandRecord rec = pol::toRecord(r);
+    const magcal::daemon::CommandRecord rec = magcal::daemon::toRecord(r);
     EXPECT_EQ(rec.kind, "load");
     EXPECT_EQ(rec.reasonCode, 0u);
 
     pol::RestoredState st;
-    st.active = pol::fromStored(pol::toStored(p.active(), 0, "diag", "active"));
+    st.active =
+        magcal::daemon::fromStored(magcal::daemon::toStored(p.active(), 0, "diag", "active"));
     st.hasCandidate = true;
-    st.candidate = pol::fromStored(pol::toStored(*p.candidate(), 0, "diag", "candidate"));
-    st.commands.push_back(pol::fromRecord(rec));
+    st.candidate = magcal::daemon::fromStored(
+        magcal::daemon::toStored(*p.candidate(), 0, "diag", "candidate"));
+    st.commands.push_back(magcal::daemon::fromRecord(rec));
     pol::Policy q(pol::PolicyConfig{}, wrongSet());
     q.restore(st);
     const pol::CommandResult dup = q.handle(load, 6.0);

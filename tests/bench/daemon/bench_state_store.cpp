@@ -2,7 +2,8 @@
 // The cost of magcald's checkpoint() to the thread that calls it (the sample thread): the
 // learned set (StateStore::setLearned, the whole params record with a 16-set history) plus the
 // estimator blobs (saveEstimators, ~4 KB), on the real file system in the build tree.
-//   Inline:   the former synchronous store (two durable writes: temp, fsync, rename, dir fsync)
+//   Inline:   the synchronous store (backgroundWrites = false: two durable writes: temp,
+//             fsync, rename, dir fsync)
 //   Handover: the background store (encode + swap into the I/O thread's slot), with the I/O
 //             thread writing flat out behind it (every hand-over while one is pending coalesces)
 //   HandoverNullFs: the hand-over with a file system that does nothing (no I/O behind it)

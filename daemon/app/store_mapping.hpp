@@ -2,12 +2,12 @@
 #pragma once
 /// @file store_mapping.hpp
 /// @brief Conversions between the policy's values and the state store's records
-/// (daemon/app/state_store.hpp), for the daemon's event handler and for `Policy::restore`.
-/// Header-only on the store's plain structs: no link dependency on magcal_daemon_core.
-/// Control path only (allocates).
+/// (state_store.hpp), for PolicyRunner's restore and event handling and for the controller's
+/// checkpoints. The inline mappings work on the store's plain structs only (no link
+/// dependency); withConfiguredHk is in store_mapping.cpp. Control path only (allocates).
 ///
-/// Every VersionedSet field is persisted (parentVersion and created_unix_s since state format 2;
-/// a format-1 set reads back with parentVersion 0 and created = activated). The hk channel of
+/// Every VersionedSet field is persisted (a state-format-1 set has no parentVersion and
+/// created_unix_s: it reads back with parentVersion 0 and created = activated). The hk channel of
 /// each term is the daemon's choice, passed in.
 
 #include <algorithm>
@@ -18,14 +18,14 @@
 #include "app/state_store.hpp"
 #include "policy/policy.hpp"
 
-namespace magcal::policy {
+namespace magcal::daemon {
 
 /// VersionedSet -> the state store's set. `model` is "bias" | "diag" | "sym" (+hk); hkChannels[k]
 /// is the idl HkChannel of hk column k (missing entries: 0 = HK_CHANNEL_NONE).
-inline daemon::StoredParameterSet toStored(const VersionedSet& v, std::uint32_t sensorId,
-                                           std::string model, std::string reason,
-                                           std::span<const std::uint32_t> hkChannels = {}) {
-    daemon::StoredParameterSet s;
+inline StoredParameterSet toStored(const policy::VersionedSet& v, std::uint32_t sensorId,
+                                   std::string model, std::string reason,
+                                   std::span<const std::uint32_t> hkChannels = {}) {
+    StoredParameterSet s;
     s.version = v.version;
     s.sensorId = sensorId;
     s.model = std::move(model);
@@ -36,7 +36,7 @@ inline daemon::StoredParameterSet toStored(const VersionedSet& v, std::uint32_t 
         s.offset_S_nT[static_cast<std::size_t>(i)] = v.params.offset_nT(i);
     }
     for (int k = 0; k < v.params.hkCount; ++k) {
-        daemon::HkTerm t;
+        HkTerm t;
         t.channel = static_cast<std::size_t>(k) < hkChannels.size()
                         ? hkChannels[static_cast<std::size_t>(k)]
                         : 0U;
@@ -45,7 +45,7 @@ inline daemon::StoredParameterSet toStored(const VersionedSet& v, std::uint32_t 
         }
         s.hk.push_back(t);
     }
-    s.origin = static_cast<daemon::ParamOrigin>(static_cast<std::uint8_t>(v.origin));
+    s.origin = static_cast<ParamOrigin>(static_cast<std::uint8_t>(v.origin));
     s.reason = std::move(reason);
     s.activated_unix_s = v.activated_unix_s != 0.0 ? v.activated_unix_s : v.created_unix_s;
     s.validationRms_nT = v.validationRms_nT;
@@ -55,10 +55,10 @@ inline daemon::StoredParameterSet toStored(const VersionedSet& v, std::uint32_t 
 }
 
 /// The state store's set -> VersionedSet (hk terms in stored order; at most calib::MAX_HK).
-inline VersionedSet fromStored(const daemon::StoredParameterSet& s) {
-    VersionedSet v;
+inline policy::VersionedSet fromStored(const StoredParameterSet& s) {
+    policy::VersionedSet v;
     v.version = s.version;
-    v.origin = static_cast<Origin>(static_cast<std::uint32_t>(s.origin));
+    v.origin = static_cast<policy::Origin>(static_cast<std::uint32_t>(s.origin));
     for (int i = 0; i < 3; ++i) {
         for (int j = 0; j < 3; ++j) {
             v.params.matrix(i, j) = s.matrix[static_cast<std::size_t>(3 * i + j)];
@@ -81,10 +81,10 @@ inline VersionedSet fromStored(const daemon::StoredParameterSet& s) {
 }
 
 /// CommandResult -> the record for StateStore::recordCommand (reasonCode = the first outcome).
-inline daemon::CommandRecord toRecord(const CommandResult& r) {
-    daemon::CommandRecord c;
+inline CommandRecord toRecord(const policy::CommandResult& r) {
+    CommandRecord c;
     c.commandId = r.commandId;
-    c.kind = toString(r.kind);
+    c.kind = policy::toString(r.kind);
     c.accepted = r.accepted;
     c.reasonCode = static_cast<std::uint32_t>(r.originalReason);
     c.message = r.message;
@@ -95,16 +95,16 @@ inline daemon::CommandRecord toRecord(const CommandResult& r) {
 
 /// A stored command record -> CommandResult (for RestoredState::commands). An unknown kind
 /// string keeps CommandKind::SAVE; only id, outcome, message and version matter for a repeat.
-inline CommandResult fromRecord(const daemon::CommandRecord& c) {
-    CommandResult r;
+inline policy::CommandResult fromRecord(const CommandRecord& c) {
+    policy::CommandResult r;
     r.commandId = c.commandId;
-    for (std::uint32_t k = 0; k <= static_cast<std::uint32_t>(CommandKind::SAVE); ++k) {
-        if (c.kind == toString(static_cast<CommandKind>(k))) {
-            r.kind = static_cast<CommandKind>(k);
+    for (std::uint32_t k = 0; k <= static_cast<std::uint32_t>(policy::CommandKind::SAVE); ++k) {
+        if (c.kind == policy::toString(static_cast<policy::CommandKind>(k))) {
+            r.kind = static_cast<policy::CommandKind>(k);
         }
     }
     r.accepted = c.accepted;
-    r.reason = static_cast<AckReason>(c.reasonCode);
+    r.reason = static_cast<policy::AckReason>(c.reasonCode);
     r.originalReason = r.reason;
     r.message = c.message;
     r.paramVersion = c.paramVersion;
@@ -112,4 +112,21 @@ inline CommandResult fromRecord(const daemon::CommandRecord& c) {
     return r;
 }
 
-}  // namespace magcal::policy
+/// A stored set with its hk terms in the configured channel order (`channels`, idl HkChannel
+/// numbering = SampleInput::hk order): a term of a channel no longer configured is dropped, a
+/// configured channel the set has no term for gets 0. Terms stored without channels (0, before
+/// sets recorded them) keep their order. A re-mapping is described in `note` (if given).
+/// PolicyRunner::restore applies it to every persisted set, so a changed
+/// calibration.hk_channels never applies a coefficient to another channel's regressor.
+policy::VersionedSet withConfiguredHk(const StoredParameterSet& s,
+                                      std::span<const std::uint32_t> channels,
+                                      std::string* note = nullptr);
+
+/// The online estimator's set as the store's learned set (origin LEARNED, no validation yet).
+/// hkChannels[k] (idl HkChannel) is recorded with hk term k, for withConfiguredHk on restart.
+StoredParameterSet learnedToStored(const calib::CalibrationParams& p, std::uint64_t version,
+                                   std::uint32_t sensorId, const std::string& model,
+                                   const std::string& reason, double t_unix_s,
+                                   std::span<const std::uint32_t> hkChannels);
+
+}  // namespace magcal::daemon
