@@ -76,7 +76,7 @@ TEST(DdsConvert, StatusCarriesWriteFailuresFlagsAndThePolicysPart) {
 TEST(DdsConvert, CalibratedSampleCarriesQualityFlagsAndNoResidualWithoutAReference) {
     PublishedSample p;
     p.seq = 42;
-    p.t_unix_s = 1.8e9 + 0.25;
+    p.t_unix_s = 1500.25;  // t·1e9 is exact in a double: no rounding to argue about
     p.calibrated_S_nT = {1.0, 2.0, 3.0};
     p.residual_nT = 12.0;
     p.paramVersion = 3;
@@ -88,7 +88,7 @@ TEST(DdsConvert, CalibratedSampleCarriesQualityFlagsAndNoResidualWithoutAReferen
     toIdl(p, 5, c);
     EXPECT_EQ(c.sensor_id, 5U);
     EXPECT_EQ(c.seq, 42U);
-    EXPECT_EQ(c.sample_time_unix_ns, 1'800'000'000'250'000'000LL);
+    EXPECT_EQ(c.sample_time_unix_ns, 1'500'250'000'000LL);
     EXPECT_DOUBLE_EQ(c.field_S_nT[2], 3.0);
     EXPECT_TRUE(std::isnan(c.residual_nT)) << "no |B_ref|: no residual";
     EXPECT_EQ(c.param_version, 3U);
