@@ -10,7 +10,9 @@ namespace magcal::daemon {
 int RunLoop::run(double start_mono_s, std::optional<double> duration_s) {
     m_source.begin(start_mono_s);
     const double end_s = duration_s ? start_mono_s + *duration_s : 0.0;
-    double nextControl_s = start_mono_s;
+    // The first control slot (and status) comes after one period of samples, so the first
+    // magcal/status already reports a rate.
+    double nextControl_s = start_mono_s + CONTROL_PERIOD_S;
     SampleInput in;
     int exitCode = 0;
     bool ended = false;
