@@ -24,6 +24,7 @@
 namespace {
 
 using namespace magcal::daemon;
+namespace rm3100 = magcal::rm3100;
 
 constexpr double T0 = 1'797'206'400.0;
 
