@@ -32,8 +32,12 @@ packages=$(dh_listpackages)
 for p in $packages; do rm -f "$out/${p}_"*.deb; done
 
 export MAGCAL_DEB_DIR=$out
-# Two compile jobs by default (a shared 2-core machine); MAGCAL_JOBS=N for more.
-export DEB_BUILD_OPTIONS="parallel=${MAGCAL_JOBS:-2} ${DEB_BUILD_OPTIONS:-}"
+# Two compile jobs by default (a shared 2-core machine); MAGCAL_JOBS=N for more. No -dbgsym
+# packages unless MAGCAL_DBGSYM=1: xz-compressing the debug info took minutes per package here,
+# and the unstripped binaries stay in build/package for debugging.
+dbgsym=noautodbgsym
+[ "${MAGCAL_DBGSYM:-0}" = 1 ] && dbgsym=
+export DEB_BUILD_OPTIONS="parallel=${MAGCAL_JOBS:-2} $dbgsym ${DEB_BUILD_OPTIONS:-}"
 # debian/rules clean removes debhelper's stamps and staging (never build/package, see rules).
 debian/rules clean >&2
 nice debian/rules binary >&2

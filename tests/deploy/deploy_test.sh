@@ -63,8 +63,19 @@ debs=$(cd "$debdir" && ls magcald_*.deb magcal-tools_*.deb magcal-data_*.deb lib
 [ "$(wc -w <<<"$debs")" -eq 4 ] || { echo "FAIL: expected 4 .deb files in $debdir, found: $debs"; exit 1; }
 elapsed "packages: $(echo $debs)"
 
-# ---- boot
+# ---- the dependencies' .debs, fetched with the host's network into the cached archive
+# directory (the booted container has none: --private-network)
 mkdir -p "$cache/apt-archives/partial"
+files=$(for d in $debs; do printf ' ./magcal-debs/%s' "$d"; done)
+if ! systemd-nspawn --register=no --keep-unit -q -D "$base" --volatile=overlay \
+     --bind-ro="$debdir":/magcal-debs --bind="$cache/apt-archives":/var/cache/apt/archives \
+     sh -c "cd / && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --download-only --no-install-recommends $files" \
+     > "$cache/apt-download.log" 2>&1; then
+  tail -20 "$cache/apt-download.log"; echo "FAIL: downloading the dependencies"; exit 1
+fi
+elapsed "dependencies in $cache/apt-archives ($(ls "$cache/apt-archives" | grep -c '\.deb$') .deb)"
+
+# ---- boot
 log=$(mktemp /tmp/magcal-deploy-nspawn.XXXXXX.log)
 systemd-nspawn --register=no --keep-unit -q -D "$base" --volatile=overlay --private-network \
   --bind-ro="$debdir":/magcal-debs --bind="$cache/apt-archives":/var/cache/apt/archives \
@@ -98,7 +109,6 @@ case $state in running|degraded) ;; *) cat "$log"; echo "FAIL: boot reached '$st
 elapsed "booted ($state), PID 1 = $pid1"
 
 # ---- 3a. install
-files=$(for d in $debs; do printf ' ./magcal-debs/%s' "$d"; done)
 if ct sh -c "cd / && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $files" \
      > "$cache/apt-install.log" 2>&1; then
   echo "PASS: apt-get install ./*.deb (dependencies resolved by apt)"
@@ -218,8 +228,13 @@ for f in /usr/bin/magcald /usr/bin/magcal /etc/magcald /lib/systemd/system/magca
          /usr/share/magcal /usr/include/magcal /var/lib/magcald /lib/udev/rules.d/60-magcald.rules; do
   check "purged: $f" ct test ! -e "$f"
 done
-units=$(ct systemctl list-units --all --no-legend 'magcald*' 2>&1)
-check "no magcald unit loaded or running after purge: '$units'" test -z "$units"
+# A unit that failed before stays listed as "not-found failed" until reset-failed; none may be
+# active, activating or running, and its file must be gone (not-found).
+units=$(ct systemctl list-units --all --no-legend --plain 'magcald*' 2>&1)
+none_running() { ! grep -qE '\s(active|activating|reloading|running)(\s|$)' <<<"$units"; }
+check "no magcald unit running after purge ('$units')" none_running
+check "magcald.service has no unit file after purge" \
+  test "$(ct systemctl show magcald.service -p LoadState --value)" = not-found
 
 elapsed "done: $failures check(s) failed"
 [ $failures -eq 0 ] || exit 1
