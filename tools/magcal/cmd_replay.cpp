@@ -3,10 +3,14 @@
 /// The work is in tools/replay (library magcal_replay); this file maps flags to options.
 
 #include <unistd.h>
+#include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <memory>
+#include <string>
 
 #include "command_registry.hpp"
+#include "core/number_text.hpp"
 #include "replay/replay.hpp"
 
 namespace magcal::cli {
@@ -26,6 +30,25 @@ struct ReplayFlags {
     bool noResidualScreen{false};
     std::string truth;
 };
+
+/// A lower bound on a number option whose message names the value and the bound (CLI11's
+/// NonNegativeNumber prints DBL_MAX as the upper end of a range).
+CLI::Validator atLeast(double bound, bool allowEqual) {
+    const std::string rule = std::string(allowEqual ? ">= " : "> ") + magcal::numberText(bound);
+    return CLI::Validator(
+        [bound, allowEqual, rule](std::string& text) -> std::string {
+            double v = 0.0;
+            const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+            if (ec != std::errc() || ptr != text.data() + text.size() || !std::isfinite(v)) {
+                return "'" + text + "' is not a finite number";
+            }
+            if (v < bound || (!allowEqual && v == bound)) {
+                return "'" + text + "' must be " + rule;
+            }
+            return {};
+        },
+        "NUMBER " + rule);
+}
 
 void setupReplay(CLI::App& sub, ExitCode& exitCode) {
     auto f = std::make_shared<ReplayFlags>();
@@ -58,13 +81,13 @@ void setupReplay(CLI::App& sub, ExitCode& exitCode) {
     // negative value is a mistake, so it is refused here rather than silently replaced.
     sub.add_option("--sensor-sigma", o.sensorSigma_nT, "sensor noise 1 sigma per axis [nT], > 0")
         ->default_val(15.0)
-        ->check(CLI::PositiveNumber);
+        ->check(atLeast(0.0, false));
     sub.add_option("--ref-sigma", o.refSigma_nT,
                    "reference-field 1 sigma [nT], >= 0; default: the model's error figure")
-        ->check(CLI::NonNegativeNumber);
+        ->check(atLeast(0.0, true));
     sub.add_option("--outlier-k", o.outlierK, "robust outlier threshold in sigmas, >= 0 (0 = off)")
         ->default_val(5.0)
-        ->check(CLI::NonNegativeNumber);
+        ->check(atLeast(0.0, true));
     sub.add_option("--threads", o.threads, "threads for the reference and the fits, 1..64")
         ->default_val(2)
         ->check(CLI::Range(1U, 64U));
