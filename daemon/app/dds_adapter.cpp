@@ -173,6 +173,9 @@ void DdsAdapter::takeInputs(OrbitBuffer& orbit, HousekeepingHolder& hk,
 
 void DdsAdapter::publishCalibrated(const PublishedSample& s) noexcept {
     toIdl(s, m_opt.sensorId, m_e->cal);
+    if (m_opt.dataSimulated) {
+        m_e->cal.quality_flags |= magcal_QUALITY_SIMULATED;
+    }
     count(m_e->calibrated->write(m_e->cal).ok());
 }
 
@@ -188,7 +191,8 @@ void DdsAdapter::publishRaw(const PublishedSample& s) noexcept {
                   }
                   m.gain_lsb_per_uT = m_opt.gain_lsb_per_uT;
                   m.cycle_count = m_opt.cycleCount;
-                  m.flags = s.saturated ? magcal_QUALITY_SATURATED : 0;
+                  m.flags = (s.saturated ? magcal_QUALITY_SATURATED : 0U) |
+                            (m_opt.dataSimulated ? magcal_QUALITY_SIMULATED : 0U);
               })
               .ok());
 }

@@ -51,6 +51,10 @@ public:
         /// priority (realtime.sched_fifo: one below the sample loop), if the process may.
         int cycloneFifoPriority{0};
         bool simulated{false};  ///< also the simulator side's writers of the ADCS inputs
+        /// The samples come from the simulator or the emulated chip (sensor.driver is not
+        /// rm3100): every magcal/raw and magcal/calibrated sample carries QUALITY_SIMULATED, so
+        /// no subscriber can take them for flight data.
+        bool dataSimulated{false};
         std::uint32_t sensorId{0};
         calib::ModelKind model{calib::ModelKind::SYM};
         std::vector<std::uint32_t> hkChannels;  ///< idl HkChannel of each hk term

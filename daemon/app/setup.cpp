@@ -167,6 +167,7 @@ DdsAdapter::Options ddsOptions(const Config& cfg, bool simulated, const rm3100::
     o.cycloneFifoPriority =
         cfg.realtime.schedFifo ? std::max(1, static_cast<int>(cfg.realtime.priority) - 1) : 0;
     o.simulated = simulated;
+    o.dataSimulated = cfg.sensor.driverKind != SensorDriver::RM3100;
     o.sensorId = static_cast<std::uint32_t>(cfg.dds.sensorId);
     o.model = cfg.calibration.modelKind;
     o.hkChannels = cfg.calibration.hkChannelIds;

@@ -5,6 +5,7 @@
 #include <cstdarg>
 #include <cstdio>
 #include <sstream>
+#include <utility>
 
 #include "calib/params.hpp"
 #include "dds/names.hpp"
@@ -58,6 +59,25 @@ json arrU(const uint64_t (&a)[N]) {
     }
     return j;
 }
+/// The names of the set bits of a MagRaw.flags / MagCalibrated.quality_flags word.
+json qualityNames(std::uint32_t flags) {
+    static constexpr std::pair<std::uint32_t, const char*> NAMES[] = {
+        {magcal_QUALITY_SATURATED, "saturated"},   {magcal_QUALITY_REJECTED, "rejected"},
+        {magcal_QUALITY_NO_REFERENCE, "no-reference"}, {magcal_QUALITY_UNCALIBRATED, "uncalibrated"},
+        {magcal_QUALITY_COMPARE_B, "compare-b"},   {magcal_QUALITY_DEVICE_FAULT, "device-fault"},
+        {magcal_QUALITY_HK_STALE, "hk-stale"},     {magcal_QUALITY_SIMULATED, "simulated"}};
+    json j = json::array();
+    for (const auto& [bit, name] : NAMES) {
+        if ((flags & bit) != 0U) {
+            j.push_back(name);
+        }
+    }
+    return j;
+}
+/// " [simulated]" when the word has QUALITY_SIMULATED: the text form says it on every line.
+std::string simulatedTag(std::uint32_t flags) {
+    return (flags & magcal_QUALITY_SIMULATED) != 0U ? " [simulated]" : "";
+}
 json stats(const magcal_FitStats& s) {
     return {{"n", s.n},
             {"mean_abs_nT", s.mean_abs_nT},
@@ -104,7 +124,8 @@ json toJson(const magcal_MagRaw& s) {
             {"field_S_nT", arr(s.field_S_nT)},
             {"gain_lsb_per_uT", s.gain_lsb_per_uT},
             {"cycle_count", s.cycle_count},
-            {"flags", s.flags}};
+            {"flags", s.flags},
+            {"quality", qualityNames(s.flags)}};
 }
 
 json toJson(const magcal_MagCalibrated& s) {
@@ -118,6 +139,7 @@ json toJson(const magcal_MagCalibrated& s) {
             {"residual_nT", s.residual_nT},
             {"param_version", s.param_version},
             {"quality_flags", s.quality_flags},
+            {"quality", qualityNames(s.quality_flags)},
             {"reject_reason", toString(s.reject_reason)}};
 }
 
@@ -180,6 +202,7 @@ json toJson(const magcal_Status& s) {
             {"compare_orbits_total", s.compare_orbits_total},
             {"last_command_id", s.last_command_id},
             {"flags", s.flags},
+            {"simulated", (s.flags & magcal_STATUS_SIMULATED) != 0U},
             {"summary", std::string(textOf(s.summary))}};
 }
 
@@ -248,14 +271,16 @@ json toJson(const sensor_msgs_msg_dds__MagneticField_& s) {
 
 std::string toText(const magcal_MagRaw& s) {
     return "sensor " + std::to_string(s.sensor_id) + " seq " + std::to_string(s.seq) +
-           fmt(" raw_S_nT [%.1f, %.1f, %.1f]", s.field_S_nT[0], s.field_S_nT[1], s.field_S_nT[2]);
+           fmt(" raw_S_nT [%.1f, %.1f, %.1f]", s.field_S_nT[0], s.field_S_nT[1], s.field_S_nT[2]) +
+           simulatedTag(s.flags);
 }
 std::string toText(const magcal_MagCalibrated& s) {
     return "sensor " + std::to_string(s.sensor_id) + " seq " + std::to_string(s.seq) +
            fmt(" field_S_nT [%.1f, %.1f, %.1f]", s.field_S_nT[0], s.field_S_nT[1],
                s.field_S_nT[2]) +
            fmt(" |ref| %.1f nT residual %.1f nT", s.ref_magnitude_nT, s.residual_nT) + " v" +
-           std::to_string(s.param_version) + " " + std::string(toString(s.reject_reason));
+           std::to_string(s.param_version) + " " + std::string(toString(s.reject_reason)) +
+           simulatedTag(s.quality_flags);
 }
 std::string toText(const magcal_CalibrationParams& s) {
     std::ostringstream o;
@@ -282,7 +307,8 @@ std::string toText(const magcal_Status& s) {
            fmt(" %.1f Hz (accepted %.1f Hz) residual rms %.1f nT", s.sample_rate_Hz,
                s.accept_rate_Hz, s.residual_rms_nT) +
            " params v" + std::to_string(s.active_param_version) + " \"" +
-           std::string(textOf(s.summary)) + "\"";
+           std::string(textOf(s.summary)) + "\"" +
+           ((s.flags & magcal_STATUS_SIMULATED) != 0U ? " [simulated]" : "");
 }
 std::string toText(const magcal_Command& s) {
     return "command " + std::to_string(s.command_id) + " " + std::string(toString(s.kind)) +

@@ -236,11 +236,17 @@ TEST(MagcaldE2E, OrbitInputStopsRejectsPositionStaleAndOutputContinues) {
          (dir / "s").string()});
     std::uint64_t stale = 0;
     std::uint64_t staleFlagged = 0;
+    std::uint64_t received = 0;
+    std::uint64_t flaggedSimulated = 0;
     int st = -2;
     const auto end = std::chrono::steady_clock::now() + 60s;
     while (std::chrono::steady_clock::now() < end) {
         (void)cal->take(
             [&](const magcal_MagCalibrated& m, const dds_sample_info_t&) {
+                ++received;
+                if ((m.quality_flags & magcal_QUALITY_SIMULATED) != 0U) {
+                    ++flaggedSimulated;  // the source is the simulator: never passed off as real
+                }
                 if (m.reject_reason == magcal_REJECT_POSITION_STALE) {
                     ++stale;
                     const double b = std::hypot(m.field_S_nT[0], m.field_S_nT[1], m.field_S_nT[2]);
@@ -264,6 +270,8 @@ TEST(MagcaldE2E, OrbitInputStopsRejectsPositionStaleAndOutputContinues) {
     ASSERT_EQ(st, 0) << slurp(d.err);
     EXPECT_GT(stale, 100U);
     EXPECT_EQ(staleFlagged, stale);
+    EXPECT_GT(received, 0U);
+    EXPECT_EQ(flaggedSimulated, received) << "every simulated sample carries QUALITY_SIMULATED";
     EXPECT_NE(slurp(d.out).find("POSITION_STALE="), std::string::npos) << slurp(d.out);
 }
 
