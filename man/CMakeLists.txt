@@ -1,6 +1,6 @@
 # Manual pages, generated at build time with help2man from the programs' own --help, so they can
 # never disagree with the binaries; the *.h2m files add what --help cannot say (files, environment,
-# exit codes, see also). magcald has no --version flag, so its version string is passed in.
+# exit codes, see also).
 find_program(MAGCAL_HELP2MAN help2man)
 if(NOT MAGCAL_HELP2MAN)
   message(STATUS "magcal: help2man not found (tools/install-deps.sh); no manual pages are built")
@@ -23,8 +23,7 @@ endif()
 if(TARGET magcald)
   add_custom_command(
     OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/magcald.8
-    COMMAND ${MAGCAL_HELP2MAN} --no-info --section=8 --no-discard-stderr
-            --version-string=${PROJECT_VERSION}
+    COMMAND ${MAGCAL_HELP2MAN} --no-info --section=8
             "--name=on-orbit magnetometer calibration daemon"
             --include=${CMAKE_CURRENT_SOURCE_DIR}/magcald.h2m
             --output=${CMAKE_CURRENT_BINARY_DIR}/magcald.8 $<TARGET_FILE:magcald>

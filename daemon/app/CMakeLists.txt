@@ -57,6 +57,6 @@ magcal_warnings(magcal_daemon_runtime)
 
 # magcald: its flags (main.cpp).
 add_executable(magcald main.cpp)
-target_link_libraries(magcald PRIVATE magcal_daemon_runtime CLI11::CLI11)
+target_link_libraries(magcald PRIVATE magcal_daemon_runtime magcal_version CLI11::CLI11)
 magcal_warnings(magcald)
 install(TARGETS magcald RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -7,6 +7,7 @@
 #include <CLI/CLI.hpp>
 
 #include "app/app.hpp"
+#include "magcal_version.hpp"
 
 using namespace magcal::daemon;
 
@@ -19,6 +20,7 @@ constexpr int EXIT_USAGE = 2;
 int main(int argc, char** argv) {
     RunOptions opt;
     CLI::App app{"magcald: on-orbit magnetometer calibration daemon", "magcald"};
+    app.set_version_flag("--version", "magcald " MAGCAL_VERSION_STRING);
     app.add_option("--config", opt.configFile, "TOML configuration file (default: built-in)");
     app.add_option("--sim", opt.sim, "run the emulator fed by the simulator with SCENARIO");
     app.add_option("--speed", opt.speed, "simulated time acceleration")->check(CLI::PositiveNumber);

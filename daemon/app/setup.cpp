@@ -57,8 +57,8 @@ std::vector<std::filesystem::path> modelDirs(const Config& cfg) {
     if (!cfg.field.modelDir.empty()) {
         overrides.emplace_back(cfg.field.modelDir);
     }
-    const char* env = std::getenv("GEOGRAPHICLIB_MAGNETIC_PATH");
-    return field::modelSearchPath(overrides, env != nullptr ? env : "");
+    return field::modelSearchPath(overrides, field::SearchEnvironment::from(std::getenv),
+                                  field::runningFromBuildTree());
 }
 
 Result<field::ModelSet> loadFieldModels(const Config& cfg) {

@@ -44,7 +44,9 @@ void openStateStore(std::optional<StateStore>& store, FileSystem& fs, const Conf
 StartState readStartState(const StateStore& store, std::span<const std::uint32_t> hkIds,
                           Logger& log);
 
-/// field.model_dir (if set) before $GEOGRAPHICLIB_MAGNETIC_PATH and the built-in search path.
+/// field.model_dir (if set), then the search path of lib/field (installed data, then
+/// $MAGCAL_MODEL_PATH, then GeographicLib's magnetic directory; the source tree's data only for a
+/// build-tree binary).
 std::vector<std::filesystem::path> modelDirs(const Config& cfg);
 /// The reference models of field.model; the error names the key.
 Result<field::ModelSet> loadFieldModels(const Config& cfg);

@@ -17,6 +17,11 @@ if(TARGET magcal)
   set_tests_properties(magcal_version PROPERTIES LABELS "unit"
     PASS_REGULAR_EXPRESSION "^magcal ${PROJECT_VERSION}( \\(git [0-9a-z.-]+\\))?\n$")
 endif()
+if(TARGET magcald)
+  add_test(NAME magcald_version COMMAND magcald --version)
+  set_tests_properties(magcald_version PROPERTIES LABELS "unit"
+    PASS_REGULAR_EXPRESSION "^magcald ${PROJECT_VERSION}( \\(git [0-9a-z.-]+\\))?\n$")
+endif()
 # The generated man pages exist, document what --help cannot (exit codes, files), and point at
 # no file the packages do not install (a source tree, a README, a design document).
 if(TARGET magcal_man)
