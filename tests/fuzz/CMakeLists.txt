@@ -40,7 +40,7 @@ function(magcal_add_fuzzer)
 endfunction()
 
 magcal_add_fuzzer(NAME telemetry_csv SOURCES fuzz_telemetry_csv.cpp LIBS magcal_telemetry)
-magcal_add_fuzzer(NAME iso8601 SOURCES fuzz_iso8601.cpp LIBS magcal_core magcal_telemetry)
+magcal_add_fuzzer(NAME iso8601 SOURCES fuzz_iso8601.cpp LIBS magcal_core)
 magcal_add_fuzzer(NAME daemon_config SOURCES fuzz_daemon_config.cpp LIBS magcal_daemon_core)
 magcal_add_fuzzer(NAME coefficient_import SOURCES fuzz_coefficient_import.cpp
                   LIBS magcal_field)
@@ -50,10 +50,10 @@ magcal_add_fuzzer(NAME param_set_file
                           ${PROJECT_SOURCE_DIR}/tools/magcal/dds_cli.cpp
                   LIBS magcal_dds magcal_calib CLI11::CLI11 nlohmann_json::nlohmann_json
                   INCLUDES ${PROJECT_SOURCE_DIR}/tools/magcal)
-magcal_add_fuzzer(NAME state_store SOURCES fuzz_state_store.cpp LIBS magcal_daemon_core)
-magcal_add_fuzzer(NAME estimator_blob SOURCES fuzz_estimator_blob.cpp LIBS magcal_daemon_loop)
+magcal_add_fuzzer(NAME state_store SOURCES fuzz_state_store.cpp LIBS magcal_daemon_io)
+magcal_add_fuzzer(NAME estimator_blob SOURCES fuzz_estimator_blob.cpp LIBS magcal_daemon_core)
 magcal_add_fuzzer(NAME policy_command SOURCES fuzz_policy_command.cpp
-                  LIBS magcal_daemon_policy)
+                  LIBS magcal_daemon_runtime)
 
 # The findings of the outside probe and of these fuzzers that need the real programs (exit
 # codes, messages, bounded reads of devices): findings_test.cpp.
@@ -66,9 +66,9 @@ endif()
 
 # The binary seeds (state files, estimator blobs) from the daemon's encoders:
 # `build/dev/fuzz/fuzz_make_seeds tests/fuzz/corpus` (README.md). Not a test.
-if(TARGET magcal_daemon_loop)
+if(TARGET magcal_daemon_io)
   add_executable(fuzz_make_seeds make_seeds.cpp)
-  target_link_libraries(fuzz_make_seeds PRIVATE magcal_daemon_loop)
+  target_link_libraries(fuzz_make_seeds PRIVATE magcal_daemon_io)
   target_include_directories(fuzz_make_seeds PRIVATE ${_fuzz_dir})
   magcal_warnings(fuzz_make_seeds)
   set_target_properties(fuzz_make_seeds PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/fuzz)

@@ -1,6 +1,7 @@
 /// @file fuzz_policy_command.cpp
-/// @brief The daemon's command path (daemon/app/policy_runner.*: PolicyRunner::onCommand, idl
-/// Command -> policy Command -> Policy::handle -> state store -> ack) over sequences of
+/// @brief The daemon's command path (idl Command -> dds_convert fromIdl -> policy Command ->
+/// PolicyRunner::onCommand -> Policy -> state store -> CommandResult -> dds_convert toIdl ack)
+/// over sequences of
 /// commands built from the input, on an in-memory state store, then a restart from that store.
 ///
 /// Each command takes its fields from the input as Cyclone DDS delivers them: every number raw,
@@ -17,6 +18,7 @@
 #include <limits>
 #include <map>
 
+#include "app/dds_convert.hpp"
 #include "app/policy_runner.hpp"
 #include "app/state_store.hpp"
 #include "harness.hpp"
@@ -116,7 +118,7 @@ d::PolicyRunner::Options options(pol::Mode mode) {
     o.policy.requireObservability = false;
     o.policy.sensorId = 3;
     o.sensorId = 3;
-    o.model = "sym";
+    o.model = "sym";  // the stored sets' model text
     o.spec.kind = calib::ModelKind::SYM;
     return o;
 }
@@ -151,7 +153,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         for (int n = 0; n < 32 && in.remaining() > 0; ++n) {
             const magcal_Command c = command(in);
             now_ns += 1'000'000'000;
-            const magcal_CommandAck ack = runner.onCommand(c, now_ns, static_cast<double>(n));
+            const pol::CommandResult r = runner.onCommand(d::fromIdl(c), static_cast<double>(n));
+            magcal_CommandAck ack{};
+            d::toIdl(r, 3U, now_ns, ack);
+            FUZZ_CHECK(r.commandId == c.command_id, "a result for another command");
             runner.drainEvents(sinks, now_ns, static_cast<double>(n));
             FUZZ_CHECK(ack.command_id == c.command_id, "an ack for another command");
             FUZZ_CHECK(std::memchr(ack.message, '\0', sizeof ack.message) != nullptr,

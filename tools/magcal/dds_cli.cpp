@@ -62,10 +62,14 @@ json arrU(const uint64_t (&a)[N]) {
 /// The names of the set bits of a MagRaw.flags / MagCalibrated.quality_flags word.
 json qualityNames(std::uint32_t flags) {
     static constexpr std::pair<std::uint32_t, const char*> NAMES[] = {
-        {magcal_QUALITY_SATURATED, "saturated"},   {magcal_QUALITY_REJECTED, "rejected"},
-        {magcal_QUALITY_NO_REFERENCE, "no-reference"}, {magcal_QUALITY_UNCALIBRATED, "uncalibrated"},
-        {magcal_QUALITY_COMPARE_B, "compare-b"},   {magcal_QUALITY_DEVICE_FAULT, "device-fault"},
-        {magcal_QUALITY_HK_STALE, "hk-stale"},     {magcal_QUALITY_SIMULATED, "simulated"}};
+        {magcal_QUALITY_SATURATED, "saturated"},
+        {magcal_QUALITY_REJECTED, "rejected"},
+        {magcal_QUALITY_NO_REFERENCE, "no-reference"},
+        {magcal_QUALITY_UNCALIBRATED, "uncalibrated"},
+        {magcal_QUALITY_COMPARE_B, "compare-b"},
+        {magcal_QUALITY_DEVICE_FAULT, "device-fault"},
+        {magcal_QUALITY_HK_STALE, "hk-stale"},
+        {magcal_QUALITY_SIMULATED, "simulated"}};
     json j = json::array();
     for (const auto& [bit, name] : NAMES) {
         if ((flags & bit) != 0U) {
