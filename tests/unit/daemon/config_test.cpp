@@ -251,11 +251,18 @@ TEST(ConfigDump, RoundTripsNonDefaultValues) {
     EXPECT_EQ(r->frames.dut1_s, cfg.frames.dut1_s);  // shortest round-trip formatting
 }
 
+// The shipped magcald.toml is the flight configuration (the real sensor); simulation is the
+// separate magcald-sim.toml, so an installed service never publishes simulated data unasked.
 TEST(ConfigDefaultFile, ShippedMagcaldTomlIsValid) {
     const std::string path = std::string(MAGCAL_SOURCE_DIR) + "/systemd/magcald.toml";
     auto r = loadConfigFile(path);
     ASSERT_TRUE(r.has_value()) << r.error().message;
-    EXPECT_EQ(r->sensor.driver, "emulator");
+    EXPECT_EQ(r->sensor.driver, "rm3100");
+    EXPECT_EQ(r->sensor.driverKind, SensorDriver::RM3100);
+    const std::string sim = std::string(MAGCAL_SOURCE_DIR) + "/systemd/magcald-sim.toml";
+    auto s = loadConfigFile(sim);
+    ASSERT_TRUE(s.has_value()) << s.error().message;
+    EXPECT_EQ(s->sensor.driverKind, SensorDriver::EMULATOR);
 }
 
 // The shipped file sets only keys of the schema, with the schema's types and ranges (parse),
