@@ -20,6 +20,8 @@ cd "$(dirname "$0")/.."
 ./tools/install-deps.sh
 if command -v ccache >/dev/null; then
   export CMAKE_C_COMPILER_LAUNCHER=ccache CMAKE_CXX_COMPILER_LAUNCHER=ccache
+  # Paths relative to the tree, so a second checkout (a CI clone) hits the same cache entries.
+  export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
 fi
 jobs=${MAGCAL_JOBS:-$(nproc)}
 
