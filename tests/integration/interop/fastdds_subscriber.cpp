@@ -1,6 +1,6 @@
 /// @file fastdds_subscriber.cpp
 /// @brief A Fast DDS 2.9 subscriber built from types that fastddsgen generated from
-/// idl/magcal.idl: the "other DDS implementation" of issue #6. It knows nothing of Cyclone.
+/// idl/magcal.idl: the "other DDS implementation" of interfaces.md. It knows nothing of Cyclone.
 ///
 /// Usage: interop_fastdds_sub DOMAIN SAMPLES OUTFILE
 /// 1. best-effort reader on magcal/calibrated until SAMPLES samples arrived;
