@@ -13,6 +13,7 @@
 #include "app/controller.hpp"
 #include "app/dds_adapter.hpp"
 #include "app/estimator_state.hpp"
+#include "app/exit_codes.hpp"
 #include "app/file_system.hpp"
 #include "app/health.hpp"
 #include "app/lifecycle.hpp"
@@ -34,8 +35,6 @@
 namespace magcal::daemon {
 
 namespace {
-
-constexpr int EXIT_BAD_INPUT = 1;
 
 /// Every long-lived part, in set-up order; the lifecycle's tear-downs reset them in reverse.
 struct Topology {
@@ -225,13 +224,13 @@ int runMagcald(const RunOptions& opt) {
     auto signals = SignalSet::create();
     if (!signals) {
         std::fprintf(stderr, "<3>magcald: %s\n", signals.error().message.c_str());
-        return EXIT_BAD_INPUT;
+        return exit_code::RUNTIME;
     }
     // Configuration: parse and validate, fail fast naming the bad key.
     auto cfgR = buildConfig(opt);
     if (!cfgR) {
         std::fprintf(stderr, "<3>magcald: %s\n", cfgR.error().message.c_str());
-        return EXIT_BAD_INPUT;
+        return exit_code::CONFIG;
     }
     Config cfg = std::move(*cfgR);
     Logger log(cfg.log.levelValue);
@@ -245,7 +244,7 @@ int runMagcald(const RunOptions& opt) {
                           : Rm3100Source::open(cfg.sensor);
         if (!opened) {
             log.error("magcald: " + opened.error().message);
-            return EXIT_BAD_INPUT;
+            return exit_code::forSensorError(opened.error().code);
         }
         t.hw = std::move(*opened);
     }
@@ -257,7 +256,7 @@ int runMagcald(const RunOptions& opt) {
     if (auto up = lifecycle.start(); !up) {
         log.error("magcald: start-up failed: " + up.error().message);
         (void)t.notifier.failure(EIO, up.error().message);  // best effort, as every sd_notify
-        return EXIT_BAD_INPUT;
+        return exit_code::forStartupError(up.error().code);
     }
     return runTopology(t, lifecycle, cfg, opt, *signals, log);
 }

@@ -7,15 +7,10 @@
 #include <CLI/CLI.hpp>
 
 #include "app/app.hpp"
+#include "app/exit_codes.hpp"
 #include "magcal_version.hpp"
 
 using namespace magcal::daemon;
-
-namespace {
-constexpr int EXIT_OK = 0;
-constexpr int EXIT_BAD_INPUT = 1;
-constexpr int EXIT_USAGE = 2;
-}  // namespace
 
 int main(int argc, char** argv) {
     RunOptions opt;
@@ -36,6 +31,11 @@ int main(int argc, char** argv) {
                  "from --config) as TOML, then exit");
     app.add_option("--log-level", opt.logLevel, "debug|info|notice|warning|error");
     app.add_option("--domain", opt.domain, "DDS domain id (overrides dds.domain)");
+    app.footer(
+        "Exit status: 0 stopped cleanly; 1 runtime failure (systemd retries it); 2 usage error;\n"
+        "3 the simulator ended the run on a fault; 69 the sensor is absent or does not answer\n"
+        "(EX_UNAVAILABLE); 78 bad configuration or installed file (EX_CONFIG). magcald.service\n"
+        "does not restart on 2, 69 or 78.");
     bool noSummary = false;
     app.add_flag("--no-summary", noSummary, "do not print the end-of-run summary (simulation)");
     try {
@@ -44,22 +44,22 @@ int main(int argc, char** argv) {
         return app.exit(e);
     } catch (const CLI::ParseError& e) {
         (void)app.exit(e);
-        return EXIT_USAGE;
+        return exit_code::USAGE;
     }
     opt.summary = !noSummary;
     if (opt.dumpConfig) {
         auto cfg = buildConfig(opt);
         if (!cfg) {
             std::fprintf(stderr, "magcald: %s\n", cfg.error().message.c_str());
-            return EXIT_BAD_INPUT;
+            return exit_code::CONFIG;
         }
         std::fputs(dumpConfig(*cfg).c_str(), stdout);
-        return EXIT_OK;
+        return exit_code::OK;
     }
     try {
         return runMagcald(opt);
     } catch (const std::exception& e) {
         std::fprintf(stderr, "<2>magcald: fatal: %s\n", e.what());
-        return EXIT_BAD_INPUT;
+        return exit_code::RUNTIME;
     }
 }

@@ -12,6 +12,7 @@
 #include <optional>
 
 #include "app/controller.hpp"
+#include "app/exit_codes.hpp"
 #include "app/sample_pipeline.hpp"
 #include "app/sample_source.hpp"
 #include "app/signals.hpp"
@@ -30,7 +31,7 @@ public:
     /// [s] between two control slots.
     static constexpr double CONTROL_PERIOD_S = 0.02;
     /// The process exit code of a run the simulator ended.
-    static constexpr int EXIT_SIMULATOR_FAULT = 3;
+    static constexpr int EXIT_SIMULATOR_FAULT = exit_code::SIMULATOR_FAULT;
 
     RunLoop(SampleSource& source, SamplePipeline& pipeline, Controller& controller,
             SignalSet& signals, SampleObserver* observer) noexcept

@@ -225,7 +225,7 @@ TEST(Magcald, BadConfigFailsAtStartNamingKeyValueAndRange) {
     const auto dir = tempDir("bad");
     std::ofstream(dir / "bad.toml") << "[sensor]\ndriver = \"emulator\"\ncycle_count = 5000\n";
     const auto f = runMagcald({"--config", (dir / "bad.toml").string(), "--duration", "5"});
-    EXPECT_EQ(f.status, 1);
+    EXPECT_EQ(f.status, 78) << "EX_CONFIG, which magcald.service does not restart on";
     EXPECT_NE(f.err.find("bad.toml:3"), std::string::npos) << f.err;
     EXPECT_NE(f.err.find("sensor.cycle_count = 5000"), std::string::npos) << f.err;
     EXPECT_NE(f.err.find("[30, 800]"), std::string::npos) << f.err;
@@ -233,11 +233,11 @@ TEST(Magcald, BadConfigFailsAtStartNamingKeyValueAndRange) {
 
     std::ofstream(dir / "unknown.toml") << "[state]\nhistory = 3\n";
     const auto g = runMagcald({"--config", (dir / "unknown.toml").string()});
-    EXPECT_EQ(g.status, 1);
+    EXPECT_EQ(g.status, 78);
     EXPECT_NE(g.err.find("unknown key state.history"), std::string::npos) << g.err;
 
     const auto h = runMagcald({"--config", (dir / "missing.toml").string()});
-    EXPECT_EQ(h.status, 1);
+    EXPECT_EQ(h.status, 78);
     EXPECT_NE(h.err.find("missing.toml"), std::string::npos) << h.err;
 }
 
@@ -378,7 +378,7 @@ TEST(Magcald, DomainFlagSetsTheDdsDomain) {
     ASSERT_TRUE(parsed.has_value()) << parsed.error().message;
     EXPECT_EQ(parsed->dds.domain, 7);
     const auto g = runMagcald({"--domain", "233", "--dump-config"});
-    EXPECT_EQ(g.status, 1);
+    EXPECT_EQ(g.status, 78);
     EXPECT_NE(g.err.find("--domain"), std::string::npos) << g.err;
     EXPECT_NE(g.err.find("dds.domain = 233"), std::string::npos) << g.err;
     // A run logs the domain it joined.
@@ -498,7 +498,8 @@ TEST(Magcald, Rm3100DriverFailsAtStartNamingTheDeviceAndTheKey) {
     std::ofstream(dir / "a.toml") << "[sensor]\ndriver = \"rm3100\"\nspi_device = "
                                      "\"/dev/spidev9.9\"\n";
     const auto a = runMagcald({"--config", (dir / "a.toml").string(), "--duration", "1"});
-    EXPECT_EQ(a.status, 1) << a.err;
+    EXPECT_EQ(a.status, 69) << "EX_UNAVAILABLE, which magcald.service does not restart on: "
+                            << a.err;
     EXPECT_NE(a.err.find("sensor.spi_device = \"/dev/spidev9.9\""), std::string::npos) << a.err;
     EXPECT_NE(a.err.find("No such file"), std::string::npos) << a.err;
     // 2. The SPI node exists, the DRDY gpiochip does not: named before anything is opened.
@@ -507,7 +508,8 @@ TEST(Magcald, Rm3100DriverFailsAtStartNamingTheDeviceAndTheKey) {
                                   << (dir / "spidev").string()
                                   << "\"\ndrdy_chip = \"gpiochip77\"\n";
     const auto b = runMagcald({"--config", (dir / "b.toml").string(), "--duration", "1"});
-    EXPECT_EQ(b.status, 1) << b.err;
+    EXPECT_EQ(b.status, 69) << "EX_UNAVAILABLE, which magcald.service does not restart on: "
+                            << b.err;
     EXPECT_NE(b.err.find("sensor.drdy_chip"), std::string::npos) << b.err;
     EXPECT_NE(b.err.find("/dev/gpiochip77"), std::string::npos) << b.err;
     // 3. A node that is not a spidev (a regular file; the chip given as a label is looked up by
@@ -516,7 +518,8 @@ TEST(Magcald, Rm3100DriverFailsAtStartNamingTheDeviceAndTheKey) {
                                   << (dir / "spidev").string()
                                   << "\"\ndrdy_chip = \"no-such-label\"\n";
     const auto c = runMagcald({"--config", (dir / "c.toml").string(), "--duration", "1"});
-    EXPECT_EQ(c.status, 1) << c.err;
+    EXPECT_EQ(c.status, 69) << "EX_UNAVAILABLE, which magcald.service does not restart on: "
+                            << c.err;
     // (BusError keeps the first 47 characters of the path: hot-path safe, no allocation.)
     EXPECT_NE(c.err.find("sensor.spi_device: open "), std::string::npos) << c.err;
     EXPECT_NE(c.err.find("CONFIG_FAILED"), std::string::npos) << c.err;
