@@ -35,7 +35,8 @@ add_library(magcal_daemon_io STATIC
   clock_map.cpp)
 target_link_libraries(magcal_daemon_io PUBLIC magcal_daemon_core magcal_sim magcal_dds
                       Threads::Threads PRIVATE PkgConfig::Systemd)
-target_compile_definitions(magcal_daemon_io PRIVATE
+# Only the file that searches the data directories gets them (ccache hits across build trees).
+set_property(SOURCE sim_source.cpp APPEND PROPERTY COMPILE_DEFINITIONS
   MAGCAL_SOURCE_DATA_DIR="${MAGCAL_SOURCE_DATA_DIR}"
   MAGCAL_INSTALL_DATA_DIR="${MAGCAL_INSTALL_DATA_DIR}")
 magcal_warnings(magcal_daemon_io)

@@ -176,7 +176,11 @@ void Controller::publishStatus(double now) {
 }
 
 void Controller::finish() {
-    m_learnedDirty = m_learnedDirty || m_p.loop.counters().sgdSteps > 0;
+    // At a stop the estimators are saved whenever this run learned from a sample, even when
+    // the SGD has not stepped yet (the shadow estimators and the SGD's pre-step state did
+    // change), so a restart resumes them and `systemctl stop` always leaves the state on disk.
+    const SampleCounters& c = m_p.loop.counters();
+    m_learnedDirty = m_learnedDirty || c.sgdSteps > 0 || c.accepted > 0;
     checkpoint(monotonic_s());
     serviceCommands(monotonic_s());
 }

@@ -11,8 +11,10 @@ target_include_directories(magcal_field PUBLIC ${PROJECT_SOURCE_DIR}/lib)
 target_link_libraries(magcal_field PUBLIC magcal_core magcal_geo Eigen3::Eigen
                       PRIVATE PkgConfig::GeographicLib)
 # The compiled-in data directories (model_catalogue.hpp, "Search order"); the source tree's is
-# searched only by programs whose executable lies under MAGCAL_FIELD_BINARY_DIR.
-target_compile_definitions(magcal_field PRIVATE
+# searched only by programs whose executable lies under MAGCAL_FIELD_BINARY_DIR. Only the one
+# file that uses them gets them, so the other files compile identically in every build tree (and
+# ccache serves a package build or another checkout from the dev build's objects).
+set_property(SOURCE model_catalogue.cpp APPEND PROPERTY COMPILE_DEFINITIONS
   MAGCAL_FIELD_SOURCE_DATA_DIR="${MAGCAL_SOURCE_DATA_DIR}"
   MAGCAL_FIELD_INSTALL_DATA_DIR="${MAGCAL_INSTALL_DATA_DIR}"
   MAGCAL_FIELD_BINARY_DIR="${PROJECT_BINARY_DIR}")

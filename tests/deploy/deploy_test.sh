@@ -11,7 +11,8 @@
 #     install (enabled, not started, users, groups, conffiles, udev, tmpfiles), the flight
 #     configuration failing cleanly without hardware, magcal doctor, the simulation configuration
 #     under systemd (user, hardening, Type=notify, watchdog), magcal echo, reload, stop with state
-#     persisted, purge.
+#     persisted, a ground simulator's program built against the installed libmagcal-dev
+#     (find_package and pkg-config, evaluating the field), purge.
 # The container has its own network namespace (--private-network: loopback only), so its DDS
 # traffic never reaches other tests on this machine.
 # Exit 0 all passed, 1 a check failed, 77 skipped (the reason is printed: no root, no
@@ -67,9 +68,11 @@ elapsed "packages: $(echo $debs)"
 # directory (the booted container has none: --private-network)
 mkdir -p "$cache/apt-archives/partial"
 files=$(for d in $debs; do printf ' ./magcal-debs/%s' "$d"; done)
+# What a ground simulator's developer adds to build against libmagcal-dev.
+consumer_tools="g++ cmake make pkg-config"
 if ! systemd-nspawn --register=no --keep-unit -q -D "$base" --volatile=overlay \
      --bind-ro="$debdir":/magcal-debs --bind="$cache/apt-archives":/var/cache/apt/archives \
-     sh -c "cd / && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --download-only --no-install-recommends $files" \
+     sh -c "cd / && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --download-only --no-install-recommends $files $consumer_tools" \
      > "$cache/apt-download.log" 2>&1; then
   tail -20 "$cache/apt-download.log"; echo "FAIL: downloading the dependencies"; exit 1
 fi
@@ -79,6 +82,7 @@ elapsed "dependencies in $cache/apt-archives ($(ls "$cache/apt-archives" | grep 
 log=$(mktemp /tmp/magcal-deploy-nspawn.XXXXXX.log)
 systemd-nspawn --register=no --keep-unit -q -D "$base" --volatile=overlay --private-network \
   --bind-ro="$debdir":/magcal-debs --bind="$cache/apt-archives":/var/cache/apt/archives \
+  --bind-ro="$src/tests/integration/consumer/project":/magcal-consumer \
   --boot > "$log" 2>&1 &
 nspawn=$!
 cleanup() {
@@ -136,6 +140,27 @@ check "flight configuration shipped (driver = \"rm3100\")" \
 check "man pages installed" ct test -f /usr/share/man/man1/magcal.1.gz -a -f /usr/share/man/man8/magcald.8.gz
 version=$(ct magcal --version 2>&1)
 check "magcal --version: '$version'" grep -q '^magcal [0-9]' <<<"$version"
+
+# ---- 3a'. a ground simulator's program against the installed libmagcal-dev: the CMake package
+# and the .pc file, each compiling, linking and evaluating WMM2025 at a NOAA test point with the
+# installed data (tests/integration/consumer/project; the suite's consumer_find_package runs the
+# same program against a staged install)
+if ct sh -c "DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $consumer_tools" \
+     > "$cache/apt-consumer.log" 2>&1; then
+  consumer=$(ct sh -c 'set -e; rm -rf /tmp/consumer; cmake -S /magcal-consumer -B /tmp/consumer \
+                 -DCMAKE_BUILD_TYPE=Release >/tmp/consumer.log 2>&1 && cmake --build /tmp/consumer \
+                 >>/tmp/consumer.log 2>&1 && /tmp/consumer/consumer /usr/share/magcal/wmm' 2>&1)
+  consumer_rc=$?
+  [ $consumer_rc -eq 0 ] || ct tail -20 /tmp/consumer.log
+  check "consumer, find_package(magcal CONFIG): $consumer" test $consumer_rc -eq 0
+  consumer_pc=$(ct sh -c 'set -e; c++ -O1 -o /tmp/consumer-pc /magcal-consumer/main.cpp \
+                    $(pkg-config --cflags --libs magcal) && /tmp/consumer-pc /usr/share/magcal/wmm' 2>&1)
+  check "consumer, pkg-config magcal: $consumer_pc" test $? -eq 0
+else
+  tail -20 "$cache/apt-consumer.log"
+  check "installing $consumer_tools in the container" false
+fi
+elapsed "consumer built"
 
 # ---- 3b. the flight configuration without hardware
 ct systemctl start magcald.service > /dev/null 2>&1

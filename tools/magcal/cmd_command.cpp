@@ -4,6 +4,13 @@
 /// `compare` then waits for the magcal/compare_result of that command and prints the paper's
 /// Table 4. Each KIND is a nested sub-command with its own `--help`.
 ///
+/// Delivery is at least once: while no ack has come, the same command (same command_id) is
+/// written again every RESEND_PERIOD_S. The daemon executes an id once and answers a repeat
+/// with the first execution's result (reason DUPLICATE, `accepted` of the first), so a resend
+/// never runs a command twice. It covers a sample lost between discovery and the first write,
+/// e.g. under DDS Security, where the daemon's reader can match before the crypto tokens that
+/// let it decrypt this writer's data have arrived.
+///
 /// Exit codes (interfaces.md): 0 only when the ack says accepted (and, for compare, the result
 /// is complete); 1 when rejected, aborted, on timeout, without a daemon, or on a bad SET (the
 /// message names the value); 2 on a usage error (unknown KIND or mode, missing argument).
@@ -34,6 +41,9 @@ using nlohmann::json;
 
 /// Default wait for the daemon and its ack.
 constexpr double ACK_TIMEOUT_S = 10.0;
+/// [s] between two writes of the same command while no ack has come (see the file comment);
+/// a daemon acks within one control period (20 ms) of taking a command.
+constexpr double RESEND_PERIOD_S = 2.0;
 /// compare's default wait per orbit: a LEO orbit is at most ~100 min; the test runs 2N orbits
 /// after waiting up to one orbit for the first ascending node.
 constexpr double COMPARE_ORBIT_BOUND_S = 6000.0;
@@ -483,8 +493,27 @@ cli::ExitCode runCommand(const CommandOptions& o) {
         return cli::EXIT_BAD_INPUT;
     }
     cli::dds::installStopHandlers();
+    const auto resendPeriod =
+        std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(RESEND_PERIOD_S));
+    auto nextResend = Clock::now() + resendPeriod;
+    unsigned resends = 0;
     while (!cli::dds::stopRequested().load() && remaining(ackDeadline).count() > 0) {
-        (void)acks->waitForData(std::min(remaining(ackDeadline), std::chrono::milliseconds(100)));
+        if (Clock::now() >= nextResend) {
+            nextResend = Clock::now() + resendPeriod;
+            ++resends;
+            std::fprintf(stderr,
+                         "magcal: no ack yet for command %llu after %.1f s: writing it again "
+                         "(same id: the daemon executes it once)\n",
+                         static_cast<unsigned long long>(c.command_id), RESEND_PERIOD_S * resends);
+            if (const auto st = writer->write(c); !st.ok()) {
+                say(mdds::toError(st.rc, "dds_write(magcal/command)").message);
+                return cli::EXIT_BAD_INPUT;
+            }
+        }
+        (void)acks->waitForData(std::min(
+            {remaining(ackDeadline),
+             std::chrono::duration_cast<std::chrono::milliseconds>(nextResend - Clock::now()),
+             std::chrono::milliseconds(100)}));
         std::optional<magcal_CommandAck> mine;
         acks->take([&](const magcal_CommandAck& a, const dds_sample_info_t&) {
             if (a.command_id == c.command_id) {
@@ -493,6 +522,12 @@ cli::ExitCode runCommand(const CommandOptions& o) {
         });
         if (!mine) {
             continue;
+        }
+        if (resends > 0 && mine->reason == magcal_ACK_DUPLICATE) {
+            std::fprintf(stderr,
+                         "magcal: command %llu reached the daemon more than once; this ack "
+                         "reports its one execution\n",
+                         static_cast<unsigned long long>(c.command_id));
         }
         if (o.kind == magcal_COMMAND_COMPARE && mine->accepted) {
             return waitForCompare(o, c, *mine, *results, *status, deadline);

@@ -371,6 +371,22 @@ TEST(Magcald, DurationEndsTheRun) {
     EXPECT_TRUE(fs::is_directory(dir / "s"));
 }
 
+// A stop saves the estimators whenever the run learned from a sample, also before the SGD's
+// first step (at 1x the simulator gives a sample every 2 s, far fewer than a step needs), so
+// `systemctl stop` always leaves the state in $STATE_DIRECTORY.
+TEST(Magcald, StopSavesTheEstimatorsBeforeTheFirstSgdStep) {
+    const auto dir = tempDir("stop-saves");
+    const auto f = runMagcald({"--sim", "tumbling-leo", "--speed", "1", "--duration", "3",
+                               "--state-dir", (dir / "s").string()});
+    ASSERT_EQ(f.status, 0) << f.err;
+    const auto pos = f.out.find(" samples (");
+    ASSERT_NE(pos, std::string::npos) << f.out;
+    const unsigned long accepted = std::stoul(f.out.substr(pos + 10));
+    ASSERT_GE(accepted, 1UL) << "the first sample comes at the start of the run: " << f.out;
+    EXPECT_TRUE(fs::exists(dir / "s" / "estimators.bin")) << f.err;
+    EXPECT_EQ(f.err.find("state not saved"), std::string::npos) << f.err;
+}
+
 TEST(Magcald, DomainFlagSetsTheDdsDomain) {
     const auto f = runMagcald({"--domain", "7", "--dump-config"});
     ASSERT_EQ(f.status, 0) << f.err;

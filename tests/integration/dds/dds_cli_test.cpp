@@ -34,7 +34,8 @@ struct CliResult {
     std::string out;
 };
 
-/// Run the magcal binary with CYCLONEDDS_URI set to the loopback configuration; bounded.
+/// Run the magcal binary (stdout and stderr into out) with CYCLONEDDS_URI set to the loopback
+/// configuration; bounded.
 CliResult runCli(const std::vector<std::string>& args, std::chrono::milliseconds timeout = 15s) {
     int pipefd[2];
     if (::pipe(pipefd) != 0) {
@@ -44,6 +45,7 @@ CliResult runCli(const std::vector<std::string>& args, std::chrono::milliseconds
     const pid_t pid = ::fork();
     if (pid == 0) {
         ::dup2(pipefd[1], 1);
+        ::dup2(pipefd[1], 2);  // out holds both streams, as an operator's terminal shows them
         ::close(pipefd[0]);
         ::close(pipefd[1]);
         ::setenv("CYCLONEDDS_URI", test::loopbackConfig().c_str(), 1);
@@ -225,6 +227,59 @@ TEST(DdsCli, CommandsParamsAndEchoAgainstFakeDaemon) {
     EXPECT_EQ(r.code, 0) << r.out;
     EXPECT_NE(r.out.find("field_S_nT [0.0, 0.0, 42000.0]"), std::string::npos) << r.out;
 
+    ::kill(daemon.pid(), SIGTERM);
+    EXPECT_EQ(daemon.wait(5s), 0);
+}
+
+/// A daemon whose reader loses the first command it is sent (as a secure reader does before it
+/// has the writer's crypto tokens): it drops the first sample and acks the ones after it once
+/// per command id, as magcald does.
+int lossyFirstCommandDaemon(std::uint32_t domain, std::chrono::milliseconds lifetime) {
+    std::signal(SIGTERM, onStop);
+    auto pp = Participant::create(test::loopbackOptions(domain));
+    if (!pp) {
+        return 10;
+    }
+    auto commands = Reader<magcal_Command>::create(*pp);
+    auto acks = Writer<magcal_CommandAck>::create(*pp);
+    if (!commands || !acks) {
+        return 11;
+    }
+    bool dropped = false;
+    unsigned long long executed = 0;
+    const auto deadline = std::chrono::steady_clock::now() + lifetime;
+    while (g_stop == 0 && std::chrono::steady_clock::now() < deadline) {
+        (void)commands->waitForData(20ms);
+        commands->take([&](const magcal_Command& c, const dds_sample_info_t&) {
+            if (!dropped) {
+                dropped = true;
+                return;
+            }
+            magcal_CommandAck a{};
+            a.command_id = c.command_id;
+            a.sensor_id = c.sensor_id;
+            a.kind = c.kind;
+            a.accepted = true;
+            a.reason = executed == c.command_id ? magcal_ACK_DUPLICATE : magcal_ACK_OK;
+            executed = c.command_id;
+            copyText(a.message, "executed once");
+            (void)acks->write(a);
+        });
+    }
+    return 0;
+}
+
+// At-least-once delivery: a command whose first write is lost is written again with the same id
+// until it is acked, so the operator gets the answer instead of "no ack".
+TEST(DdsCli, CommandLostOnceIsWrittenAgainUntilAcked) {
+    constexpr std::uint32_t domain = test::DOMAIN_BASE + 42;
+    Child daemon([] { return lossyFirstCommandDaemon(domain, 30000ms); });
+    const auto r = runCli(
+        {"command", "set-mode", "frozen", "--domain", std::to_string(domain), "--timeout", "10"},
+        20s);
+    EXPECT_EQ(r.code, 0) << r.out;
+    EXPECT_NE(r.out.find("writing it again (same id"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("accepted"), std::string::npos) << r.out;
     ::kill(daemon.pid(), SIGTERM);
     EXPECT_EQ(daemon.wait(5s), 0);
 }

@@ -590,15 +590,10 @@ TEST_F(PolicySecurity, OnlyTheOperatorIdentityIsObeyed) {
     waitUp(obs, d);
     ASSERT_EQ(obs.status->mode, magcal_MODE_MANUAL);
 
-    // The operator is obeyed. One retry when the first command got no ack: with DDS Security
-    // the CLI can see the daemon's reader matched before the crypto tokens are exchanged, and a
-    // command written in that window was seen lost once in a full suite run (never in isolation).
-    // An operator's CLI says "no ack" and exits 1 then; the retry is what an operator does.
-    auto r = runCli(dir, with({"command", "set-mode", "frozen"}, domain, configFor("operator")));
-    if (r.code != 0 && r.err.find("no ack") != std::string::npos) {
-        std::fprintf(stderr, "PolicySecurity: no ack for the first set-mode, retrying once\n");
-        r = runCli(dir, with({"command", "set-mode", "frozen"}, domain, configFor("operator")));
-    }
+    // The operator is obeyed. The CLI writes its command again (same id) while no ack has come,
+    // which covers a first write lost before the daemon's reader can decrypt it.
+    const auto r =
+        runCli(dir, with({"command", "set-mode", "frozen"}, domain, configFor("operator")));
     ASSERT_EQ(r.code, 0) << r.out << r.err;
     ASSERT_TRUE(obs.waitUntil([&] { return obs.status->mode == magcal_MODE_FROZEN; }, 5s, &d));
     const auto lastId = obs.status->last_command_id;
