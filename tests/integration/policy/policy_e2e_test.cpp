@@ -592,8 +592,7 @@ TEST_F(PolicySecurity, OnlyTheOperatorIdentityIsObeyed) {
 
     // The operator is obeyed. The CLI writes its command again (same id) while no ack has come,
     // which covers a first write lost before the daemon's reader can decrypt it.
-    const auto r =
-        runCli(dir, with({"command", "set-mode", "frozen"}, domain, configFor("operator")));
+    auto r = runCli(dir, with({"command", "set-mode", "frozen"}, domain, configFor("operator")));
     ASSERT_EQ(r.code, 0) << r.out << r.err;
     ASSERT_TRUE(obs.waitUntil([&] { return obs.status->mode == magcal_MODE_FROZEN; }, 5s, &d));
     const auto lastId = obs.status->last_command_id;
