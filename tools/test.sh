@@ -32,12 +32,15 @@ stage() {
 stage "dev: configure, build, test"
 cmake --preset dev
 cmake --build --preset dev -j "$jobs"
-# The deployment test (label deploy: build the .deb files, install them on a debootstrapped
-# Debian 12 root booted with systemd-nspawn) is not part of this run yet: it still fails the
-# daemon-side checks listed in tests/deploy/README.md, and it builds the packages a second time.
-# Run it on its own with: ctest --preset dev -L deploy
-echo "test.sh: the deployment test (label deploy) is not run here; see tests/deploy/README.md"
 ctest --preset dev -LE deploy "$@"
+
+# The deployment test (label deploy) runs alone after the rest: it builds the Debian packages
+# (tools/package.sh; ccache serves most of it from the dev build), installs them on a
+# debootstrapped Debian 12 root (cached in /var/cache/magcal-deploy) booted with
+# systemd-nspawn, and checks the service as a payload computer runs it (tests/deploy/README.md).
+# Verbose, so every PASS/FAIL line, or the reason for a skip (no root, no debootstrap), shows.
+stage "deploy: packages on a booted Debian 12 root"
+ctest --preset dev -L deploy -V
 
 # The sanitizer stages are opt-in until their build time and results are measured on the CI
 # machine (tests/fuzz/README.md, "Sanitizers in CI").

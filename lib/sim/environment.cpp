@@ -1,8 +1,6 @@
 // SPDX-License-Identifier: MIT
 #include "sim/environment.hpp"
 
-#include <erfa.h>
-
 #include <algorithm>
 #include <cmath>
 
@@ -14,15 +12,6 @@ namespace {
 constexpr double PI = 3.14159265358979323846;
 constexpr double DEG = PI / 180.0;
 }  // namespace
-
-Eigen::Vector3d sunPositionGcrs_m(double t_unix_s) noexcept {
-    const double ttFromUtc_s = 69.184;  // 37 s leap + 32.184 s; the Sun does not care
-    const double jd2 = (t_unix_s + ttFromUtc_s) / 86400.0 - 0.5;  // from JD 2440588.0
-    double pvh[2][3];
-    double pvb[2][3];
-    (void)eraEpv00(2440588.0, jd2, pvh, pvb);
-    return Eigen::Vector3d(-pvh[0][0], -pvh[0][1], -pvh[0][2]) * AU_M;
-}
 
 bool inCylindricalShadow(const Eigen::Vector3d& pos_gcrs_m,
                          const Eigen::Vector3d& sun_gcrs_m) noexcept {

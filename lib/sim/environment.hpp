@@ -9,15 +9,14 @@
 
 #include <Eigen/Core>
 
+#include "geo/sun.hpp"
+
 namespace magcal::sim {
 
-/// [m] astronomical unit (IAU 2012).
-inline constexpr double AU_M = 149597870700.0;
-
-/// Geocentric Sun position in GCRS [m] at UTC `t_unix_s`: minus ERFA `eraEpv00`'s heliocentric
-/// Earth (ICRS axes; aberration and light time neglected, < 0.01°). TT = UTC + 69.184 s is close
-/// enough for the Sun (the leap-second count only moves it by 1e-5°).
-Eigen::Vector3d sunPositionGcrs_m(double t_unix_s) noexcept;
+/// The simulator's Sun is the daemon's: lib/geo's ephemeris (geo/sun.hpp: ERFA `eraEpv00`,
+/// GCRS, metres), so simulated sun vectors and the ones magcald computes agree exactly.
+using geo::AU_M;
+using geo::sunPositionGcrs_m;
 
 /// Cylindrical shadow: in eclipse when behind the Earth (r·ŝ < 0) and within one Earth radius
 /// of the Earth–Sun line. @param[in] pos_gcrs_m spacecraft, @param[in] sun_gcrs_m Sun [m]
