@@ -52,7 +52,7 @@ add_library(magcal_daemon_runtime STATIC
   setup.cpp
   run_options.cpp
   app.cpp)
-target_link_libraries(magcal_daemon_runtime PUBLIC magcal_daemon_io)
+target_link_libraries(magcal_daemon_runtime PUBLIC magcal_daemon_io PRIVATE nlohmann_json::nlohmann_json)
 magcal_warnings(magcal_daemon_runtime)
 
 # magcald: its flags (main.cpp).

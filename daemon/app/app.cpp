@@ -187,6 +187,12 @@ int runTopology(Topology& t, Lifecycle& lifecycle, Config& cfg, const RunOptions
     SamplePipeline pipeline(
         PipelineParts{cfg, *t.dds, *t.orbit, *t.hk, *t.loop, *t.policy, t.notifier, watchdog});
     std::optional<SimReport> report;
+    if (opt.summaryJson && !t.paced) {
+        log.error("--summary-json " + *opt.summaryJson +
+                  ": only a simulation run (--sim or sim.scenario) has a summary to write");
+        lifecycle.stop();
+        return EXIT_BAD_INPUT;
+    }
     if (t.paced) {
         report.emplace(*t.paced, *t.loop, pipeline, t.policy->policy().active().params,
                        cfg.calibration.hkChannelIds);
@@ -201,7 +207,17 @@ int runTopology(Topology& t, Lifecycle& lifecycle, Config& cfg, const RunOptions
                         *t.orbit, pipeline, source, [&opt] { return buildConfig(opt); }},
         t.start.versions, start);
     RunLoop loop(source, pipeline, controller, signals, report ? &*report : nullptr);
-    const int exitCode = loop.run(start, opt.duration_s);
+    int exitCode = loop.run(start, opt.duration_s);
+    if (report && opt.summaryJson) {
+        if (auto w = report->writeJson(*opt.summaryJson, monotonic_s() - start,
+                                       controller.sensorFaults());
+            !w) {
+            log.error(w.error().message);
+            exitCode = exitCode == 0 ? EXIT_BAD_INPUT : exitCode;
+        } else {
+            log.info("summary written to " + *opt.summaryJson);
+        }
+    }
     if (opt.summary) {
         const double wall_s = monotonic_s() - start;
         if (report) {

@@ -4,9 +4,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <limits>
+#include <string>
+#include <vector>
 
 #include "app/sample_loop.hpp"
+#include "calib/params.hpp"
 #include "dds/ros2.hpp"
 
 namespace magcal::daemon {
@@ -25,6 +30,27 @@ void toIdl(const calib::ResidualStats& r, magcal_FitStats& out) noexcept {
     out.mean_abs_nT = r.n > 0 ? r.mean_abs_nT : std::nan("");
     out.rms_nT = r.n > 0 ? r.rms_nT : std::nan("");
     out.max_abs_nT = r.n > 0 ? r.max_nT : std::nan("");
+}
+
+/// The ParamSet slots (matrix[0..8], offset 9..11, hk 12..) of one parameter name: "M11" → 0,
+/// "M12" → 1 and 3 (symmetric M), "o_y" → 10, "c1_z" → 12 + 3·1 + 2. Empty for another name.
+std::vector<int> paramSlots(const std::string& name) {
+    const auto axis = [](char c) { return c == 'x' ? 0 : c == 'y' ? 1 : c == 'z' ? 2 : -1; };
+    if (name.size() == 3 && name[0] == 'M' && name[1] >= '1' && name[1] <= '3' && name[2] >= '1' &&
+        name[2] <= '3') {
+        const int r = name[1] - '1';
+        const int c = name[2] - '1';
+        return r == c ? std::vector<int>{3 * r + c} : std::vector<int>{3 * r + c, 3 * c + r};
+    }
+    if (name.size() == 3 && name[0] == 'o' && name[1] == '_' && axis(name[2]) >= 0) {
+        return {9 + axis(name[2])};
+    }
+    if (name.size() >= 4 && name[0] == 'c' && name[name.size() - 2] == '_' &&
+        axis(name.back()) >= 0) {
+        const int k = std::atoi(name.substr(1, name.size() - 3).c_str());
+        return {12 + 3 * k + axis(name.back())};
+    }
+    return {};
 }
 
 /// RMS from the population mean and standard deviation: E[x²] = mean² + std².
@@ -176,8 +202,7 @@ void toIdl(const policy::VersionedSet& v, std::uint32_t sensorId, magcal_ModelKi
     m.created_time_unix_ns = static_cast<std::int64_t>(std::llround(v.created_unix_s * 1e9));
     m.activated_time_unix_ns = static_cast<std::int64_t>(std::llround(v.activated_unix_s * 1e9));
     m.origin = origin;
-    m.estimator =
-        v.origin == policy::Origin::LEARNED ? magcal_ESTIMATOR_SGD : magcal_ESTIMATOR_NONE;
+    m.estimator = static_cast<magcal_EstimatorKind>(v.quality.estimator);
     toIdl(v.params, model, m.param_set, hkChannels);
     for (double& s : m.sigma.matrix) {
         s = std::nan("");
@@ -193,6 +218,49 @@ void toIdl(const policy::VersionedSet& v, std::uint32_t sensorId, magcal_ModelKi
     m.train.mean_abs_nT = m.train.rms_nT = m.train.max_abs_nT = std::nan("");
     m.validation.mean_abs_nT = m.validation.max_abs_nT = std::nan("");
     m.validation.rms_nT = v.validationRms_nT;
+    const policy::SetQuality& q = v.quality;
+    m.validation.n = q.heldOutSamples;  // the policy sums squares only: RMS, no mean or max
+    if (q.estimator != policy::Estimator::NONE) {
+        m.epochs = q.epochs > 0 ? q.epochs
+                                : static_cast<std::uint32_t>(std::min<std::uint64_t>(
+                                      q.steps, std::numeric_limits<std::uint32_t>::max()));
+    }
+    if (!q.known) {
+        return;
+    }
+    // σ into the ParamSet layout (sym: M12's σ on both M12 and M21); an undetermined
+    // parameter keeps NaN: its σ is not a number.
+    const std::vector<std::string> names = calib::paramNames(q.spec);
+    bool allFinite = true;
+    for (std::size_t i = 0; i < names.size() && static_cast<Eigen::Index>(i) < q.sigma.size();
+         ++i) {
+        const bool undetermined = i < 64 && ((q.undetermined >> i) & 1U) != 0;
+        const double s = undetermined ? std::nan("") : q.sigma(static_cast<Eigen::Index>(i));
+        allFinite = allFinite && (undetermined || std::isfinite(s));
+        const double w = i < static_cast<std::size_t>(q.weakestDirection.size())
+                             ? q.weakestDirection(static_cast<Eigen::Index>(i))
+                             : 0.0;
+        for (const int slot : paramSlots(names[i])) {
+            if (slot < 9) {
+                m.sigma.matrix[slot] = s;
+            } else if (slot < 12) {
+                m.sigma.offset_S_nT[slot - 9] = s;
+            } else if (slot - 12 < static_cast<int>(magcal_HK_MAX_TERMS * 3)) {
+                m.sigma.hk_coeff_S_nT_per_unit[slot - 12] = s;
+            }
+            if (slot < static_cast<int>(magcal_PARAM_SLOTS)) {
+                m.weakest_direction[slot] = w;
+            }
+        }
+    }
+    m.sigma_valid = allFinite && !names.empty();  // NaN entries: not estimated or undetermined
+    m.condition_number = q.conditionNumber;
+    toIdl(q.train, m.train);
+    if (q.val.n > 0) {  // a report with its own validation split
+        toIdl(q.val, m.validation);
+    }
+    m.train_start_unix_ns = toNs(q.trainStart_unix_s);
+    m.train_end_unix_ns = toNs(q.trainEnd_unix_s);
 }
 
 std::uint32_t calibratedQualityFlags(std::uint32_t policyQuality, std::uint8_t outFlags,
@@ -214,8 +282,12 @@ void toIdl(const PublishedSample& p, std::uint32_t sensorId, magcal_MagCalibrate
     cal.ref_sigma_nT = p.refSigma_nT;
     cal.residual_nT = p.refMagnitude_nT > 0 ? p.residual_nT : std::nan("");
     cal.param_version = p.paramVersion;
-    cal.quality_flags =
-        calibratedQualityFlags(p.compareB ? magcal_QUALITY_COMPARE_B : 0U, p.outFlags, p.saturated);
+    cal.quality_flags = calibratedQualityFlags(p.compareB ? magcal_QUALITY_COMPARE_B : 0U,
+                                               p.outFlags, p.saturated) |
+                        (p.uncalibrated ? magcal_QUALITY_UNCALIBRATED : 0U);
+    for (std::size_t i = 0; i < 9; ++i) {  // all zero = unknown (no σ for the set in use)
+        cal.covariance_S_nT2[i] = p.covarianceKnown ? p.covariance_S_nT2[i] : 0.0;
+    }
     cal.reject_reason = static_cast<magcal_RejectReason>(p.reason);
 }
 

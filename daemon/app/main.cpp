@@ -38,6 +38,11 @@ int main(int argc, char** argv) {
     app.add_option("--domain", opt.domain, "DDS domain id (overrides dds.domain)");
     bool noSummary = false;
     app.add_flag("--no-summary", noSummary, "do not print the end-of-run summary (simulation)");
+    app.add_option("--summary-json", opt.summaryJson,
+                   "simulation only: also write the end-of-run summary as JSON to FILE "
+                   "(scenario, samples, rejects, last orbit's figures per set, parameters with "
+                   "1 sigma, policy events); written atomically (FILE.tmp, then rename), also "
+                   "with --no-summary");
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "app/shadow_estimators.hpp"
 #include "calib/params.hpp"
 
 namespace magcal::daemon {
@@ -55,6 +56,8 @@ PolicyRunner::Options PolicyRunner::optionsFrom(const Config& cfg) {
     o.spec.hkCount = static_cast<std::uint8_t>(o.hkChannels.size());
     o.model = cfg.calibration.model + (o.spec.hkCount > 0 ? "+hk" : "");
     o.sensorSigma_nT = cfg.field.sigmaSensor_nT;
+    o.learnedEstimator =
+        learnedEstimator(cfg.calibration.runs.rlsFirst, cfg.calibration.runs.sgdPre);
     return o;
 }
 
@@ -70,7 +73,8 @@ PolicyRunner::PolicyRunner(const Options& options, const calib::CalibrationParam
       m_sun(frames),
       m_rls(options.spec, factory.matrix),
       m_lastT(now_unix_s),
-      m_hkMoments(std::min<std::size_t>(options.hkChannels.size(), 4)) {}
+      m_hkMoments(std::min<std::size_t>(options.hkChannels.size(), 4)),
+      m_trained(options.qualityWindowSamples) {}
 
 void PolicyRunner::restore() {
     policy::RestoredState rs;
@@ -161,7 +165,8 @@ PolicyRunner::Step PolicyRunner::onSample(const SampleInput& in, SampleOutput& o
         (void)m_rls.update(pin.obs);
         m_sumRef_nT += pin.obs.refMagnitude_nT;
         ++m_nRef;
-        m_hkMoments.add(pin.obs);  // fixed 4×4: no allocation
+        m_hkMoments.add(pin.obs);      // fixed 4×4: no allocation
+        (void)m_trained.add(pin.obs);  // fixed ring: no allocation
     }
     if (std::isfinite(in.t_unix_s)) {
         m_lastT = std::max(m_lastT, in.t_unix_s);
@@ -228,10 +233,25 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
     while (m_policy.popEvent(e)) {
         const std::string msg =
             std::string(policy::toString(e.kind)) + ": " + std::string(policy::view(e.message));
+        if (e.kind == policy::EventKind::ACTIVATED || e.kind == policy::EventKind::ROLLED_BACK ||
+            e.kind == policy::EventKind::CANDIDATE ||
+            e.kind == policy::EventKind::RESET_ESTIMATOR) {
+            recordEvent(policy::toString(e.kind), e.t_unix_s,
+                        e.kind == policy::EventKind::RESET_ESTIMATOR ? 0 : e.set.version,
+                        std::string(policy::view(e.message)));
+        }
         switch (e.kind) {
             case policy::EventKind::ACTIVATED:
             case policy::EventKind::ROLLED_BACK:
                 persist = true;
+                // A learned set's σ and statistics at its final point, before it is published
+                // (a rolled-back set carries the quality it had when it was active).
+                if (e.set.origin == policy::Origin::LEARNED && !e.set.quality.known) {
+                    const std::uint32_t heldOut = e.set.quality.heldOutSamples;
+                    e.set.quality = qualityOf(e.set.params, m_opt.learnedEstimator, m_learnedSteps);
+                    e.set.quality.heldOutSamples = heldOut;
+                    (void)m_policy.attachQuality(e.set.version, e.set.quality);
+                }
                 if (sinks.publishActive) {
                     sinks.publishActive(e.set);
                 }
@@ -241,6 +261,15 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
                            "): " + calib::formatSet(e.set.params));
                 break;
             case policy::EventKind::CANDIDATE:
+                if (e.set.origin == policy::Origin::LEARNED && !e.set.quality.known) {
+                    policy::SetQuality q =
+                        qualityOf(e.set.params, m_opt.learnedEstimator, m_learnedSteps);
+                    q.heldOutSamples = e.set.quality.heldOutSamples;
+                    (void)m_policy.attachQuality(e.set.version, q);
+                }
+                persist = true;
+                m_log.notice(msg);
+                break;
             case policy::EventKind::CANDIDATE_CLEARED:
             case policy::EventKind::MODE_CHANGED:
                 persist = true;
@@ -255,6 +284,7 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
                 m_nRef = 0;
                 m_nRefAtObs = 0;
                 m_hkMoments.reset();
+                m_trained.clear();
                 m_obs = {};
                 m_policy.setLearnedObservability(m_obs);
                 if (sinks.resetEstimators) {
@@ -304,7 +334,25 @@ void PolicyRunner::logCompare(const policy::CompareResult& r) const {
     (completed ? m_log.notice(line) : m_log.warning(line));
 }
 
+void PolicyRunner::judgeChallenger() {
+    const calib::CalibrationParams* c = m_policy.challenger();
+    if (c == nullptr) {
+        m_challengerJudged = false;
+        return;
+    }
+    const bool same = m_challengerJudged && c->matrix == m_judged.matrix &&
+                      c->offset_nT == m_judged.offset_nT &&
+                      c->hk_nT_per_unit == m_judged.hk_nT_per_unit;
+    if (same) {
+        return;
+    }
+    m_judged = *c;
+    m_challengerJudged = true;
+    (void)m_policy.setChallengerQuality(*c, qualityOf(*c, m_opt.learnedEstimator, m_learnedSteps));
+}
+
 void PolicyRunner::statusTick() {
+    judgeChallenger();
     // Throttled by trained samples, not by wall time: in an accelerated simulation a 1 Hz status
     // tick would be several orbits apart. A few hundred µs per report (9×9 eigen-decomposition).
     if (m_nRef < 50 || m_nRef < m_nRefAtObs + OBSERVABILITY_EVERY_SAMPLES) {
@@ -333,6 +381,22 @@ void PolicyRunner::statusTick() {
         m_log.info(line);
         m_weakLogged = false;
     }
+}
+
+void PolicyRunner::recordEvent(std::string kind, double t_unix_s, std::uint64_t version,
+                               std::string message) {
+    if (m_eventLog.size() >= EVENT_LOG_CAP) {
+        m_eventLog.erase(m_eventLog.begin());
+        ++m_eventLogDropped;
+    }
+    m_eventLog.push_back({std::move(kind), t_unix_s, version, std::move(message)});
+}
+
+policy::SetQuality PolicyRunner::qualityOf(const calib::CalibrationParams& set,
+                                           policy::Estimator estimator, std::uint64_t steps) const {
+    const calib::FitReport rep =
+        m_trained.report(m_opt.spec, set, policy::toString(estimator), 0, steps);
+    return setQuality(rep, estimator, m_trained.oldest_unix_s(), m_trained.newest_unix_s());
 }
 
 PolicyStatus PolicyRunner::status() const noexcept {

@@ -26,6 +26,7 @@
 #include "app/state_store.hpp"
 #include "app/store_mapping.hpp"
 #include "calib/rls.hpp"
+#include "calib/training_window.hpp"
 #include "calib/types.hpp"
 #include "geo/sun.hpp"
 #include "geo/transformer.hpp"
@@ -49,6 +50,12 @@ public:
         std::vector<std::uint32_t> hkChannels;
         double sensorSigma_nT{15.0};
         double sunMaxAge_s{2.0};  ///< [s] an adcs/sun_vector older than this is not used
+        /// The estimator whose set the policy judges (learnedEstimator()): the label and the
+        /// σ of every learned set on magcal/params.
+        policy::Estimator learnedEstimator{policy::Estimator::SGD};
+        /// Trained samples kept to judge a learned set at its final point (σ, statistics):
+        /// the newest ones; 128 bytes each, allocated at construction.
+        std::size_t qualityWindowSamples{8192};
     };
     /// What the daemon does after the runner saw a sample.
     struct Step {
@@ -113,12 +120,40 @@ public:
     /// sample's housekeeping was stale (+hk models).
     PolicyStatus status() const noexcept;
 
+    /// Hot path: the learned estimator's parameter updates so far (SGD steps, RLS samples), for
+    /// the `steps` of the next learned set. No allocation.
+    void noteLearnedSteps(std::uint64_t steps) noexcept { m_learnedSteps = steps; }
+    /// Control path: the quality of `set` as the learned estimator's final point on the kept
+    /// trained samples (σ with the √τ inflation, statistics); known = false with too few.
+    policy::SetQuality qualityOf(const calib::CalibrationParams& set, policy::Estimator estimator,
+                                 std::uint64_t steps) const;
+    /// The trained samples kept for qualityOf().
+    const calib::TrainingWindow& trainedWindow() const noexcept { return m_trained; }
+
+    /// A policy event for the end-of-run summary (`magcald --summary-json`): activations,
+    /// rollbacks, candidates, estimator resets, and whatever other parts record (cold-start
+    /// bootstrap, change detection) through recordEvent().
+    struct EventRecord {
+        std::string kind;  ///< e.g. "activated", "rolled-back", "candidate", "bootstrap"
+        double t_unix_s{0.0};
+        std::uint64_t version{0};  ///< the set concerned (0: none)
+        std::string message;
+    };
+    /// Control path: add an event to the log (the oldest beyond EVENT_LOG_CAP are dropped).
+    void recordEvent(std::string kind, double t_unix_s, std::uint64_t version, std::string message);
+    const std::vector<EventRecord>& eventLog() const noexcept { return m_eventLog; }
+    std::uint64_t eventsDropped() const noexcept { return m_eventLogDropped; }
+    static constexpr std::size_t EVENT_LOG_CAP = 1024;
+
     const policy::Policy& policy() const noexcept { return m_policy; }
     const Options& options() const noexcept { return m_opt; }
     double lastSampleTime_s() const noexcept { return m_lastT; }
 
 private:
     void persistPolicyState(double mono_s);
+    /// Judge the policy's challenger once per held-out window (qualityOf), so a set the window
+    /// activates carries its σ from its first sample on.
+    void judgeChallenger();
     void logCompare(const policy::CompareResult& r) const;
 
     Options m_opt;
@@ -142,6 +177,12 @@ private:
     /// +hk: the trained samples' regressor moments, for the hk terms' part of the observability
     /// gate (the RLS above has no hk terms).
     policy::HkMoments m_hkMoments;
+    calib::TrainingWindow m_trained;      ///< the newest trained samples (qualityOf)
+    std::uint64_t m_learnedSteps{0};      ///< noteLearnedSteps
+    calib::CalibrationParams m_judged{};  ///< the challenger judgeChallenger() last judged
+    bool m_challengerJudged{false};
+    std::vector<EventRecord> m_eventLog;
+    std::uint64_t m_eventLogDropped{0};
 };
 
 }  // namespace magcal::daemon

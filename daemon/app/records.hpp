@@ -37,6 +37,11 @@ struct PublishedSample {
     std::uint8_t outFlags{0};                 ///< SampleOutput::flags (out_flag)
     bool saturated{false};                    ///< the driver's saturation flag
     calib::RejectReason reason{calib::RejectReason::ACCEPTED};
+    /// [nT²] row-major covariance of calibrated_S_nT: J Σθ Jᵀ (the active set's parameter
+    /// covariance through the model at this sample) + M σ_s² Mᵀ; valid when covarianceKnown.
+    std::array<double, 9> covariance_S_nT2{};
+    bool covarianceKnown{false};  ///< false: no σ for the set in use (published as all zero)
+    bool uncalibrated{false};     ///< the set in use is the identity: the output is the raw field
 };
 
 /// The policy's part of magcal/status (PolicyRunner::status()).

@@ -26,6 +26,8 @@ struct RunOptions {
     std::optional<std::int64_t> domain;  ///< --domain: DDS domain id (dds.domain)
     bool dumpConfig{false};
     bool summary{true};  ///< print the end-of-run summary
+    /// --summary-json FILE: also write the simulation's end-of-run summary as JSON (atomic)
+    std::optional<std::string> summaryJson;
 };
 
 /// Configuration from --config (or the defaults) with the command-line overrides applied, each

@@ -1,9 +1,17 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "app/run_report.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
+
+#include <nlohmann/json.hpp>
 
 #include "calib/params.hpp"
 
@@ -118,11 +126,9 @@ void SimReport::onSample(const SampleInput& in, const PipelineStep& step) noexce
     }
 }
 
-void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
-    const auto& c = m_loop.counters();
-    ResidualTally sInit, sLearned, sTruth, sFloor, sRls;
-    calib::CalibrationParams rlsSet;
-    const bool haveRls = m_loop.shadowRls().estimate(rlsSet);
+SimReport::Figures SimReport::figures() const {
+    Figures f;
+    f.haveRls = m_loop.shadowRls().estimate(f.rlsSet);
     for (std::size_t i = 0; i < m_count; ++i) {
         const EvalSample& e = m_eval[i];
         // Every set with its hk terms on the sample's regressors (none: the raw field).
@@ -130,19 +136,115 @@ void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
         o.field_S_nT = e.raw;
         o.hk = e.hk;
         o.hkCount = e.hkCount;
-        sInit.add(calib::apply(m_initial, o).norm() - e.ref);
-        sLearned.add(calib::apply(m_loop.learned(), o).norm() - e.ref);
-        sTruth.add(calib::apply(m_truth, o).norm() - e.ref);
-        sRls.add(calib::apply(rlsSet, o).norm() - e.ref);
-        sFloor.add(e.trueMag - e.ref);
+        f.init.add(calib::apply(m_initial, o).norm() - e.ref);
+        f.learned.add(calib::apply(m_loop.learned(), o).norm() - e.ref);
+        f.truth.add(calib::apply(m_truth, o).norm() - e.ref);
+        f.rls.add(calib::apply(f.rlsSet, o).norm() - e.ref);
+        f.floor.add(e.trueMag - e.ref);
     }
-    const double simulated_s = m_source.lastRead_unix_s() - m_t0_unix_s;
+    // σ of the two streaming sets at their final point, on the same trained samples.
+    const PolicyRunner& runner = m_pipeline.policyRunner();
+    const policy::Estimator sgdKind =
+        m_loop.config().sgd.preconditioned ? policy::Estimator::SGD_PRE : policy::Estimator::SGD;
+    f.learnedQuality = runner.qualityOf(m_loop.learned(), sgdKind, m_loop.sgd().steps());
+    if (f.haveRls) {
+        f.rlsQuality =
+            runner.qualityOf(f.rlsSet, policy::Estimator::RLS, m_loop.shadowRls().samples());
+    }
+    f.simulated_s = m_source.lastRead_unix_s() - m_t0_unix_s;
+    return f;
+}
+
+namespace {
+
+/// The summary's name of parameter `name` (paramNames order): hk terms "c<k>_x" by channel.
+std::string displayName(const std::string& name, std::span<const std::uint32_t> hkIds) {
+    if (name.size() >= 4 && name[0] == 'c') {
+        const auto k = static_cast<std::size_t>(std::atoi(name.substr(1).c_str()));
+        const std::string_view ch = hkChannelName(k < hkIds.size() ? hkIds[k] : 0U);
+        return std::string(ch) + name.substr(name.find('_'));
+    }
+    return name;
+}
+
+bool isMatrixEntry(const std::string& name) {
+    return !name.empty() && name[0] == 'M';
+}
+
+std::string formatValue(const std::string& name, double v) {
+    char buf[48];
+    std::snprintf(buf, sizeof buf, isMatrixEntry(name) ? "%.7f" : "%.2f", v);
+    return buf;
+}
+
+std::string formatSigma(const std::string& name, const policy::SetQuality& q, std::size_t i) {
+    if (!q.known || static_cast<Eigen::Index>(i) >= q.sigma.size()) {
+        return "-";
+    }
+    if (i < 64 && ((q.undetermined >> i) & 1U) != 0) {
+        return "undetermined";
+    }
+    char buf[48];
+    std::snprintf(buf, sizeof buf, isMatrixEntry(name) ? "%.2e" : "%.2f",
+                  q.sigma(static_cast<Eigen::Index>(i)));
+    return buf;
+}
+
+nlohmann::json tallyJson(const ResidualTally& t) {
+    return {{"n", static_cast<std::uint64_t>(t.n)},
+            {"mean_abs_nT", t.mean()},
+            {"rms_nT", t.rms()},
+            {"max_abs_nT", t.maxAbs}};
+}
+
+nlohmann::json statsJson(const calib::ResidualStats& s) {
+    return {
+        {"n", s.n}, {"mean_abs_nT", s.mean_abs_nT}, {"rms_nT", s.rms_nT}, {"max_abs_nT", s.max_nT}};
+}
+
+/// One set as JSON: every parameter (names' order) with its value and, when known, its 1σ
+/// (null when undetermined), plus the quality figures.
+nlohmann::json setJson(const calib::CalibrationParams& p, calib::ModelSpec spec,
+                       const policy::SetQuality* q, std::span<const std::uint32_t> hkIds) {
+    nlohmann::json params = nlohmann::json::array();
+    const std::vector<std::string> names = calib::paramNames(spec);
+    const calib::ParamVec v = calib::pack(p, spec);
+    for (std::size_t i = 0; i < names.size(); ++i) {
+        nlohmann::json e = {{"name", displayName(names[i], hkIds)},
+                            {"value", v(static_cast<Eigen::Index>(i))}};
+        if (q != nullptr && q->known && static_cast<Eigen::Index>(i) < q->sigma.size()) {
+            const bool und = i < 64 && ((q->undetermined >> i) & 1U) != 0;
+            e["sigma"] = und ? nlohmann::json(nullptr)
+                             : nlohmann::json(q->sigma(static_cast<Eigen::Index>(i)));
+            e["undetermined"] = und;
+        }
+        params.push_back(std::move(e));
+    }
+    nlohmann::json j = {{"set", calib::formatSet(p)}, {"parameters", std::move(params)}};
+    if (q != nullptr) {
+        j["estimator"] = policy::toString(q->estimator);
+        j["sigma_known"] = q->known;
+        j["steps"] = q->steps;
+        j["train"] = statsJson(q->train);
+        if (q->known) {
+            j["condition_number"] = q->conditionNumber;
+            j["sigma_inflation"] = q->sigmaInflation;
+        }
+    }
+    return j;
+}
+
+}  // namespace
+
+void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
+    const auto& c = m_loop.counters();
+    const Figures f = figures();
     std::printf(
         "\nmagcald summary: scenario %s, %.2f orbits, %llu samples (%llu accepted), "
         "%.1f s wall (%.0fx)\n",
-        m_source.sim().scenario().name.c_str(), simulated_s / m_period_s,
+        m_source.sim().scenario().name.c_str(), f.simulated_s / m_period_s,
         static_cast<unsigned long long>(c.samples), static_cast<unsigned long long>(c.accepted),
-        wall_s, simulated_s / std::max(wall_s, 1e-9));
+        wall_s, f.simulated_s / std::max(wall_s, 1e-9));
     printRejects(c, sensorFaults);
     std::printf(
         "\n| |B_C| - |B_ref|, %s (%zu accepted samples) | mean abs [nT] | rms [nT] "
@@ -151,19 +253,135 @@ void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
     const auto row = [](const char* name, const ResidualTally& s) {
         std::printf("| %-28s | %8.1f | %8.1f | %8.1f |\n", name, s.mean(), s.rms(), s.maxAbs);
     };
-    row("initial (active) set", sInit);
-    row("learned set (online sgd)", sLearned);
-    if (haveRls) {
-        row("shadow rls set", sRls);
+    row("initial (active) set", f.init);
+    row("learned set (online sgd)", f.learned);
+    if (f.haveRls) {
+        row("shadow rls set", f.rls);
     }
-    row("truth set", sTruth);
-    row("floor (|B_true| - |B_ref|)", sFloor);
-    std::printf("learned: %s\n", summarySet(m_loop.learned(), m_hkIds).c_str());
-    if (haveRls) {
-        std::printf("rls:     %s\n", summarySet(rlsSet, m_hkIds).c_str());
+    row("truth set", f.truth);
+    row("floor (|B_true| - |B_ref|)", f.floor);
+    // The sets as a table with 1σ (inverse Fisher × reduced χ² × τ over the trained samples
+    // kept, calib::TrainingWindow): one row per parameter.
+    const calib::ModelSpec spec = m_loop.config().model;
+    const std::vector<std::string> names = calib::paramNames(spec);
+    const calib::ParamVec vl = calib::pack(m_loop.learned(), spec);
+    const calib::ParamVec vr = calib::pack(f.rlsSet, spec);
+    const calib::ParamVec vt = calib::pack(m_truth, spec);
+    std::printf("\n| parameter | learned (%s) | 1σ |%s truth |\n|---|---|---|%s---|\n",
+                policy::toString(f.learnedQuality.estimator), f.haveRls ? " rls | 1σ |" : "",
+                f.haveRls ? "---|---|" : "");
+    for (std::size_t i = 0; i < names.size(); ++i) {
+        const auto ii = static_cast<Eigen::Index>(i);
+        const std::string unit = isMatrixEntry(names[i]) ? "" : " [nT]";
+        std::printf("| %s%s | %s | %s |", displayName(names[i], m_hkIds).c_str(), unit.c_str(),
+                    formatValue(names[i], vl(ii)).c_str(),
+                    formatSigma(names[i], f.learnedQuality, i).c_str());
+        if (f.haveRls) {
+            std::printf(" %s | %s |", formatValue(names[i], vr(ii)).c_str(),
+                        formatSigma(names[i], f.rlsQuality, i).c_str());
+        }
+        std::printf(" %s |\n", formatValue(names[i], vt(ii)).c_str());
     }
-    std::printf("truth:   %s\n", summarySet(m_truth, m_hkIds).c_str());
+    const calib::TrainingWindow& w = m_pipeline.policyRunner().trainedWindow();
+    std::printf(
+        "1σ: inverse Fisher x reduced chi2 x tau over the last %zu trained samples "
+        "(tau: %.3g learned%s)\n",
+        w.size(), f.learnedQuality.sigmaInflation * f.learnedQuality.sigmaInflation,
+        f.haveRls ? ", rls below" : "");
+    if (f.haveRls) {
+        std::printf("rls tau %.3g\n", f.rlsQuality.sigmaInflation * f.rlsQuality.sigmaInflation);
+    }
     std::fflush(stdout);
+}
+
+std::string SimReport::json(double wall_s, std::uint64_t sensorFaults) const {
+    const auto& c = m_loop.counters();
+    const Figures f = figures();
+    nlohmann::json j;
+    j["scenario"] = m_source.sim().scenario().name;
+    j["orbits"] = f.simulated_s / m_period_s;
+    j["orbit_period_s"] = m_period_s;
+    j["simulated_s"] = f.simulated_s;
+    j["wall_s"] = wall_s;
+    j["samples"] = {{"total", c.samples}, {"accepted", c.accepted}};
+    nlohmann::json rejects = nlohmann::json::object();
+    for (std::size_t i = 1; i < calib::REJECT_REASON_COUNT; ++i) {
+        rejects[calib::toString(static_cast<calib::RejectReason>(i))] = c.rejects[i];
+    }
+    j["rejects"] = rejects;
+    j["sensor_faults"] = sensorFaults;
+    j["last_orbit"] = {
+        {"window", m_evalOrbit > m_eval.size() ? "last 65536 samples" : "last orbit"},
+        {"samples", m_count},
+        {"initial", tallyJson(f.init)},
+        {"learned", tallyJson(f.learned)},
+        {"rls", f.haveRls ? tallyJson(f.rls) : nlohmann::json(nullptr)},
+        {"truth", tallyJson(f.truth)},
+        {"floor", tallyJson(f.floor)}};
+    const calib::ModelSpec spec = m_loop.config().model;
+    j["model"] = {{"kind", calib::toString(spec.kind)}, {"hk_terms", spec.hkCount}};
+    j["parameters"] = {{"learned", setJson(m_loop.learned(), spec, &f.learnedQuality, m_hkIds)},
+                       {"rls", f.haveRls ? setJson(f.rlsSet, spec, &f.rlsQuality, m_hkIds)
+                                         : nlohmann::json(nullptr)},
+                       {"truth", setJson(m_truth, spec, nullptr, m_hkIds)}};
+    const PolicyRunner& runner = m_pipeline.policyRunner();
+    nlohmann::json events = nlohmann::json::array();
+    for (const auto& e : runner.eventLog()) {
+        events.push_back({{"kind", e.kind},
+                          {"t_unix_s", e.t_unix_s},
+                          {"orbit", (e.t_unix_s - m_t0_unix_s) / m_period_s},
+                          {"version", e.version},
+                          {"message", e.message}});
+    }
+    j["events"] = std::move(events);
+    j["events_dropped"] = runner.eventsDropped();
+    j["active_version"] = runner.policy().active().version;
+    return j.dump(2) + "\n";
+}
+
+Result<void> SimReport::writeJson(const std::string& path, double wall_s,
+                                  std::uint64_t sensorFaults) const {
+    const std::string text = json(wall_s, sensorFaults);
+    const std::string tmp = path + ".tmp";
+    const auto failWith = [&](const char* step) {
+        return fail(ErrorCode::IO_ERROR, "--summary-json " + path + ": " + step + " " + tmp + ": " +
+                                             std::strerror(errno));
+    };
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) {
+        return failWith("cannot create");
+    }
+    std::size_t done = 0;
+    while (done < text.size()) {
+        const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+        if (n < 0 && errno == EINTR) {
+            continue;
+        }
+        if (n <= 0) {
+            const auto r = failWith("cannot write");
+            (void)::close(fd);
+            (void)::unlink(tmp.c_str());
+            return r;
+        }
+        done += static_cast<std::size_t>(n);
+    }
+    if (::fsync(fd) != 0) {
+        const auto r = failWith("cannot fsync");
+        (void)::close(fd);
+        (void)::unlink(tmp.c_str());
+        return r;
+    }
+    if (::close(fd) != 0) {
+        const auto r = failWith("cannot close");
+        (void)::unlink(tmp.c_str());
+        return r;
+    }
+    if (::rename(tmp.c_str(), path.c_str()) != 0) {
+        const auto r = failWith("cannot rename into place");
+        (void)::unlink(tmp.c_str());
+        return r;
+    }
+    return {};
 }
 
 }  // namespace magcal::daemon

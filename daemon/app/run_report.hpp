@@ -24,6 +24,7 @@
 #include "app/sample_loop.hpp"
 #include "app/sample_pipeline.hpp"
 #include "calib/types.hpp"
+#include "core/result.hpp"
 #include "rm3100/rm3100.hpp"
 
 namespace magcal::daemon {
@@ -59,10 +60,30 @@ public:
     /// Ring the sample if the policy counts it as accepted; the progress line at each orbit.
     void onSample(const SampleInput& in, const PipelineStep& step) noexcept override;
 
-    /// The summary and Table 2 (stdout).
+    /// The summary, Table 2 and the parameter table with 1σ (stdout).
     void print(double wall_s, std::uint64_t sensorFaults) const;
 
+    /// The same summary as JSON (`--summary-json`): scenario, orbits, samples (total,
+    /// accepted), rejects by reason, the last orbit's mean |error|, RMS and max for the
+    /// initial, learned, shadow-RLS and truth sets and the floor, the learned, RLS and truth
+    /// parameters (with 1σ where known), and the policy events with time and orbit number.
+    std::string json(double wall_s, std::uint64_t sensorFaults) const;
+    /// json() written to `path` atomically (PATH.tmp, fsync, rename): a reader sees the old
+    /// file or the whole new one. The error names the file and the failing step.
+    Result<void> writeJson(const std::string& path, double wall_s,
+                           std::uint64_t sensorFaults) const;
+
 private:
+    /// What print() and json() report.
+    struct Figures {
+        ResidualTally init, learned, rls, truth, floor;
+        bool haveRls{false};
+        calib::CalibrationParams rlsSet{};
+        policy::SetQuality learnedQuality{}, rlsQuality{};
+        double simulated_s{0.0};
+    };
+    Figures figures() const;
+
     /// What Table 2 evaluates of one accepted sample.
     struct EvalSample {
         std::array<double, 3> raw{};

@@ -3,6 +3,8 @@
 
 #include <algorithm>
 
+#include "calib/uncertainty.hpp"
+
 namespace magcal::daemon {
 
 namespace {
@@ -16,7 +18,23 @@ double norm3(const std::array<double, 3>& v) noexcept {
 SamplePipeline::SamplePipeline(const PipelineParts& parts) noexcept
     : m_p(parts),
       m_rlsFeedsPolicy(parts.cfg.calibration.runs.rlsFirst),
-      m_rlsForPolicy(parts.policy.policy().active().params) {}
+      m_rlsForPolicy(parts.policy.policy().active().params),
+      m_spec(parts.policy.options().spec),
+      m_cov(Eigen::MatrixXd::Zero(calib::paramCount(m_spec), calib::paramCount(m_spec))) {}
+
+void SamplePipeline::refreshActive(const policy::VersionedSet& active) noexcept {
+    m_covSeen = true;
+    m_covVersion = active.version;
+    const policy::SetQuality& q = active.quality;
+    const Eigen::Index p = m_cov.rows();
+    m_covKnown = q.known && q.covariance.rows() == p && q.covariance.cols() == p;
+    if (m_covKnown) {
+        m_cov = q.covariance;  // same size: no reallocation
+    }
+    const calib::CalibrationParams& s = active.params;
+    m_identity = s.matrix == Eigen::Matrix3d::Identity() && s.offset_nT.isZero(0.0) &&
+                 (s.hkCount == 0 || s.hk_nT_per_unit.leftCols(s.hkCount).isZero(0.0));
+}
 
 const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noexcept {
     // The inputs published up to now, for this sample: the one place they are taken.
@@ -43,6 +61,15 @@ const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noex
     const PolicyRunner::Step pstep =
         m_p.policy.onSample(in, out, m_rlsFeedsPolicy ? m_rlsForPolicy : m_p.loop.learned());
     m_lastOrbit = out.orbit;
+    m_p.policy.noteLearnedSteps(m_rlsFeedsPolicy ? m_p.loop.shadowRls().samples()
+                                                 : m_p.loop.sgd().steps());
+    const policy::VersionedSet& active = m_p.policy.policy().active();
+    if (!m_covSeen || active.version != m_covVersion || active.quality.known != m_covKnown) {
+        refreshActive(active);
+    }
+    const policy::CompareState cs = m_p.policy.policy().compareResult().state;
+    const bool activeInUse =
+        cs != policy::CompareState::RUNNING_A && cs != policy::CompareState::RUNNING_B;
     const double residual = norm3(out.calibrated_S_nT) - out.refMagnitude_nT;
     m_step.residual_nT = residual;
 
@@ -59,6 +86,20 @@ const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noex
     p.outFlags = out.flags;
     p.saturated = in.saturated;
     p.reason = out.reason;
+    // The covariance of the set in use; a set under test in a comparison has none.
+    p.uncalibrated = activeInUse && m_identity;
+    p.covarianceKnown = activeInUse && m_covKnown;
+    if (p.covarianceKnown) {
+        calib::Observation o;
+        o.field_S_nT = in.field_S_nT;
+        o.sensorSigma_nT = m_p.policy.options().sensorSigma_nT;
+        o.hk = in.hk;
+        o.hkCount = in.hkCount;
+        const Eigen::Matrix3d c = calib::calibratedCovariance(m_spec, active.params, m_cov, o);
+        Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(p.covariance_S_nT2.data()) = c;
+    } else {
+        p.covariance_S_nT2.fill(0.0);
+    }
     // magcal/calibrated first: the DRDY → calibrated latency is the target; raw follows.
     m_p.dds.publishCalibrated(p);
     if (m_p.cfg.dds.publishRaw) {

@@ -13,6 +13,8 @@
 #include <cmath>
 #include <cstdint>
 
+#include <Eigen/Core>
+
 #include "app/config.hpp"
 #include "app/dds_adapter.hpp"
 #include "app/health.hpp"
@@ -73,10 +75,16 @@ public:
     }
     OrbitStatus lastOrbitStatus() const noexcept { return m_lastOrbit; }
     std::uint64_t seq() const noexcept { return m_step.seq; }
+    /// The policy runner (the summary reads its event log and judges sets on its window).
+    const PolicyRunner& policyRunner() const noexcept { return m_p.policy; }
     /// The set the policy compares with when `rls` is the first estimator.
     bool rlsFeedsPolicy() const noexcept { return m_rlsFeedsPolicy; }
 
 private:
+    /// The active set changed (version, or its quality arrived): take its covariance into the
+    /// preallocated matrix and note whether it is the identity. No allocation.
+    void refreshActive(const policy::VersionedSet& active) noexcept;
+
     PipelineParts m_p;
     bool m_rlsFeedsPolicy{false};
     calib::CalibrationParams m_rlsForPolicy;
@@ -86,6 +94,13 @@ private:
     ResidualTally m_recentLearned;
     OrbitStatus m_lastOrbit{OrbitStatus::MISSING};
     double m_nextRos_s{0.0};
+    // The active set's covariance, refreshed when the active set or its quality changes.
+    calib::ModelSpec m_spec{};
+    Eigen::MatrixXd m_cov;  ///< paramCount(m_spec) square, allocated at construction
+    std::uint64_t m_covVersion{0};
+    bool m_covSeen{false};   ///< refreshActive ran at least once
+    bool m_covKnown{false};  ///< the active set's quality is known (m_cov valid)
+    bool m_identity{false};  ///< the active set is the identity (uncalibrated output)
 };
 
 }  // namespace magcal::daemon

@@ -15,7 +15,9 @@
 #include <cstdint>
 
 #include "calib/rls.hpp"
+#include "calib/training_window.hpp"
 #include "calib/types.hpp"
+#include "policy/policy.hpp"
 
 namespace magcal::daemon {
 
@@ -48,5 +50,18 @@ private:
     calib::RlsEstimator m_rls;
     bool m_enabled;
 };
+
+/// A set's quality for magcal/params from a report at its final point
+/// (calib::TrainingWindow::report): σ, covariance, undetermined parameters, condition number,
+/// weakest direction, √τ factor, train/validation statistics, steps, and the estimator that
+/// produced it. A report without a covariance (too few samples) gives known = false with the
+/// estimator and steps still set. Control path.
+policy::SetQuality setQuality(const calib::FitReport& report, policy::Estimator estimator,
+                              double trainStart_unix_s, double trainEnd_unix_s);
+
+/// The estimator whose set the policy judges: `rls` when it is the first of
+/// calibration.estimators, otherwise the sample loop's SGD stream (`sgd-pre` when that is
+/// configured: the stream is then preconditioned).
+policy::Estimator learnedEstimator(bool rlsFirst, bool sgdPre) noexcept;
 
 }  // namespace magcal::daemon

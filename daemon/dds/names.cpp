@@ -27,7 +27,7 @@ std::string_view toString(magcal_EstimatorKind v) noexcept {
         case magcal_ESTIMATOR_SGD:
             return "sgd";
         case magcal_ESTIMATOR_SGD_PRECONDITIONED:
-            return "sgd-preconditioned";
+            return "sgd-pre";
         case magcal_ESTIMATOR_NLLS:
             return "nlls";
         case magcal_ESTIMATOR_TWOSTEP:

@@ -19,8 +19,19 @@ void toRosMagneticField(const magcal_MagCalibrated& in, const char* frameId,
     out.magnetic_field.x = in.field_S_nT[0] * TESLA_PER_NT;
     out.magnetic_field.y = in.field_S_nT[1] * TESLA_PER_NT;
     out.magnetic_field.z = in.field_S_nT[2] * TESLA_PER_NT;
+    bool known = false;
     for (int i = 0; i < 9; ++i) {
         out.magnetic_field_covariance[i] = in.covariance_S_nT2[i] * TESLA_PER_NT * TESLA_PER_NT;
+        known = known || in.covariance_S_nT2[i] != 0.0;
+    }
+    // REP 145: covariance[0] = -1 says "unknown". A rejected or uncalibrated sample, or one
+    // without a covariance (all zero on magcal/calibrated), must not read as exact.
+    if (!known ||
+        (in.quality_flags & (magcal_QUALITY_REJECTED | magcal_QUALITY_UNCALIBRATED)) != 0) {
+        for (double& c : out.magnetic_field_covariance) {
+            c = 0.0;
+        }
+        out.magnetic_field_covariance[0] = -1.0;
     }
 }
 

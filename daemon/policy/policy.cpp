@@ -530,6 +530,8 @@ void Policy::closeWindow(double t) noexcept {
     vs.params = m_window.challenger;
     vs.created_unix_s = t;
     vs.validationRms_nT = rmsC;
+    vs.quality = m_window.quality;  // σ and statistics, when the daemon judged the challenger
+    vs.quality.heldOutSamples = m_window.n;
     Text why;
     format(why, "validation %.1f nT -> %.1f nT over %u held-out samples", rmsA, rmsC, m_window.n);
     if (m_mode == Mode::AUTO) {

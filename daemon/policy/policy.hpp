@@ -136,6 +136,40 @@ struct PolicyConfig {
     Eigen::Matrix3d dcmBodySensor{Eigen::Matrix3d::Identity()};
 };
 
+/// = idl EstimatorKind: the estimator that produced a set.
+enum class Estimator : std::uint32_t {
+    NONE = 0,  ///< not estimated (factory, ground upload)
+    SGD = 1,
+    SGD_PRE = 2,
+    NLLS = 3,
+    TWOSTEP = 4,
+    RLS = 5,
+    EKF = 6
+};
+const char* toString(Estimator e) noexcept;  ///< "none" | "sgd" | "sgd-pre" | ... | "rls" | "ekf"
+
+/// What a learned set carries about its own quality (magcal/params): fixed size, so a set is
+/// copied on the hot path without allocating. The daemon fills it off the hot path, at the set's
+/// final point on its training window (calib::TrainingWindow::report: inverse Fisher × reduced
+/// χ² × τ), and attaches it to the policy's copy (Policy::attachQuality).
+struct SetQuality {
+    bool known{false};  ///< σ, covariance, condition number and statistics are filled
+    Estimator estimator{Estimator::NONE};
+    calib::ModelSpec spec{};           ///< the model the vectors below are in (names' order)
+    calib::ParamVec sigma;             ///< 1σ per parameter (√τ inflated)
+    calib::ParamMat covariance;        ///< parameter covariance (names' order)
+    std::uint64_t undetermined{0};     ///< bit i: parameter i is undetermined (σ not a number)
+    double conditionNumber{0.0};       ///< of the field-effect-scaled Fisher matrix
+    calib::ParamVec weakestDirection;  ///< unit vector, names' order (field-effect units)
+    double sigmaInflation{1.0};        ///< the √τ factor already in sigma
+    calib::ResidualStats train{}, val{};
+    double trainStart_unix_s{0.0}, trainEnd_unix_s{0.0};  ///< [s] the window judged
+    std::uint64_t steps{0};   ///< parameter updates (SGD steps, RLS samples)
+    std::uint32_t epochs{0};  ///< passes over the data (streaming: 0)
+    /// Held-out samples behind VersionedSet::validationRms_nT (the policy's window; 0: none)
+    std::uint32_t heldOutSamples{0};
+};
+
 /// A parameter set with its identity. Versions come from one counter and strictly increase:
 /// every activation (also a revert or rollback) gives the active set a new version, whose
 /// parentVersion is the set it came from.
@@ -147,6 +181,7 @@ struct VersionedSet {
     double created_unix_s{0.0};    ///< [s] when the set was made (learned, loaded)
     double activated_unix_s{0.0};  ///< [s] when it became active (0 = never)
     double validationRms_nT{0.0};  ///< [nT] held-out RMS that justified it; NaN when none
+    SetQuality quality{};          ///< σ and statistics of a learned set (known: filled)
 };
 
 /// Observability of the learned set, reduced to what the gate needs (fixed size).
@@ -337,6 +372,18 @@ public:
 
     /// Observability of the learned set (control path, e.g. at the 1 Hz status tick).
     void setLearnedObservability(const ObservabilitySummary& obs) noexcept { m_obs = obs; }
+    /// Attach the quality the daemon computed for the set `version` (the active set, the
+    /// candidate, or a previously active one); false when no such set is held. Control path.
+    bool attachQuality(std::uint64_t version, const SetQuality& q) noexcept;
+    /// The learned set under held-out validation (nullptr when no window runs), so the daemon
+    /// can judge it (control path) before the window closes.
+    const calib::CalibrationParams* challenger() const noexcept {
+        return m_window.active ? &m_window.challenger : nullptr;
+    }
+    /// The quality of the challenger `params` (control path): the learned set made from it
+    /// carries it from its first sample on. False (ignored) when `params` is not the current
+    /// challenger.
+    bool setChallengerQuality(const calib::CalibrationParams& params, const SetQuality& q) noexcept;
     /// Change the configuration (SIGHUP); mode is not changed here (use set-mode).
     void setConfig(const PolicyConfig& config) noexcept;
 
@@ -372,6 +419,7 @@ private:
     struct Window {  ///< challenger vs active on held-out samples
         bool active{false};
         calib::CalibrationParams challenger{};
+        SetQuality quality{};  ///< setChallengerQuality (unknown until the daemon judged it)
         std::uint32_t n{0};
         double sumSqActive{0.0}, sumSqChallenger{0.0};
     };

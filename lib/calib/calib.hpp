@@ -10,6 +10,7 @@
 #include "calib/rls.hpp"
 #include "calib/screening.hpp"
 #include "calib/sgd.hpp"
+#include "calib/training_window.hpp"
 #include "calib/twostep.hpp"
 #include "calib/types.hpp"
 #include "calib/uncertainty.hpp"

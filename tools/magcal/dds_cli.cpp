@@ -1,11 +1,14 @@
 /// @file dds_cli.cpp
 #include "dds_cli.hpp"
 
+#include <cmath>
 #include <csignal>
 #include <cstdarg>
 #include <cstdio>
 #include <sstream>
+#include <string>
 #include <utility>
+#include <vector>
 
 #include "calib/params.hpp"
 #include "dds/names.hpp"
@@ -95,6 +98,21 @@ __attribute__((format(printf, 1, 2))) std::string fmt(const char* f, ...) {
     std::vsnprintf(buf, sizeof buf, f, args);
     va_end(args);
     return buf;
+}
+/// " 1σ [x, y, z] nT" from the covariance diagonal, " 1σ unknown" when it is all zero, and
+/// " [uncalibrated]" when the output is the raw field.
+std::string calibratedSigmaText(const magcal_MagCalibrated& s) {
+    bool known = false;
+    for (double c : s.covariance_S_nT2) {
+        known = known || c != 0.0;
+    }
+    std::string t = known ? fmt(" 1σ [%.1f, %.1f, %.1f] nT", std::sqrt(s.covariance_S_nT2[0]),
+                                std::sqrt(s.covariance_S_nT2[4]), std::sqrt(s.covariance_S_nT2[8]))
+                          : std::string(" 1σ unknown");
+    if ((s.quality_flags & magcal_QUALITY_UNCALIBRATED) != 0U) {
+        t += " [uncalibrated]";
+    }
+    return t;
 }
 }  // namespace
 
@@ -284,25 +302,65 @@ std::string toText(const magcal_MagCalibrated& s) {
                s.field_S_nT[2]) +
            fmt(" |ref| %.1f nT residual %.1f nT", s.ref_magnitude_nT, s.residual_nT) + " v" +
            std::to_string(s.param_version) + " " + std::string(toString(s.reject_reason)) +
-           simulatedTag(s.quality_flags);
+           calibratedSigmaText(s) + simulatedTag(s.quality_flags);
 }
 std::string toText(const magcal_CalibrationParams& s) {
     std::ostringstream o;
-    o.precision(9);
     o << "sensor " << s.sensor_id << " version " << s.version << " (" << toString(s.origin) << ", "
-      << toString(s.param_set.model) << ", " << toString(s.estimator) << ")\n  M = [";
-    for (int i = 0; i < 9; ++i) {
-        o << s.param_set.matrix[i] << (i == 8 ? "]" : (i % 3 == 2 ? "; " : ", "));
+      << toString(s.param_set.model) << ", " << toString(s.estimator) << ")";
+    // One row per estimated parameter with its 1σ: "undetermined" when the data say nothing
+    // usable about it (NaN σ in a set whose other σ are valid), "-" when no σ was estimated.
+    struct Row {
+        std::string name;
+        double value, sigma;
+        const char* unit;
+    };
+    std::vector<Row> rows;
+    const bool matrix = s.param_set.model != magcal_MODEL_BIAS;
+    if (matrix) {
+        for (int i = 0; i < 3; ++i) {
+            rows.push_back(
+                {fmt("M%d%d", i + 1, i + 1), s.param_set.matrix[4 * i], s.sigma.matrix[4 * i], ""});
+        }
     }
-    o << "\n  o_S_nT = [" << s.param_set.offset_S_nT[0] << ", " << s.param_set.offset_S_nT[1]
-      << ", " << s.param_set.offset_S_nT[2] << "]";
-    if (s.sigma_valid) {
-        o << "  1σ [" << s.sigma.offset_S_nT[0] << ", " << s.sigma.offset_S_nT[1] << ", "
-          << s.sigma.offset_S_nT[2] << "]";
+    if (s.param_set.model == magcal_MODEL_SYM) {
+        for (const auto& [r, c] : {std::pair{0, 1}, std::pair{0, 2}, std::pair{1, 2}}) {
+            rows.push_back({fmt("M%d%d", r + 1, c + 1), s.param_set.matrix[3 * r + c],
+                            s.sigma.matrix[3 * r + c], ""});
+        }
     }
-    o << "\n  train rms " << s.train.rms_nT << " nT (n=" << s.train.n << "), validation rms "
-      << s.validation.rms_nT << " nT (n=" << s.validation.n << "), condition "
-      << s.condition_number;
+    for (int i = 0; i < 3; ++i) {
+        rows.push_back(
+            {fmt("o_%c", "xyz"[i]), s.param_set.offset_S_nT[i], s.sigma.offset_S_nT[i], " nT"});
+    }
+    for (unsigned k = 0; k < magcal_HK_MAX_TERMS; ++k) {
+        if (s.param_set.hk_channel[k] == magcal_HK_CHANNEL_NONE) {
+            continue;
+        }
+        for (unsigned i = 0; i < 3; ++i) {
+            rows.push_back({std::string(toString(s.param_set.hk_channel[k])) + "_" + "xyz"[i],
+                            s.param_set.hk_coeff_S_nT_per_unit[3 * k + i],
+                            s.sigma.hk_coeff_S_nT_per_unit[3 * k + i], " nT/unit"});
+        }
+    }
+    bool anySigma = false;
+    for (const Row& r : rows) {
+        anySigma = anySigma || std::isfinite(r.sigma);
+    }
+    o << "\n  " << fmt("%-24s %16s %14s", "parameter", "value", "1σ");
+    for (const Row& r : rows) {
+        const bool matrixRow = r.unit[0] == '\0';
+        const std::string value = matrixRow ? fmt("%.7f", r.value) : fmt("%.2f", r.value);
+        const std::string sigma = std::isfinite(r.sigma)
+                                      ? (matrixRow ? fmt("%.2e", r.sigma) : fmt("%.2f", r.sigma))
+                                      : (anySigma ? "undetermined" : "-");
+        o << "\n  "
+          << fmt("%-24s %16s %14s%s", r.name.c_str(), value.c_str(), sigma.c_str(), r.unit);
+    }
+    o << "\n  "
+      << fmt("train rms %.2f nT (n=%u), validation rms %.2f nT (n=%u), condition %.3g, ",
+             s.train.rms_nT, s.train.n, s.validation.rms_nT, s.validation.n, s.condition_number)
+      << "epochs/steps " << s.epochs;
     return o.str();
 }
 std::string toText(const magcal_Status& s) {

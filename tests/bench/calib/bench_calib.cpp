@@ -1,6 +1,7 @@
 // bench_calib: per-update cost of the streaming estimators (target < 250 ns, i.e. 10% of one
 // WMM evaluation) and batch NLLS on 100k samples. Run: tools/bench.sh calib
 #include <random>
+#include <string>
 #include <vector>
 
 #include <benchmark/benchmark.h>
@@ -55,6 +56,23 @@ void BM_RlsUpdate(benchmark::State& state) {
     state.SetLabel(toString(spec.kind));
 }
 BENCHMARK(BM_RlsUpdate)->Arg(0)->Arg(1)->Arg(2);
+
+// The daemon's per-sample covariance of B_C (magcal/calibrated.covariance_S_nT2): J Σθ Jᵀ +
+// σ_s² M Mᵀ with a preallocated Σθ, as SamplePipeline::process calls it. Arg: model kind, hk.
+void BM_CalibratedCovariance(benchmark::State& state) {
+    const ModelSpec spec{static_cast<ModelKind>(state.range(0)),
+                         static_cast<std::uint8_t>(state.range(1))};
+    const auto data = makeData(4096, spec, spec.hkCount);
+    const int p = paramCount(spec);
+    const Eigen::MatrixXd cov = Eigen::MatrixXd::Identity(p, p) * 1e-6;
+    const CalibrationParams set = test::standardTruth(spec);
+    std::size_t i = 0;
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(calibratedCovariance(spec, set, cov, data[i++ & 4095]));
+    }
+    state.SetLabel(std::string(toString(spec.kind)) + (spec.hkCount > 0 ? "+hk" : ""));
+}
+BENCHMARK(BM_CalibratedCovariance)->Args({0, 0})->Args({1, 0})->Args({2, 0})->Args({2, 2});
 
 void BM_RlsEstimate(benchmark::State& state) {
     const ModelSpec spec{ModelKind::SYM, 0};

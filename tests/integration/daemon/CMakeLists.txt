@@ -63,6 +63,19 @@ if(TARGET magcald AND TARGET magcal_dds)
   add_dependencies(daemon_magcald_e2e_test magcald)
 endif()
 
+# Honest uncertainty on every output: covariance on magcal/calibrated, σ/statistics/estimator
+# on magcal/params (also through `magcal params --json`), --summary-json.
+if(TARGET magcald AND TARGET magcal AND TARGET magcal_dds)
+  magcal_add_gtest(NAME daemon_magcald_uncertainty_e2e_test
+                   SOURCES magcald_uncertainty_e2e_test.cpp
+                   LIBS magcal_dds nlohmann_json::nlohmann_json Eigen3::Eigen
+                   LABELS integration TIMEOUT 150 RESOURCE_LOCK roudi)
+  target_compile_definitions(daemon_magcald_uncertainty_e2e_test PRIVATE
+                             MAGCALD_PATH="$<TARGET_FILE:magcald>"
+                             MAGCAL_CLI_PATH="$<TARGET_FILE:magcal>")
+  add_dependencies(daemon_magcald_uncertainty_e2e_test magcald magcal)
+endif()
+
 # realtime.sched_fifo reaches Cyclone's threads (reads /proc/<pid>/task/*/stat of a running
 # magcald; skips naming EPERM when the process may not use SCHED_FIFO).
 if(TARGET magcald)

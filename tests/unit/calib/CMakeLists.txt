@@ -24,5 +24,8 @@ endif()
 # ekf (efficiency, NEES, hk, checkpoint, process noise) and the change detector's maths.
 magcal_add_gtest(NAME calib_ekf_test SOURCES ekf_test.cpp change_detector_test.cpp
                  LIBS magcal_calib LABELS unit)
+# TrainingWindow (the daemon's σ of a streaming set at its final point); counting allocator.
+magcal_add_gtest(NAME calib_training_window_test SOURCES training_window_test.cpp
+                 LIBS magcal_calib magcal_test_counting_allocator LABELS unit)
 magcal_add_gtest(NAME calib_ekf_no_alloc_test SOURCES ekf_no_alloc_test.cpp
                  LIBS magcal_calib magcal_test_counting_allocator LABELS unit)

@@ -7,11 +7,15 @@
 // nlls with the covariance inflated by τ of its training residuals (inflateForCorrelation,
 // as the replay reports it). Asserted: the mean NEES of the reported covariance is within
 // [0.5, 2] × the dimension, and no parameter's error exceeds 3 reported σ in more than 1 % of
-// the runs.
+// the runs. The same is asserted for the streaming estimators' σ (what the daemon publishes
+// on magcal/params): sgd-pre's final point judged on a TrainingWindow of the run's samples,
+// σ from the same Fisher information and √τ inflation (TrainingWindow::report), over the
+// first SGD_RUNS runs.
 //
 // The ring current is off: a constant Dst gives the same slowly varying error on every orbit,
 // a systematic bias common to all runs that no per-run covariance can describe (and that the
 // residuals' autocorrelation, which removes their mean, cannot see).
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -33,6 +37,7 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr int RUNS = 200;
+constexpr int SGD_RUNS = 60;  ///< runs that also fit sgd-pre (≥ 50 seeds)
 
 sim::Scenario mcScenario(std::mt19937_64& rng) {
     std::uniform_real_distribution<double> deg(0.0, 360.0);
@@ -81,6 +86,8 @@ TEST(CorrelatedErrorMonteCarlo, ReportedCovarianceIsHonest) {
     double neesSum = 0.0, neesWhiteSum = 0.0;
     std::vector<int> beyond3(static_cast<std::size_t>(p), 0);
     double tauSum = 0.0, refErrSq = 0.0;
+    double neesSgdSum = 0.0;
+    std::vector<int> beyond3Sgd(static_cast<std::size_t>(p), 0);
     std::size_t refErrN = 0, rowsSum = 0;
     for (int run = 0; run < RUNS; ++run) {
         const sim::Scenario sc = mcScenario(rng);
@@ -119,6 +126,27 @@ TEST(CorrelatedErrorMonteCarlo, ReportedCovarianceIsHonest) {
         for (int i = 0; i < p; ++i) {
             beyond3[static_cast<std::size_t>(i)] += std::abs(e(i)) > 3.0 * fit->sigma(i) ? 1 : 0;
         }
+        if (run < SGD_RUNS) {
+            std::mt19937_64 sgdRng(sc.seed + 1);
+            auto sgd = fitSgd(DataSplit{rows, {}, {}}, spec, sgdPresetPre(), sgdRng);
+            ASSERT_TRUE(sgd) << sgd.error().message;
+            TrainingWindow window(rows.size());
+            for (const Observation& o : rows) {
+                ASSERT_TRUE(window.add(o));
+            }
+            const FitReport at =
+                window.report(spec, sgd->params, "sgd-pre", sgd->iterations, sgd->steps);
+            ASSERT_EQ(at.covariance.rows(), p) << at.reason;
+            EXPECT_GT(at.sigmaInflation, 1.0) << "σ carries the √τ factor";
+            const Eigen::VectorXd es = at.values - Eigen::VectorXd(pack(truth, spec));
+            const Eigen::LDLT<Eigen::MatrixXd> ls(at.covariance);
+            ASSERT_EQ(ls.info(), Eigen::Success);
+            neesSgdSum += es.dot(ls.solve(es));
+            for (int i = 0; i < p; ++i) {
+                beyond3Sgd[static_cast<std::size_t>(i)] +=
+                    std::abs(es(i)) > 3.0 * at.sigma(i) ? 1 : 0;
+            }
+        }
     }
     const double meanNees = neesSum / RUNS;
     const double seconds =
@@ -140,6 +168,24 @@ TEST(CorrelatedErrorMonteCarlo, ReportedCovarianceIsHonest) {
         meanNees, p, meanNees / p, neesWhiteSum / RUNS, worst.c_str(), worstCount,
         100.0 * worstCount / RUNS, seconds);
     RecordProperty("mean_nees", std::to_string(meanNees));
+    const double meanNeesSgd = neesSgdSum / SGD_RUNS;
+    int worstSgd = 0;
+    for (int c : beyond3Sgd) {
+        worstSgd = std::max(worstSgd, c);
+    }
+    std::printf(
+        "sgd-pre at its final point (TrainingWindow::report), %d runs: mean NEES %.2f "
+        "(ratio %.2f), most runs of one parameter beyond 3σ: %d (%.1f %%)\n",
+        SGD_RUNS, meanNeesSgd, meanNeesSgd / p, worstSgd, 100.0 * worstSgd / SGD_RUNS);
+    RecordProperty("mean_nees_sgd_pre", std::to_string(meanNeesSgd));
+    EXPECT_GE(meanNeesSgd, 0.5 * p);
+    EXPECT_LE(meanNeesSgd, 2.0 * p);
+    for (int i = 0; i < p; ++i) {
+        // ≤ 1 % of 60 runs: none.
+        EXPECT_LE(beyond3Sgd[static_cast<std::size_t>(i)], SGD_RUNS / 100)
+            << names[static_cast<std::size_t>(i)] << " (sgd-pre): error beyond 3 reported σ in "
+            << beyond3Sgd[static_cast<std::size_t>(i)] << " of " << SGD_RUNS << " runs";
+    }
     EXPECT_GE(meanNees, 0.5 * p);
     EXPECT_LE(meanNees, 2.0 * p);
     for (int i = 0; i < p; ++i) {

@@ -35,3 +35,7 @@ magcal_add_gtest(NAME daemon_wake_lead_test SOURCES wake_lead_test.cpp
 # The DDS adapter's conversions (daemon/app/dds_convert.*): status, calibrated, ADCS inputs.
 magcal_add_gtest(NAME daemon_dds_convert_test SOURCES dds_convert_test.cpp
                  LIBS magcal_daemon_io LABELS unit)
+# Uncertainty on the outputs: a learned set's σ/statistics/estimator on magcal/params, the
+# per-sample covariance and flags on magcal/calibrated and the ROS MagneticField.
+magcal_add_gtest(NAME daemon_uncertainty_outputs_test SOURCES uncertainty_outputs_test.cpp
+                 LIBS magcal_daemon_io LABELS unit)
