@@ -3,7 +3,7 @@
 
 #include <algorithm>
 
-#include "calib/uncertainty.hpp"
+#include "calib/covariance_model.hpp"
 
 namespace magcal::daemon {
 
@@ -29,7 +29,8 @@ void SamplePipeline::refreshActive(const policy::VersionedSet& active) noexcept 
     const Eigen::Index p = m_cov.rows();
     m_covKnown = q.known && q.covariance.rows() == p && q.covariance.cols() == p;
     if (m_covKnown) {
-        m_cov = q.covariance;  // same size: no reallocation
+        m_cov = q.covariance;                          // same size: no reallocation
+        m_covModel.set(m_spec, active.params, m_cov);  // the per-sample work, done once
     }
     const calib::CalibrationParams& s = active.params;
     m_identity = s.matrix == Eigen::Matrix3d::Identity() && s.offset_nT.isZero(0.0) &&
@@ -95,7 +96,7 @@ const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noex
         o.sensorSigma_nT = m_p.policy.options().sensorSigma_nT;
         o.hk = in.hk;
         o.hkCount = in.hkCount;
-        const Eigen::Matrix3d c = calib::calibratedCovariance(m_spec, active.params, m_cov, o);
+        const Eigen::Matrix3d c = m_covModel.at(o);
         Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(p.covariance_S_nT2.data()) = c;
     } else {
         p.covariance_S_nT2.fill(0.0);

@@ -22,6 +22,7 @@
 #include "app/policy_runner.hpp"
 #include "app/records.hpp"
 #include "app/sample_loop.hpp"
+#include "calib/covariance_model.hpp"
 
 namespace magcal::daemon {
 
@@ -97,6 +98,7 @@ private:
     // The active set's covariance, refreshed when the active set or its quality changes.
     calib::ModelSpec m_spec{};
     Eigen::MatrixXd m_cov;  ///< paramCount(m_spec) square, allocated at construction
+    calib::CalibratedCovarianceModel m_covModel;  ///< J Σθ Jᵀ precomputed for the active set
     std::uint64_t m_covVersion{0};
     bool m_covSeen{false};   ///< refreshActive ran at least once
     bool m_covKnown{false};  ///< the active set's quality is known (m_cov valid)

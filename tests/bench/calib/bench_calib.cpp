@@ -8,6 +8,7 @@
 
 #include "../../unit/calib/synthetic.hpp"
 #include "calib/calib.hpp"
+#include "calib/covariance_model.hpp"
 
 namespace {
 using namespace magcal::calib;
@@ -73,6 +74,24 @@ void BM_CalibratedCovariance(benchmark::State& state) {
     state.SetLabel(std::string(toString(spec.kind)) + (spec.hkCount > 0 ? "+hk" : ""));
 }
 BENCHMARK(BM_CalibratedCovariance)->Args({0, 0})->Args({1, 0})->Args({2, 0})->Args({2, 2});
+
+// The same with the work moved to the set's activation (CalibratedCovarianceModel::at), as
+// the daemon runs it per sample.
+void BM_CalibratedCovarianceModel(benchmark::State& state) {
+    const ModelSpec spec{static_cast<ModelKind>(state.range(0)),
+                         static_cast<std::uint8_t>(state.range(1))};
+    const auto data = makeData(4096, spec, spec.hkCount);
+    const int p = paramCount(spec);
+    const Eigen::MatrixXd cov = Eigen::MatrixXd::Identity(p, p) * 1e-6;
+    CalibratedCovarianceModel model;
+    model.set(spec, test::standardTruth(spec), cov);
+    std::size_t i = 0;
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(model.at(data[i++ & 4095]));
+    }
+    state.SetLabel(std::string(toString(spec.kind)) + (spec.hkCount > 0 ? "+hk" : ""));
+}
+BENCHMARK(BM_CalibratedCovarianceModel)->Args({0, 0})->Args({1, 0})->Args({2, 0})->Args({2, 2});
 
 void BM_RlsEstimate(benchmark::State& state) {
     const ModelSpec spec{ModelKind::SYM, 0};

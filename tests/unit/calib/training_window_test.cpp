@@ -1,5 +1,6 @@
 // TrainingWindow: the daemon's ring of trained samples and the σ of a streaming set at its
 // final point (reportAt over the ring with the √τ inflation).
+#include <algorithm>
 #include <random>
 #include <vector>
 
@@ -8,6 +9,7 @@
 #include "counting_allocator.hpp"
 
 #include "calib/calib.hpp"
+#include "calib/covariance_model.hpp"
 #include "synthetic.hpp"
 
 namespace magcal::calib {
@@ -107,6 +109,41 @@ TEST(TrainingWindow, TooFewSamplesGiveNoCovarianceAndSayWhy) {
     EXPECT_EQ(rep.sigma.size(), 0);
     EXPECT_NE(rep.reason.find("5 trained samples kept, 10 needed"), std::string::npos)
         << rep.reason;
+}
+
+TEST(CalibratedCovarianceModel, EqualsCalibratedCovarianceAndDoesNotAllocate) {
+    for (const ModelSpec spec : {ModelSpec{ModelKind::BIAS, 0}, ModelSpec{ModelKind::DIAG, 0},
+                                 ModelSpec{ModelKind::SYM, 0}, ModelSpec{ModelKind::SYM, 2}}) {
+        std::mt19937_64 rng(5);
+        test::SynthConfig cfg;
+        cfg.n = 200;
+        cfg.hkCount = spec.hkCount;
+        const CalibrationParams set = test::standardTruth(spec);
+        const std::vector<Observation> rows = test::synthesize(set, cfg, rng);
+        // A covariance with correlations: the white report of the set on the data.
+        const FitReport rep =
+            reportAt(DataSplit{rows, {}, {}}, spec, set, "x", 0, 0, SigmaMode::WHITE);
+        ASSERT_EQ(rep.covariance.rows(), paramCount(spec));
+        CalibratedCovarianceModel model;
+        const magcal::test::AllocationScope scope;
+        model.set(spec, set, rep.covariance);
+        ASSERT_TRUE(model.hasParameterTerm());
+        double worst = 0.0;
+        for (const Observation& o : rows) {
+            const Eigen::Matrix3d fast = model.at(o);
+            const Eigen::Matrix3d ref = calibratedCovariance(spec, set, rep.covariance, o);
+            worst = std::max(worst, (fast - ref).cwiseAbs().maxCoeff() / ref.cwiseAbs().maxCoeff());
+        }
+        EXPECT_EQ(scope.allocations(), 0U) << "set() and at() are allocation-free";
+        EXPECT_LT(worst, 1e-9) << toString(spec.kind) << "+" << int(spec.hkCount);
+    }
+    CalibratedCovarianceModel none;
+    none.set(ModelSpec{ModelKind::SYM, 0}, CalibrationParams{}, Eigen::MatrixXd(2, 2));
+    EXPECT_FALSE(none.hasParameterTerm()) << "a wrong size: the sensor term only";
+    Observation o;
+    o.sensorSigma_nT = 10.0;
+    EXPECT_NEAR(none.at(o)(1, 1), 100.0, 1e-12);
+    EXPECT_EQ(none.at(o)(0, 1), 0.0);
 }
 
 }  // namespace
