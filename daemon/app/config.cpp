@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -226,6 +227,17 @@ std::string crossCheck(const Config& cfg) {
                 return "sensor.dcm_body_sensor is not orthonormal: row " + std::to_string(r + 1) +
                        " . row " + std::to_string(c + 1) + " = " + formatDouble(dot);
             }
+        }
+    }
+    {
+        // Orthonormal rows allow a reflection (det -1): it would mirror the sun vector into the
+        // sensor frame. A rotation has det +1.
+        const auto& d = cfg.sensor.dcmBodySensor;
+        const double det = d[0] * (d[4] * d[8] - d[5] * d[7]) - d[1] * (d[3] * d[8] - d[5] * d[6]) +
+                           d[2] * (d[3] * d[7] - d[4] * d[6]);
+        if (det < 0.0) {
+            return "sensor.dcm_body_sensor is a reflection (determinant " + formatDouble(det) +
+                   "), not a rotation";
         }
     }
     if (cfg.calibration.hkChannels.size() > HK_MAX_REGRESSORS) {
@@ -472,16 +484,35 @@ Result<Config> parseConfig(std::string_view text, std::string_view sourceName) {
 }
 
 Result<Config> loadConfigFile(const std::string& path) {
+    // A directory opens and reads as empty (the defaults would run silently), and a device such
+    // as /dev/zero never ends: only a regular file is read, and at most CONFIG_FILE_MAX_BYTES.
+    std::error_code ec;
+    const auto status = std::filesystem::status(path, ec);
+    if (ec || !std::filesystem::exists(status)) {
+        return fail(ErrorCode::NOT_FOUND, "cannot open config file " + path);
+    }
+    if (std::filesystem::is_directory(status)) {
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    "config file " + path + " is a directory, not a TOML file");
+    }
     std::ifstream in(path, std::ios::binary);
     if (!in) {
         return fail(ErrorCode::NOT_FOUND, "cannot open config file " + path);
     }
-    std::ostringstream ss;
-    ss << in.rdbuf();
+    std::string text;
+    char buf[8192];
+    while (in.read(buf, sizeof buf) || in.gcount() > 0) {
+        text.append(buf, static_cast<std::size_t>(in.gcount()));
+        if (text.size() > CONFIG_FILE_MAX_BYTES) {
+            return fail(ErrorCode::INVALID_ARGUMENT, "config file " + path + " is longer than " +
+                                                         std::to_string(CONFIG_FILE_MAX_BYTES) +
+                                                         " bytes (the limit)");
+        }
+    }
     if (in.bad()) {
         return fail(ErrorCode::IO_ERROR, "cannot read config file " + path);
     }
-    return parseConfig(ss.str(), path);
+    return parseConfig(text, path);
 }
 
 Result<void> setConfigValue(Config& cfg, std::string_view key, std::string_view value) {

@@ -250,7 +250,11 @@ void resolveChoices(Config& cfg);
 ///         (syntax errors: CORRUPT with file and line)
 Result<Config> parseConfig(std::string_view text, std::string_view sourceName);
 
-/// Read and parse a TOML file (NOT_FOUND / IO_ERROR if unreadable).
+/// The longest configuration file read (the shipped one is ~10 KB).
+inline constexpr std::size_t CONFIG_FILE_MAX_BYTES = 1U << 20;
+
+/// Read and parse a TOML file (NOT_FOUND / IO_ERROR if unreadable; INVALID_ARGUMENT naming the
+/// path for a directory or a file longer than CONFIG_FILE_MAX_BYTES, e.g. /dev/zero).
 Result<Config> loadConfigFile(const std::string& path);
 
 /// Set one key from its text form (as on a command line, e.g. `--log-level debug`), validated

@@ -7,6 +7,7 @@
 #include "app/clock_map.hpp"
 #include "app/estimator_state.hpp"
 #include "app/store_mapping.hpp"
+#include "core/time.hpp"
 
 namespace magcal::daemon {
 
@@ -25,7 +26,11 @@ Controller::Controller(const ControllerParts& parts, LearnedVersions versions, d
       m_nextStatus_s(start_mono_s),
       m_nextCheckpoint_s(start_mono_s + parts.cfg.state.checkpoint_s),
       m_lastStatus_s(start_mono_s) {
-    m_sinks.publishActive = [this](const policy::VersionedSet& v) { m_p.dds.publishParams(v); };
+    // Held with the acks until the state is durable (serviceCommands), so no subscriber sees a
+    // version that a kill could still take back.
+    m_sinks.publishActive = [this](const policy::VersionedSet& v) {
+        m_paramsToPublish.push_back(v);
+    };
     m_sinks.publishCompare = [this](const policy::CompareResult& r, std::int64_t wall_unix_ns) {
         m_p.dds.publishCompare(r, wall_unix_ns);
     };
@@ -63,6 +68,17 @@ void Controller::service(double now) {
     if (now >= m_nextCheckpoint_s) {
         m_nextCheckpoint_s = now + m_p.cfg.state.checkpoint_s;
         checkpoint(now);  // magcal/params carries the active set only (policy events)
+    }
+    if (!m_leapWarned && m_p.runner.lastSampleTime_s() >= time::leapTableEnd_unix_s()) {
+        // Once: from here TT (and so GCRS) rests on a TAI-UTC nobody has announced yet.
+        m_leapWarned = true;
+        const auto end = time::formatIso8601(time::leapTableEnd_unix_s(), 0);
+        m_p.log.warning("sample time is past the leap-second table's end (" +
+                        (end ? *end : std::string("?")) + "): " +
+                        (m_p.cfg.frames.allowLeapTableExtrapolation
+                             ? "TAI-UTC held at its last value "
+                               "(frames.allow_leap_table_extrapolation = true)"
+                             : "GCRS refused (frames.allow_leap_table_extrapolation = false)"));
     }
     m_p.store.service(now);
     serviceCommands(now);
@@ -117,17 +133,72 @@ void Controller::checkpoint(double now) {
 void Controller::serviceCommands(double now) {
     m_commands.clear();
     m_results.clear();
-    m_p.dds.takeCommands(m_commands);
+    m_busy.clear();
+    m_p.dds.takeCommands(m_commands, m_busy);
     m_p.runner.statusTick();  // the observability gate's input, throttled by samples
     const std::int64_t wall_ns = wallclock_ns();
+    for (const auto& c : m_busy) {
+        // Not executed and not remembered (a retry of this id runs), no log line each: a flood
+        // must not become a flood of log lines or state writes.
+        policy::CommandResult r;
+        r.commandId = c.commandId;
+        r.kind = c.kind;
+        r.accepted = false;
+        r.reason = r.originalReason = policy::AckReason::BUSY;
+        r.paramVersion = m_p.runner.policy().active().version;
+        r.time_unix_s = m_p.runner.lastSampleTime_s();
+        r.message = "busy: more than " + std::to_string(DdsAdapter::COMMAND_EXEC_MAX) +
+                    " commands this slot, try again";
+        m_p.dds.publishAck(r, wall_ns);
+    }
+    m_busyRefused += m_busy.size();
     for (const auto& c : m_commands) {
         m_results.push_back(m_p.runner.onCommand(c, now));
     }
-    // Events first (persist, publish params), then the acks: an operator who reads magcal/params
-    // after the ack of "activate" sees the new set.
+    // Events first (persist, queue the params), then the acks: an operator who reads
+    // magcal/params after the ack of "activate" sees the new set.
+    m_paramsToPublish.clear();
     m_p.runner.drainEvents(m_sinks, wall_ns, now);
+    // Both wait for the state they report to be on disk (written, fsynced, renamed, directory
+    // fsynced): an acked command survives a kill at any moment after its ack, and a version
+    // once published is never handed out again.
+    const StateStore::DurabilityTicket ticket = m_p.store.ticket();
+    const double deadline_s = now + m_p.store.options().flushTimeout_s;
+    for (const auto& v : m_paramsToPublish) {
+        m_held.push_back({ticket, deadline_s, wall_ns, false, {}, v});
+    }
+    m_paramsToPublish.clear();
     for (const auto& r : m_results) {
-        m_p.dds.publishAck(r, wall_ns);
+        m_held.push_back({ticket, deadline_s, wall_ns, true, r, {}});
+    }
+    releaseHeld(now, false);
+}
+
+void Controller::releaseHeld(double now, bool force) {
+    while (!m_held.empty()) {
+        Held& h = m_held.front();
+        const bool durable = m_p.store.durable(h.ticket);
+        if (!durable && !force && now < h.deadline_s && !m_p.store.storageFailing()) {
+            return;  // later ones hold later tickets: keep the order
+        }
+        if (h.isAck) {
+            if (!durable) {
+                // Executed in memory but not on disk: the operator must know a restart may
+                // lose it (ACK_MESSAGE_CAPACITY is 96 with the NUL: keep the note whole).
+                static constexpr std::string_view NOTE = " [NOT PERSISTED: storage failing]";
+                constexpr std::size_t CAP = 95;
+                if (h.ack.message.size() + NOTE.size() > CAP) {
+                    h.ack.message.resize(CAP - NOTE.size());
+                }
+                h.ack.message += NOTE;
+                m_p.log.warning("command " + std::to_string(h.ack.commandId) +
+                                " acked before its state was persisted: " + m_p.store.summary());
+            }
+            m_p.dds.publishAck(h.ack, h.wall_ns);
+        } else {
+            m_p.dds.publishParams(h.params);
+        }
+        m_held.pop_front();
     }
 }
 
@@ -167,6 +238,13 @@ void Controller::publishStatus(double now) {
     r.summary = summary;
     m_p.dds.publishStatus(r);
     (void)m_p.notifier.status(summary);  // best effort, as every sd_notify
+    if (m_busyRefused > m_busyLogged) {
+        m_p.log.warning("commands: " + std::to_string(m_busyRefused - m_busyLogged) +
+                        " refused BUSY since the last status (" + std::to_string(m_busyRefused) +
+                        " in all): more than " + std::to_string(DdsAdapter::COMMAND_EXEC_MAX) +
+                        " per control slot");
+        m_busyLogged = m_busyRefused;
+    }
     if (m_p.dds.writeFailures() > m_writeFailuresLogged) {
         m_p.log.warning("dds: " + std::to_string(m_p.dds.writeFailures() - m_writeFailuresLogged) +
                         " write(s) failed since the last status (" +
@@ -186,6 +264,7 @@ void Controller::saveStateThenStopping() {
     if (!saved) {
         m_p.log.error("state not saved at exit: " + m_p.store.summary());
     }
+    releaseHeld(monotonic_s(), true);  // every command gets its answer before STOPPING=1
     (void)m_p.notifier.stopping(saved ? "stopping: state saved" : "stopping: state not saved");
 }
 

@@ -8,6 +8,7 @@
 /// bookkeeping the run loop hands over (samples, sensor faults). Control path: allocates.
 
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <string>
 #include <vector>
@@ -90,8 +91,27 @@ private:
     std::uint64_t m_faultStreak{0};
     std::uint64_t m_writeFailuresLogged{0};
     bool m_learnedDirty{false};
+    bool m_leapWarned{false};  ///< the leap-second table's end was passed (logged once)
     std::vector<policy::Command> m_commands;
     std::vector<policy::CommandResult> m_results;
+    std::vector<policy::Command> m_busy;  ///< taken beyond the slot's share: refused BUSY
+    std::uint64_t m_busyRefused{0};       ///< since start-up (logged once per status period)
+    std::uint64_t m_busyLogged{0};
+
+    /// An ack or a magcal/params sample held until the state it reports is durable.
+    struct Held {
+        StateStore::DurabilityTicket ticket{};
+        double deadline_s{0.0};  ///< [s] monotonic: published then anyway, saying so
+        std::int64_t wall_ns{0};
+        bool isAck{true};
+        policy::CommandResult ack{};
+        policy::VersionedSet params{};
+    };
+    /// Publish what is durable now, in order; with `force` (shutdown, storage failing, past the
+    /// deadline) the rest too, an ack's message saying it was not persisted.
+    void releaseHeld(double now_mono_s, bool force);
+    std::deque<Held> m_held;
+    std::vector<policy::VersionedSet> m_paramsToPublish;  ///< from the events being drained
 };
 
 }  // namespace magcal::daemon

@@ -250,11 +250,48 @@ void DdsAdapter::publishSimSun(double t_unix_s, const Eigen::Vector3d& sun_B, bo
               .ok());
 }
 
-void DdsAdapter::takeCommands(std::vector<policy::Command>& out) {
+void DdsAdapter::takeCommands(std::vector<policy::Command>& out,
+                              std::vector<policy::Command>& busy) {
     // Converted inside the loan: handling a command may publish (acks, params), which must
     // not happen while the reader's loan is held, so the caller handles them after this returns.
-    m_e->commands->take(
-        [&](const magcal_Command& c, const dds_sample_info_t&) { out.push_back(fromIdl(c)); }, 64);
+    m_takenCommands.clear();
+    int taken = 0;
+    while (taken < COMMAND_TAKE_MAX) {
+        const int n = m_e->commands->take(
+            [&](const magcal_Command& c, const dds_sample_info_t& info) {
+                m_takenCommands.push_back({info.publication_handle, fromIdl(c)});
+            },
+            64);
+        if (n <= 0) {
+            break;
+        }
+        taken += n;
+    }
+    // Round-robin over the writers, in arrival order within each writer: pass k takes every
+    // writer's k-th command.
+    for (std::size_t i = 0; i < m_takenCommands.size(); ++i) {
+        for (std::size_t j = 0; j < i; ++j) {  // how many earlier commands of this writer
+            m_takenCommands[i].rank +=
+                m_takenCommands[j].writer == m_takenCommands[i].writer ? 1U : 0U;
+        }
+    }
+    std::size_t executed = 0;
+    for (std::size_t pass = 0; executed < COMMAND_EXEC_MAX; ++pass) {
+        bool any = false;
+        for (auto& t : m_takenCommands) {
+            if (t.rank == pass && executed < COMMAND_EXEC_MAX) {
+                any = true;
+                t.chosen = true;
+                ++executed;
+            }
+        }
+        if (!any) {
+            break;
+        }
+    }
+    for (auto& t : m_takenCommands) {
+        (t.chosen ? out : busy).push_back(std::move(t.command));
+    }
 }
 
 void DdsAdapter::publishAck(const policy::CommandResult& r, std::int64_t time_unix_ns) {

@@ -91,8 +91,16 @@ public:
     void publishSimSun(double t_unix_s, const Eigen::Vector3d& sun_B, bool valid) noexcept;
 
     // --- control path
-    /// Append the pending magcal/command samples (at most 64 per call) to `out`.
-    void takeCommands(std::vector<policy::Command>& out);
+    /// Commands taken per control slot, and executed per slot (the rest are refused BUSY).
+    static constexpr int COMMAND_TAKE_MAX = 256;
+    static constexpr std::size_t COMMAND_EXEC_MAX = 16;
+    /// Take the pending magcal/command samples (at most COMMAND_TAKE_MAX per call) and append
+    /// at most COMMAND_EXEC_MAX of them to `out`, chosen round-robin over the writers that sent
+    /// them (a flooding writer cannot crowd out an operator's one command); the rest go to
+    /// `busy`, to be refused with ACK_BUSY (not executed, not remembered: a retry of the same
+    /// id is executed). The reader's queue itself is bounded (daemon/dds topics.cpp), so a
+    /// flood is throttled at the writer instead of growing this process.
+    void takeCommands(std::vector<policy::Command>& out, std::vector<policy::Command>& busy);
     void publishAck(const policy::CommandResult& r, std::int64_t time_unix_ns);
     void publishCompare(const policy::CompareResult& r, std::int64_t time_unix_ns);
     /// magcal/params: an activated (or rolled-back, reverted) set, with its own origin.
@@ -110,6 +118,13 @@ private:
     std::unique_ptr<Entities> m_e;
     std::uint64_t m_writeFailures{0};
     std::uint64_t m_simSunSeq{0};
+    struct TakenCommand {
+        std::uint64_t writer{0};  ///< the DDS publication handle it came from
+        policy::Command command;
+        std::size_t rank{0};  ///< earlier commands of the same writer in this take
+        bool chosen{false};
+    };
+    std::vector<TakenCommand> m_takenCommands;  ///< reused by takeCommands
 };
 
 }  // namespace magcal::daemon

@@ -107,6 +107,15 @@ policy::Command fromIdl(const magcal_Command& c) {
     pc.setB = fromIdl(c.set_b);
     pc.compareOrbits = c.compare_orbits;
     pc.issuer.assign(c.issuer, strnlen(c.issuer, sizeof c.issuer));
+    const auto declare = [](const magcal_ParamSet& s, policy::SetDeclaration& d) {
+        d.declared = true;
+        d.model = static_cast<std::uint32_t>(s.model);
+        for (std::size_t t = 0; t < d.hkChannels.size() && t < magcal_HK_MAX_TERMS; ++t) {
+            d.hkChannels[t] = static_cast<std::uint32_t>(s.hk_channel[t]);
+        }
+    };
+    declare(c.set_a, pc.declA);
+    declare(c.set_b, pc.declB);
     return pc;
 }
 

@@ -30,7 +30,8 @@ public:
         return static_cast<int>(level) <= static_cast<int>(m_level);
     }
 
-    /// One line "<N>text\n"; embedded newlines become spaces so a message stays one record.
+    /// One line "<N>text\n"; embedded newlines become spaces so a message stays one record, and
+    /// every other control character (ESC, BEL, DEL ...) is written as `\xNN`.
     void log(LogLevel level, std::string_view text) noexcept;
     void error(std::string_view t) noexcept { log(LogLevel::ERROR, t); }
     void warning(std::string_view t) noexcept { log(LogLevel::WARNING, t); }

@@ -38,6 +38,9 @@ policy::PolicyConfig toPolicyConfig(const Config& cfg) {
     p.sensorId = static_cast<std::uint32_t>(cfg.dds.sensorId);
     p.commandHistoryLen = static_cast<std::size_t>(cfg.state.commandHistoryLen);
     p.historyLen = static_cast<std::size_t>(cfg.state.historyLen);
+    // idl ModelKind numbering (MODEL_BIAS = 1 ...), for the checks of a ground set's model.
+    p.modelKind = static_cast<std::uint32_t>(cfg.calibration.modelKind) + 1U;
+    p.hkChannels = cfg.calibration.hkChannelIds;
     for (int r = 0; r < 3; ++r) {
         for (int c = 0; c < 3; ++c) {
             p.dcmBodySensor(r, c) = cfg.sensor.dcmBodySensor[static_cast<std::size_t>(3 * r + c)];

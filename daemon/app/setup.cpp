@@ -18,6 +18,7 @@ void openStateStore(std::optional<StateStore>& store, FileSystem& fs, const Conf
     so.dir = resolveStateDir(cfg, std::getenv("STATE_DIRECTORY"));
     so.historyLen = static_cast<std::size_t>(cfg.state.historyLen);
     so.commandHistoryLen = static_cast<std::size_t>(cfg.state.commandHistoryLen);
+    so.sensorId = static_cast<std::uint32_t>(cfg.dds.sensorId);  // refuse another sensor's sets
     store.emplace(fs, so);
     // A damaged or unreadable directory is not fatal: the store keeps what it could read.
     const bool clean = store->open();
@@ -91,6 +92,7 @@ Result<std::unique_ptr<SimSource>> createSimSource(const Config& cfg, std::optio
         so.epoch_unix_s = std::floor(wallclock_s());
     }
     so.modelDirs = modelDirs(cfg);
+    so.frames = frameConfig(cfg);
     auto s = SimSource::create(so);
     if (!s) {
         return fail(s.error().code, "sensor (emulator): " + s.error().message);

@@ -105,8 +105,8 @@ Result<std::unique_ptr<SimSource>> SimSource::create(const SimSourceOptions& opt
     }
     self->m_fields = std::move(*fields);
     std::mt19937_64 rng(sc.seed);
-    auto simulator =
-        sim::Simulator::create(sc, *self->m_fields.main, self->m_fields.crustal.get(), rng);
+    auto simulator = sim::Simulator::create(sc, *self->m_fields.main, self->m_fields.crustal.get(),
+                                            rng, opt.frames);
     if (!simulator) {
         return fail(simulator.error().code, path->string() + ": " + simulator.error().message);
     }

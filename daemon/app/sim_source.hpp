@@ -54,6 +54,8 @@ struct SimSourceOptions {
     /// [s] fault injection: the emulated bus dies this many simulated seconds after the epoch
     /// (every read fails from then on); 0 = never.
     double sensorDeadAfter_s{0.0};
+    /// The truth's frames (frames.*: a run may pass the leap-second table's end when allowed).
+    geo::FrameConfig frames{};
 };
 
 class SimSource {

@@ -2,6 +2,8 @@
 #include "app/state_store.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <cstring>
 
 #include "app/bytes.hpp"
@@ -102,6 +104,75 @@ StoredParameterSet getSet(ByteReader& r, std::uint16_t formatVersion) {
 }
 
 }  // namespace
+
+Result<void> validateStoredSet(const StoredParameterSet& set,
+                               std::optional<std::uint32_t> sensorId) {
+    const auto bad = [&](const std::string& what) -> Result<void> {
+        return fail(ErrorCode::INVALID_ARGUMENT, "v" + std::to_string(set.version) + ": " + what);
+    };
+    if (set.version == 0) {
+        return bad("version 0 (versions start at 1)");
+    }
+    if (set.version >= MAX_RESTORED_VERSION) {
+        return bad("version above 2^62 (the next one would wrap)");
+    }
+    if (sensorId && set.sensorId != *sensorId) {
+        return bad("sensor_id " + std::to_string(set.sensorId) + " is not the configured " +
+                   std::to_string(*sensorId));
+    }
+    std::string_view base = set.model;
+    if (base.size() > 3 && base.substr(base.size() - 3) == "+hk") {
+        base.remove_suffix(3);
+    }
+    if (base != "bias" && base != "diag" && base != "sym") {
+        std::string shown;  // the model may hold anything: show it escaped
+        for (const char c : set.model.substr(0, 32)) {
+            const auto u = static_cast<unsigned char>(c);
+            if (u < 0x20 || u == 0x7f) {
+                char hex[8];
+                std::snprintf(hex, sizeof hex, "\\x%02x", u);
+                shown += hex;
+            } else {
+                shown += c;
+            }
+        }
+        return bad("model '" + shown + "' is not bias, diag or sym (+hk)");
+    }
+    const auto finiteWithin = [](double v, double limit) {
+        return std::isfinite(v) && std::abs(v) <= limit;
+    };
+    for (std::size_t i = 0; i < set.matrix.size(); ++i) {
+        if (!finiteWithin(set.matrix[i], 100.0)) {
+            return bad("M" + std::to_string(i / 3 + 1) + std::to_string(i % 3 + 1) + "=" +
+                       std::to_string(set.matrix[i]) + " not finite or above 100");
+        }
+    }
+    const char* axis[] = {"o_x", "o_y", "o_z"};
+    for (std::size_t i = 0; i < 3; ++i) {
+        if (!finiteWithin(set.offset_S_nT[i], 2e6)) {
+            return bad(std::string(axis[i]) + "=" + std::to_string(set.offset_S_nT[i]) +
+                       " nT not finite or above 2e6");
+        }
+    }
+    if (set.hk.size() > 4) {
+        return bad(std::to_string(set.hk.size()) + " hk terms (at most 4)");
+    }
+    for (std::size_t k = 0; k < set.hk.size(); ++k) {
+        for (const double c : set.hk[k].coeff_S_nT_per_unit) {
+            if (!finiteWithin(c, 1e7)) {
+                return bad("hk term " + std::to_string(k) + " coefficient " + std::to_string(c) +
+                           " not finite or above 1e7");
+            }
+        }
+    }
+    const auto& m = set.matrix;
+    const double det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) +
+                       m[2] * (m[3] * m[7] - m[4] * m[6]);
+    if (!(std::abs(det) >= 1e-6)) {
+        return bad("M is singular (det " + std::to_string(det) + ")");
+    }
+    return {};
+}
 
 std::string_view toString(FileFault f) noexcept {
     switch (f) {
@@ -245,6 +316,52 @@ std::string StateStore::path(RecordId id, std::string_view suffix) const {
     return m_options.dir + "/" + std::string(fileName(id)) + std::string(suffix);
 }
 
+void StateStore::validateRestored() {
+    const auto check = [&](std::optional<StoredParameterSet>& slot, const char* name) {
+        if (!slot) {
+            return;
+        }
+        if (auto ok = validateStoredSet(*slot, m_options.sensorId); !ok) {
+            m_refused.push_back(std::string(name) + " set " + ok.error().message + ": dropped");
+            slot.reset();
+        }
+    };
+    for (auto it = m_history.begin(); it != m_history.end();) {
+        if (auto ok = validateStoredSet(*it, m_options.sensorId); !ok) {
+            m_refused.push_back("previous set " + ok.error().message + ": dropped");
+            it = m_history.erase(it);
+        } else {
+            ++it;
+        }
+    }
+    if (m_active) {
+        if (auto ok = validateStoredSet(*m_active, m_options.sensorId); !ok) {
+            std::string line = "active set " + ok.error().message + ": ";
+            if (!m_history.empty()) {
+                line += "previous v" + std::to_string(m_history.front().version) + " is active";
+                m_active = std::move(m_history.front());
+                m_history.pop_front();
+            } else {
+                line += "the factory set is active";
+                m_active.reset();
+            }
+            m_refused.push_back(std::move(line));
+        }
+    }
+    check(m_candidate, "candidate");
+    check(m_ground, "ground");
+    check(m_learned, "learned");
+    for (auto it = m_commands.begin(); it != m_commands.end();) {
+        if (it->paramVersion >= MAX_RESTORED_VERSION) {
+            m_refused.push_back("command " + std::to_string(it->commandId) +
+                                ": param version above 2^62: dropped");
+            it = m_commands.erase(it);
+        } else {
+            ++it;
+        }
+    }
+}
+
 bool StateStore::open() {
     // Reads are synchronous; nothing may be in flight while the files are read (open() is
     // called once, before any write, but a second call must not race the I/O thread).
@@ -260,12 +377,23 @@ bool StateStore::open() {
         const auto& s = m_status[i];
         clean = clean && (s.outcome == LoadOutcome::PRIMARY || s.outcome == LoadOutcome::FRESH) &&
                 s.primaryFault != FileFault::READ_ERROR;
-        (void)m_fs.remove(path(id, ".tmp"));  // a stale temp file from an interrupted write
+        if (m_promoteTmp[i]) {
+            // Finish the interrupted rotation; if the rename fails the next write replaces the
+            // file anyway (its content is in memory), so the result only matters for the log.
+            const bool moved = m_fs.rename(path(id, ".tmp"), path(id, "")).has_value() &&
+                               m_fs.syncDir(m_options.dir).has_value();
+            m_status[i].primaryFault = moved ? FileFault::NONE : FileFault::MISSING;
+            m_promoteTmp[i] = false;
+        } else {
+            (void)m_fs.remove(path(id, ".tmp"));  // a stale temp file from an interrupted write
+        }
         m_writer->setTarget(
             i, {path(id, ""), kindOf(id), s.generation, s.primaryFault == FileFault::NONE});
     }
+    m_refused.clear();
+    validateRestored();
     m_writer->start();  // now, from the normal-priority start-up thread (see StateWriter::start)
-    return clean;
+    return clean && m_refused.empty();
 }
 
 void StateStore::load(RecordId id) {
@@ -299,6 +427,28 @@ void StateStore::load(RecordId id) {
         st.prevFault = FileFault::NONE;  // not checked: not needed
         st.generation = gen;
         return;
+    }
+    if (st.primaryFault == FileFault::MISSING) {
+        // A write killed between its two renames (current → .prev, .tmp → current) leaves no
+        // current file and a complete, fsynced .tmp that is newer than .prev: that write, not a
+        // fault. open() renames it into place.
+        std::uint64_t tmpGen = 0;
+        if (tryCopy(".tmp", tmpGen) == FileFault::NONE) {
+            std::uint64_t prevGen = 0;
+            const auto prevBytes = m_fs.readFile(path(id, ".prev"));
+            std::span<const std::uint8_t> prevPayload;
+            const bool prevOk = prevBytes && checkStateFile(*prevBytes, kindOf(id), prevPayload,
+                                                            prevGen) == FileFault::NONE;
+            if (!prevOk || tmpGen > prevGen) {
+                st.outcome = LoadOutcome::PRIMARY;
+                st.primaryFault = FileFault::NONE;
+                st.prevFault = prevOk ? FileFault::NONE : FileFault::MISSING;
+                st.generation = tmpGen;
+                m_promoteTmp[idx(id)] = true;
+                return;
+            }
+            clear(id);  // an older .tmp than .prev: not the interrupted rotation
+        }
     }
     st.prevFault = tryCopy(".prev", gen);
     if (st.prevFault == FileFault::NONE) {
@@ -454,6 +604,7 @@ Result<void> StateStore::persist(RecordId id, double now_s, bool ignoreBackoff) 
     const std::size_t i = idx(id);
     absorb(i);
     auto& st = m_status[i];
+    ++m_changeSeq[i];  // every mutator comes here, also in backoff (the retry writes it)
     if (st.dirty && !ignoreBackoff && now_s < st.nextRetry_s) {
         m_unsubmitted[i] = true;  // service() hands it over when the backoff expires
         return fail(ErrorCode::IO_ERROR,
@@ -462,7 +613,7 @@ Result<void> StateStore::persist(RecordId id, double now_s, bool ignoreBackoff) 
     }
     // The caller's whole cost: encode into the reused buffer, swap it into the writer's slot.
     encode(id, m_encoded[i]);
-    (void)m_writer->submit(i, m_encoded[i], now_s);
+    (void)m_writer->submit(i, m_encoded[i], now_s, m_changeSeq[i]);
     m_unsubmitted[i] = false;
     absorb(i, !m_options.backgroundWrites);  // inline: the write's result is there already
     if (!m_options.backgroundWrites) {
@@ -487,6 +638,7 @@ void StateStore::absorb(std::size_t i, bool wait) const {
     WriteResult r;
     if (m_writer->poll(i, m_seenSeq[i], r, wait)) {
         m_seenSeq[i] = r.seq;
+        m_durableSeq[i] = std::max(m_durableSeq[i], r.durableTicket);
         st.generation = r.generation;
         st.failedWrites = r.consecutiveFailures;
         if (r.ok) {
@@ -626,10 +778,23 @@ const RecordStatus& StateStore::status(RecordId id) const {
     return m_status[idx(id)];
 }
 
+bool StateStore::durable(const DurabilityTicket& t) const {
+    for (std::size_t i = 0; i < RECORD_COUNT; ++i) {
+        if (m_durableSeq[i] < t[i]) {
+            absorb(i);
+        }
+        if (m_durableSeq[i] < t[i]) {
+            return false;
+        }
+    }
+    return true;
+}
+
 bool StateStore::corruptionDetected() const noexcept {
-    return std::any_of(m_status.begin(), m_status.end(), [](const RecordStatus& s) {
-        return s.outcome == LoadOutcome::FELL_BACK || s.outcome == LoadOutcome::NO_GOOD_COPY;
-    });
+    return !m_refused.empty() ||
+           std::any_of(m_status.begin(), m_status.end(), [](const RecordStatus& s) {
+               return s.outcome == LoadOutcome::FELL_BACK || s.outcome == LoadOutcome::NO_GOOD_COPY;
+           });
 }
 
 bool StateStore::storageFailing() const {
@@ -654,6 +819,9 @@ std::string StateStore::summary() const {
             out += (out.empty() ? "" : "; ") + std::string(name) + " not saved (" +
                    (s.lastError.empty() ? std::string("write pending") : s.lastError) + ")";
         }
+    }
+    for (const auto& r : m_refused) {
+        out += (out.empty() ? "" : "; ") + std::string("restored ") + r;
     }
     if (m_flushTimedOut) {
         out += (out.empty() ? "" : "; ") + std::string("writes still in flight after ") +

@@ -93,6 +93,16 @@ struct CommandRecord {
     bool operator==(const CommandRecord&) const = default;
 };
 
+/// Versions at or above this are refused on restore: the next activation would wrap to 0.
+inline constexpr std::uint64_t MAX_RESTORED_VERSION = std::uint64_t{1} << 62;
+
+/// Check a restored set as strictly as a command's set: version in [1, MAX_RESTORED_VERSION),
+/// the sensor id (when `sensorId` is given), the model string ("bias" | "diag" | "sym", optional
+/// "+hk"), every number finite and sane (|M_ij| <= 100, |o_i| <= 2e6 nT, |c_k,i| <= 1e7 nT per
+/// unit, at most 4 hk terms), and M not singular (|det M| >= 1e-6). The error names the field.
+Result<void> validateStoredSet(const StoredParameterSet& set,
+                               std::optional<std::uint32_t> sensorId = std::nullopt);
+
 /// The three records.
 enum class RecordId : std::uint8_t { PARAMS = 0, ESTIMATORS = 1, COMMANDS = 2 };
 inline constexpr std::size_t RECORD_COUNT = 3;
@@ -143,6 +153,8 @@ struct StoreOptions {
     double retryMax_s{60.0};             ///< [s] cap of the doubling delay
     bool backgroundWrites{true};         ///< writes on the I/O thread (false: inline, blocking)
     double flushTimeout_s{5.0};          ///< [s] longest wait of flush() for the writes to drain
+    /// The configured dds.sensor_id: a restored set of another sensor is refused (unset: any).
+    std::optional<std::uint32_t> sensorId{};
 };
 
 /// The state store. Its API is single-threaded: own it from one thread (the control work); the
@@ -224,11 +236,22 @@ public:
     /// results. True when idle. For tests and tools; flush() is the shutdown path.
     bool waitForWrites(double timeout_s);
     const RecordStatus& status(RecordId id) const;
+
+    /// The changes made so far, one count per record: what must be on disk for the state as it
+    /// is now. The controller holds a command's ack until `durable(ticket())` taken after the
+    /// command (and its events) is true.
+    using DurabilityTicket = std::array<std::uint64_t, RECORD_COUNT>;
+    DurabilityTicket ticket() const noexcept { return m_changeSeq; }
+    /// Every change counted in `t` has been written, fsynced, renamed into place and the
+    /// directory fsynced (takes in the writer's results; no wait).
+    bool durable(const DurabilityTicket& t) const;
     /// Any record fell back or has no good copy (the status flag for magcal/status).
     bool corruptionDetected() const noexcept;
     /// Storage failing: a record is dirty, or the directory could not be created at open()
     /// (cleared by the next successful write).
     bool storageFailing() const;
+    /// Restored sets refused by validateStoredSet at open(), one line each (what replaced it).
+    const std::vector<std::string>& refusedSets() const noexcept { return m_refused; }
     /// One line for STATUS= / logs, e.g. "state ok" or "state: params fell back to .prev (...)".
     std::string summary() const;
 
@@ -273,6 +296,13 @@ private:
     /// Memory changed while in backoff and was not handed over: still to write.
     std::array<bool, RECORD_COUNT> m_unsubmitted{};
     std::array<std::vector<std::uint8_t>, RECORD_COUNT> m_encoded;  ///< reused encode buffers
+    std::vector<std::string> m_refused;                             ///< see refusedSets()
+    /// Drop restored sets that fail validateStoredSet (the active one: the newest valid previous
+    /// set takes its place, else none, i.e. the factory set); commands with a wrapping version.
+    void validateRestored();
+    std::array<bool, RECORD_COUNT> m_promoteTmp{};          ///< load(): the .tmp is the newest copy
+    std::array<std::uint64_t, RECORD_COUNT> m_changeSeq{};  ///< mutations so far
+    mutable std::array<std::uint64_t, RECORD_COUNT> m_durableSeq{};  ///< of them, on disk
     mutable std::string m_dirError;  ///< why the directory could not be created at open(), if so
     bool m_flushTimedOut{false};     ///< the last flush() ran out of time
     std::unique_ptr<StateWriter> m_writer;  ///< last: destroyed (drained, joined) first

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "app/state_writer.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <span>
 #include <system_error>
@@ -63,12 +64,14 @@ void StateWriter::wake() {
     }
 }
 
-bool StateWriter::submit(std::size_t slot, std::vector<std::uint8_t>& payload, double now_s) {
+bool StateWriter::submit(std::size_t slot, std::vector<std::uint8_t>& payload, double now_s,
+                         std::uint64_t ticket) {
     start();
     Slot& s = *m_slots[slot];
     Buffer& mine = s.buffers[s.ownerIdx];
     std::swap(mine.bytes, payload);
     mine.submitted_s = now_s;
+    mine.ticket = ticket;
     // Publish: the owner's buffer becomes the middle one; the old middle becomes the owner's.
     const std::uint8_t prev = s.middle.exchange(static_cast<std::uint8_t>(s.ownerIdx | NEW));
     s.ownerIdx = static_cast<std::uint8_t>(prev & 0x3);
@@ -164,6 +167,7 @@ bool StateWriter::writeOne(std::size_t i) {
             out.ok = true;
             out.error = Error{};
             out.consecutiveFailures = 0;
+            out.durableTicket = std::max(out.durableTicket, b.ticket);
         } else {
             out.ok = false;
             out.error = r.error();

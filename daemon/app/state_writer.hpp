@@ -54,6 +54,9 @@ struct WriteResult {
     std::uint64_t generation{0};           ///< of the last good copy on disk
     std::uint32_t consecutiveFailures{0};  ///< failed writes since the last success
     double submitted_s{0.0};               ///< [s] the `now_s` of the hand-over it wrote
+    /// The largest `ticket` of a hand-over written and synced successfully (a write holds the
+    /// whole record, so every change handed over before it is durable too).
+    std::uint64_t durableTicket{0};
 };
 
 /// One writer thread for a fixed number of record files in one directory.
@@ -85,7 +88,9 @@ public:
     /// never waits for I/O. Returns true when it replaced a pending payload that was not taken
     /// (coalesced). Owner thread only.
     /// @param[in] now_s [s] monotonic time, returned in the result (the retry schedule's origin)
-    bool submit(std::size_t slot, std::vector<std::uint8_t>& payload, double now_s);
+    /// @param[in] ticket the owner's change count this payload holds (WriteResult::durableTicket)
+    bool submit(std::size_t slot, std::vector<std::uint8_t>& payload, double now_s,
+                std::uint64_t ticket = 0);
 
     /// The newest result of `slot` when its seq differs from `seenSeq`; false if nothing new or
     /// (unless `wait`) the I/O thread is posting one right now.
@@ -102,6 +107,7 @@ private:
     struct Buffer {
         std::vector<std::uint8_t> bytes;
         double submitted_s{0.0};
+        std::uint64_t ticket{0};
     };
     struct Slot {
         std::array<Buffer, 3> buffers;

@@ -35,6 +35,8 @@ constexpr int32_t STREAM_READER_DEPTH = 256;
 /// Deadline whose only purpose is to make a topic SHM-ineligible (platform-notes §0.2).
 constexpr dds_duration_t SHM_OFF_DEADLINE = DDS_SECS(3600);
 constexpr dds_duration_t RELIABLE_MAX_BLOCKING = DDS_MSECS(100);
+/// magcald's magcal/command queue (it takes up to 256 per 20 ms control slot).
+constexpr int32_t COMMAND_READER_MAX_SAMPLES = 1024;
 
 Qos makeQos(TopicKind kind, bool reader) {
     Qos qos;
@@ -67,6 +69,12 @@ Qos makeQos(TopicKind kind, bool reader) {
         case TopicKind::COMMAND_ACK:
             dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, RELIABLE_MAX_BLOCKING);
             dds_qset_history(q, DDS_HISTORY_KEEP_ALL, 0);
+            if (reader && kind == TopicKind::COMMAND) {
+                // A command flood must not grow magcald: a full reader makes the reliable
+                // writer wait (and time out), the commands already queued stay.
+                dds_qset_resource_limits(q, COMMAND_READER_MAX_SAMPLES, DDS_LENGTH_UNLIMITED,
+                                         DDS_LENGTH_UNLIMITED);
+            }
             break;
         case TopicKind::ORBIT:
             dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, RELIABLE_MAX_BLOCKING);

@@ -22,6 +22,7 @@
 #include <deque>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "calib/metrics.hpp"
 #include "calib/types.hpp"
@@ -134,6 +135,20 @@ struct PolicyConfig {
     /// v_B = dcmBodySensor · v_S: the sensor's mounting, to compare the sun (body frame) with the
     /// calibrated field (sensor frame).
     Eigen::Matrix3d dcmBodySensor{Eigen::Matrix3d::Identity()};
+    /// The daemon's model as idl ModelKind (1 bias, 2 diag, 3 sym; 0 = not checked): a ground
+    /// set (load, compare) must declare a model no richer than this and have its structure.
+    std::uint32_t modelKind{0};
+    /// The configured hk channels (idl HkChannel), in term order: a ground set's hk terms must
+    /// name these, in this order (a term of another channel would scale the wrong regressor).
+    std::vector<std::uint32_t> hkChannels;
+};
+
+/// What a command's set declared beside its numbers (the IDL ParamSet's model and hk channel
+/// of each term). `declared` false (sets made in-process): nothing to check.
+struct SetDeclaration {
+    bool declared{false};
+    std::uint32_t model{0};                     ///< idl ModelKind; 0 = MODEL_UNKNOWN
+    std::array<std::uint32_t, 4> hkChannels{};  ///< idl HkChannel per IDL term slot (0 = NONE)
 };
 
 /// A parameter set with its identity. Versions come from one counter and strictly increase:
@@ -239,6 +254,8 @@ struct Command {
     calib::CalibrationParams setB{};                    ///< COMPARE
     std::uint32_t compareOrbits{0};                     ///< COMPARE: orbits per set
     std::string issuer;                                 ///< for the log
+    SetDeclaration declA{};                             ///< LOAD, COMPARE: setA's declaration
+    SetDeclaration declB{};                             ///< COMPARE: setB's declaration
 };
 
 /// The ack (= idl CommandAck) and the record for StateStore::recordCommand (same fields as

@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: Apache-2.0
 // Policy's operator commands (policy.hpp "Commands"): idempotency by command id, the checks
 // every command passes, and each command's effect.
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <limits>
 #include <string>
@@ -31,6 +33,82 @@ CommandResult accepted(CommandResult r, std::string msg) {
 CommandResult outOfBounds(CommandResult r, const BoundsCheck& bc, const char* prefix) {
     return rejected(std::move(r), bc.nonFinite ? AckReason::BAD_ARGUMENT : AckReason::OUT_OF_BOUNDS,
                     std::string(prefix) + bc.message.data());
+}
+
+const char* modelName(std::uint32_t idlModel) {
+    switch (idlModel) {
+        case 0:
+            return "MODEL_UNKNOWN";
+        case 1:
+            return "bias";
+        case 2:
+            return "diag";
+        case 3:
+            return "sym";
+        default:
+            return "an unknown model";
+    }
+}
+
+/// A ground set's declaration against the daemon's model and hk channels ("" = fits). A set
+/// this daemon cannot represent would be activated as something else: a sym daemon applying an
+/// antisymmetric M, or a coefficient scaling another channel's regressor.
+std::string declarationProblem(const calib::CalibrationParams& set, const SetDeclaration& d,
+                               const PolicyConfig& cfg) {
+    if (!d.declared || cfg.modelKind == 0) {
+        return {};
+    }
+    if (d.model == 0 || d.model > 3) {
+        return std::string("model is ") + modelName(d.model) + " (" + std::to_string(d.model) +
+               "), not bias, diag or sym";
+    }
+    if (d.model > cfg.modelKind) {
+        return std::string("a ") + modelName(d.model) + " set cannot run on this " +
+               modelName(cfg.modelKind) + " daemon (calibration.model)";
+    }
+    const auto& m = set.matrix;
+    if (cfg.modelKind == 3) {
+        for (int r = 0; r < 3; ++r) {
+            for (int c = r + 1; c < 3; ++c) {
+                if (std::abs(m(r, c) - m(c, r)) > 1e-9 * std::max(1.0, std::abs(m(r, c)))) {
+                    char msg[96];
+                    std::snprintf(msg, sizeof msg, "M%d%d=%.6g but M%d%d=%.6g: not symmetric (sym)",
+                                  r + 1, c + 1, m(r, c), c + 1, r + 1, m(c, r));
+                    return msg;
+                }
+            }
+        }
+    }
+    if (d.model == 2) {
+        for (int r = 0; r < 3; ++r) {
+            for (int c = 0; c < 3; ++c) {
+                if (r != c && m(r, c) != 0.0) {
+                    char msg[96];
+                    std::snprintf(msg, sizeof msg, "M%d%d=%.6g off the diagonal of a diag set",
+                                  r + 1, c + 1, m(r, c));
+                    return msg;
+                }
+            }
+        }
+    }
+    std::size_t k = 0;
+    for (std::size_t t = 0; t < d.hkChannels.size(); ++t) {
+        const std::uint32_t ch = d.hkChannels[t];
+        if (ch == 0) {
+            continue;
+        }
+        if (k >= cfg.hkChannels.size() || cfg.hkChannels[k] != ch) {
+            std::string conf;
+            for (const auto c : cfg.hkChannels) {
+                conf += (conf.empty() ? "" : ",") + std::to_string(c);
+            }
+            return "hk term " + std::to_string(t) + " names channel " + std::to_string(ch) +
+                   ", not the configured term " + std::to_string(k) +
+                   " (hk_channels: " + (conf.empty() ? "none" : conf) + ")";
+        }
+        ++k;
+    }
+    return {};
 }
 
 }  // namespace
@@ -99,6 +177,9 @@ CommandResult Policy::execute(const Command& cmd, double now) {
             return accepted(r, std::string("mode ") + toString(m_mode));
         }
         case CommandKind::LOAD: {
+            if (auto why = declarationProblem(cmd.setA, cmd.declA, m_cfg); !why.empty()) {
+                return rejected(r, AckReason::BAD_ARGUMENT, "load refused: " + why);
+            }
             const BoundsCheck bc = checkBounds(cmd.setA, m_cfg.bounds, nullptr);
             if (!bc.ok) {
                 return outOfBounds(r, bc, "load refused: ");
@@ -223,6 +304,12 @@ CommandResult Policy::armCompare(const Command& cmd, double now, CommandResult r
         return rejected(r, AckReason::BAD_ARGUMENT,
                         "orbits " + std::to_string(cmd.compareOrbits) + " outside 1.." +
                             std::to_string(m_cfg.maxCompareOrbits));
+    }
+    if (auto why = declarationProblem(cmd.setA, cmd.declA, m_cfg); !why.empty()) {
+        return rejected(r, AckReason::BAD_ARGUMENT, "set A: " + why);
+    }
+    if (auto why = declarationProblem(cmd.setB, cmd.declB, m_cfg); !why.empty()) {
+        return rejected(r, AckReason::BAD_ARGUMENT, "set B: " + why);
     }
     if (const BoundsCheck a = checkBounds(cmd.setA, m_cfg.bounds); !a.ok) {
         return outOfBounds(r, a, "set A: ");

@@ -122,10 +122,15 @@ Simulator::Simulator(const Scenario& sc, const MainField& truth, const MainField
     : m_sc(sc), m_truthField(&truth), m_crustal(crustal), m_orbit(orbit) {}
 
 Result<Simulator> Simulator::create(const Scenario& sc, const MainField& truth,
-                                    const MainField* crustal, std::mt19937_64& rng) {
-    geo::FrameTransformer frames;
+                                    const MainField* crustal, std::mt19937_64& rng,
+                                    const geo::FrameConfig& frameConfig) {
+    auto made = geo::FrameTransformer::create(frameConfig);
+    if (!made) {
+        return tl::unexpected(made.error());
+    }
+    geo::FrameTransformer frames = std::move(*made);
     const double t0 = sc.epoch_unix_s;
-    auto m0 = geo::gcrsToItrsMatrixExact(t0);
+    auto m0 = geo::gcrsToItrsMatrixExact(t0, frameConfig);
     if (!m0) {
         return tl::unexpected(
             geo::describe(m0.error(), geo::PositionFrame::GCRS, t0, Eigen::Vector3d::Zero()));
@@ -190,7 +195,7 @@ Result<Simulator> Simulator::create(const Scenario& sc, const MainField& truth,
                     "scenario " + sc.name + ": duration shorter than one sample interval");
     }
     const double tEnd = t0 + static_cast<double>(count - 1) * sc.sampleInterval_s;
-    if (auto m1 = geo::gcrsToItrsMatrixExact(tEnd); !m1) {
+    if (auto m1 = geo::gcrsToItrsMatrixExact(tEnd, frameConfig); !m1) {
         return tl::unexpected(
             geo::describe(m1.error(), geo::PositionFrame::GCRS, tEnd, Eigen::Vector3d::Zero()));
     }

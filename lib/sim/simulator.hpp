@@ -121,8 +121,11 @@ public:
     /// (noise, auroral process, outliers, payload events each get their own stream).
     /// @return INVALID_ARGUMENT / OUT_OF_RANGE naming the problem (e.g. the time span outside the
     ///         leap-second table, no sun-synchronous inclination)
+    /// `frames`: the frame configuration of the truth (the daemon passes its own, so that
+    /// `frames.allow_leap_table_extrapolation` lets a run pass the leap-second table's end).
     static Result<Simulator> create(const Scenario& sc, const MainField& truth,
-                                    const MainField* crustal, std::mt19937_64& rng);
+                                    const MainField* crustal, std::mt19937_64& rng,
+                                    const geo::FrameConfig& frames = {});
 
     /// Generate the next sample (k = 0, 1, ...). noexcept, no allocation.
     /// @return OK, END after the last sample, or a fault (the sample is then incomplete).

@@ -4,7 +4,13 @@
 
 magcal_add_gtest(NAME daemon_config_test SOURCES config_test.cpp
                  LIBS magcal_daemon_core LABELS unit)
+magcal_add_gtest(NAME daemon_config_input_test SOURCES config_input_test.cpp
+                 LIBS magcal_daemon_core LABELS unit)
+magcal_add_gtest(NAME daemon_log_hygiene_test SOURCES log_hygiene_test.cpp
+                 LIBS magcal_daemon_core LABELS unit)
 magcal_add_gtest(NAME daemon_state_store_test SOURCES state_store_test.cpp
+                 LIBS magcal_daemon_io LABELS unit)
+magcal_add_gtest(NAME daemon_state_durability_test SOURCES state_durability_test.cpp
                  LIBS magcal_daemon_io LABELS unit)
 magcal_add_gtest(NAME daemon_health_test SOURCES health_test.cpp
                  LIBS magcal_daemon_io LABELS unit)

@@ -2,6 +2,9 @@
 # commands and idempotency, the A/B comparison against an offline recomputation.
 magcal_add_gtest(NAME policy_test SOURCES policy_test.cpp LIBS magcal_policy magcal_calib
                  LABELS unit TIMEOUT 120)
+# A ground set's declared model and hk channels against the daemon's (load, compare).
+magcal_add_gtest(NAME policy_load_validation_test SOURCES policy_load_validation_test.cpp
+                 LIBS magcal_policy magcal_calib LABELS unit)
 # The counting operator new lives in its own executable.
 magcal_add_gtest(NAME policy_no_alloc_test SOURCES no_alloc_test.cpp
                  LIBS magcal_policy magcal_calib magcal_test_counting_allocator LABELS unit)

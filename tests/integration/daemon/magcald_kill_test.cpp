@@ -1,0 +1,424 @@
+// SPDX-License-Identifier: Apache-2.0
+// kill -9 torture: magcald in simulation (manual mode) is killed at random moments, many times,
+// some of them right after an operator's `load` + `activate` over DDS (loopback). After every
+// kill the state directory is read as the next start reads it, and:
+//   - every record loads from its current file (no fallback, no "no good copy", no refused set);
+//   - the last acknowledged activation is the active set (same version, same numbers): an ack
+//     is given only once the state is durable;
+//   - every version a `load` is given is above every version acknowledged before (none reused);
+//   - no `*.tmp` is left after the next start.
+// MAGCAL_KILL_ITERATIONS (default 200) sets the number of kills; tools/bench/kill_torture.sh
+// runs 1000 and prints the figures. MAGCAL_KILL_SEED fixes the random moments.
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <random>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "app/state_store.hpp"
+#include "dds/participant.hpp"
+#include "dds/reader.hpp"
+#include "dds/writer.hpp"
+#include "idl/magcal.h"
+
+extern char** environ;
+
+namespace magcal::daemon {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using Clock = std::chrono::steady_clock;
+
+/// Domains 230..232 (pid-derived; the other suites use 20..229).
+std::uint32_t domain() {
+    return 230U + static_cast<std::uint32_t>(::getpid() % 3);
+}
+
+std::string loopbackXml() {
+    return "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface "
+           "name=\"lo\"/></Interfaces><AllowMulticast>false</AllowMulticast></General>"
+           "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
+           "<MaxAutoParticipantIndex>30</MaxAutoParticipantIndex><Peers><Peer "
+           "address=\"127.0.0.1\"/></Peers></Discovery>"
+           "<Tracing><Verbosity>severe</Verbosity><OutputFile>stderr</OutputFile></Tracing>"
+           "</Domain></CycloneDDS>";
+}
+
+std::string slurp(const fs::path& p) {
+    std::ifstream in(p);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+pid_t spawnDaemon(const std::vector<std::string>& args, const fs::path& err) {
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+    posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    std::vector<std::string> all = {MAGCALD_PATH};
+    all.insert(all.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (auto& a : all) {
+        argv.push_back(a.data());
+    }
+    argv.push_back(nullptr);
+    pid_t pid = -1;
+    EXPECT_EQ(posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ), 0);
+    posix_spawn_file_actions_destroy(&fa);
+    return pid;
+}
+
+void killNow(pid_t pid) {
+    ::kill(pid, SIGKILL);
+    ::waitpid(pid, nullptr, 0);
+}
+
+/// The operator: a fresh participant per use (a killed daemon's reader would otherwise stay
+/// matched until its lease expires and hold the reliable writer back).
+class Operator {
+public:
+    static std::optional<Operator> connect(const std::string& xml) {
+        dds::ParticipantOptions po;
+        po.domainId = domain();
+        po.config = xml;
+        po.shm = dds::ShmMode::OFF;
+        auto p = dds::Participant::create(po);
+        if (!p) {
+            ADD_FAILURE() << p.error().message;
+            return std::nullopt;
+        }
+        Operator op(std::move(*p));
+        auto w = dds::Writer<magcal_Command>::create(*op.m_p);
+        auto r = dds::Reader<magcal_CommandAck>::create(*op.m_p);
+        if (!w || !r) {
+            ADD_FAILURE() << "command writer or ack reader";
+            return std::nullopt;
+        }
+        op.m_w.emplace(std::move(*w));
+        op.m_r.emplace(std::move(*r));
+        return op;
+    }
+    /// The daemon's command reader and ack writer are matched.
+    bool waitForDaemon(std::chrono::milliseconds bound) {
+        return m_w->waitForReaders(1, bound).has_value() &&
+               m_r->waitForWriters(1, bound).has_value();
+    }
+    bool send(const magcal_Command& c) { return m_w->write(c).ok(); }
+    /// The ack of `id`, waiting at most `bound`.
+    std::optional<magcal_CommandAck> ack(std::uint64_t id, std::chrono::milliseconds bound) {
+        const auto end = Clock::now() + bound;
+        std::optional<magcal_CommandAck> got;
+        while (!got && Clock::now() < end) {
+            (void)m_r->waitForData(10ms);
+            m_r->take([&](const magcal_CommandAck& a, const dds_sample_info_t&) {
+                if (a.command_id == id) {
+                    got = a;
+                }
+            });
+        }
+        return got;
+    }
+
+    /// Hand every ack to `onAck` until `count` came or `bound` passed.
+    template <typename F>
+    void drain(std::chrono::milliseconds bound, int count, F&& onAck) {
+        const auto end = Clock::now() + bound;
+        int n = 0;
+        while (n < count && Clock::now() < end) {
+            (void)m_r->waitForData(20ms);
+            const int k = m_r->take(
+                [&](const magcal_CommandAck& a, const dds_sample_info_t&) { onAck(a); }, 64);
+            n += std::max(k, 0);
+        }
+    }
+
+private:
+    explicit Operator(dds::Participant p) : m_p(std::make_unique<dds::Participant>(std::move(p))) {}
+    std::unique_ptr<dds::Participant> m_p;
+    std::optional<dds::Writer<magcal_Command>> m_w;
+    std::optional<dds::Reader<magcal_CommandAck>> m_r;
+};
+
+magcal_Command loadCommand(std::uint64_t id, double gain, double offset_nT) {
+    magcal_Command c{};
+    c.command_id = id;
+    c.kind = magcal_COMMAND_LOAD;
+    c.set_a.model = magcal_MODEL_SYM;
+    for (int i = 0; i < 3; ++i) {
+        c.set_a.matrix[4 * i] = gain;
+        c.set_a.offset_S_nT[i] = offset_nT;
+    }
+    std::snprintf(c.issuer, sizeof c.issuer, "kill-test");
+    return c;
+}
+
+magcal_Command activateCommand(std::uint64_t id, std::uint64_t version) {
+    magcal_Command c{};
+    c.command_id = id;
+    c.kind = magcal_COMMAND_ACTIVATE;
+    c.target_version = version;
+    std::snprintf(c.issuer, sizeof c.issuer, "kill-test");
+    return c;
+}
+
+struct Acked {
+    std::uint64_t version{0};
+    double gain{1.0};
+    double offset_nT{0.0};
+};
+
+int envInt(const char* name, int fallback) {
+    const char* v = std::getenv(name);
+    return v != nullptr && *v != '\0' ? std::atoi(v) : fallback;
+}
+
+TEST(MagcaldKill, RandomKillsNeverLoseAnAckedActivationOrReuseAVersion) {
+    const int iterations = envInt("MAGCAL_KILL_ITERATIONS", 200);
+    const auto seed = static_cast<std::uint64_t>(envInt("MAGCAL_KILL_SEED", ::getpid()));
+    std::mt19937_64 rng(seed);
+    const fs::path dir = fs::path(MAGCAL_BINARY_DIR) / "test-tmp" / "magcald-kill";
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const fs::path xmlFile = dir / "cyclonedds.xml";
+    std::ofstream(xmlFile) << loopbackXml();
+    const std::string xml = "file://" + xmlFile.string();
+    const fs::path cfg = dir / "magcald.toml";
+    std::ofstream(cfg) << "[dds]\ndomain = " << domain() << "\nconfig_file = \"" << xml
+                       << "\"\n[policy]\nmode = \"manual\"\n";
+    const fs::path state = dir / "state";
+    const std::vector<std::string> args = {"--config",     cfg.string(),   "--sim",
+                                           "tumbling-leo", "--speed",      "50",
+                                           "--state-dir",  state.string(), "--no-summary"};
+
+    Acked acked;                     // the last acknowledged activation (v0: the factory set)
+    std::uint64_t maxAcked = 0;      // the largest version any ack or restart has shown
+    bool activationInDoubt = false;  // an activate was sent, the kill came before its ack
+    std::uint64_t inDoubtVersion = 0;
+    double inDoubtGain = 1.0;
+    std::uint64_t nextId = (seed << 20) | 1U;
+    int kills = 0, ackedActivations = 0, killedBeforeAck = 0, startupKills = 0;
+    std::uniform_real_distribution<double> uni(0.0, 1.0);
+    const auto t0 = Clock::now();
+
+    for (int it = 0; it < iterations; ++it) {
+        const fs::path err = dir / "magcald.err";
+        const pid_t pid = spawnDaemon(args, err);
+        ASSERT_GT(pid, 0);
+        const bool withCommands = uni(rng) < 0.5;
+        if (!withCommands) {
+            // Anywhere in start-up or the first samples: opening the store, the DDS stage ...
+            std::this_thread::sleep_for(
+                std::chrono::microseconds(static_cast<std::int64_t>(uni(rng) * 250'000.0)));
+            killNow(pid);
+            ++startupKills;
+        } else {
+            auto op = Operator::connect(xml);
+            ASSERT_TRUE(op.has_value());
+            if (!op->waitForDaemon(10s)) {
+                killNow(pid);
+                FAIL() << "magcald never matched the operator (iteration " << it << ")\n"
+                       << slurp(err);
+            }
+            const double gain = 1.0 + 0.001 * static_cast<double>(it % 97);
+            const double offset = 10.0 * static_cast<double>(it % 89);
+            const std::uint64_t loadId = nextId++;
+            ASSERT_TRUE(op->send(loadCommand(loadId, gain, offset)));
+            const auto la = op->ack(loadId, 10s);
+            if (!la) {
+                killNow(pid);
+                FAIL() << "no ack of load (iteration " << it << ")\n" << slurp(err);
+            }
+            ASSERT_TRUE(la->accepted) << la->message;
+            EXPECT_GT(la->param_version, maxAcked)
+                << "iteration " << it << ": load got v" << la->param_version
+                << ", a version already handed out (v" << maxAcked << " acked before)";
+            maxAcked = std::max<std::uint64_t>(maxAcked, la->param_version);
+            const std::uint64_t actId = nextId++;
+            ASSERT_TRUE(op->send(activateCommand(actId, la->param_version)));
+            // Half of the kills come while the activation is in flight, half just after its ack.
+            if (uni(rng) < 0.5) {
+                std::this_thread::sleep_for(
+                    std::chrono::microseconds(static_cast<std::int64_t>(uni(rng) * 30'000.0)));
+                killNow(pid);
+                activationInDoubt = true;
+                inDoubtVersion = la->param_version;  // the activation's version is above it
+                inDoubtGain = gain;
+                ++killedBeforeAck;
+            } else {
+                const auto aa = op->ack(actId, 10s);
+                if (!aa) {
+                    killNow(pid);
+                    FAIL() << "no ack of activate (iteration " << it << ")\n" << slurp(err);
+                }
+                ASSERT_TRUE(aa->accepted) << aa->message;
+                EXPECT_EQ(std::string(aa->message).find("NOT PERSISTED"), std::string::npos)
+                    << aa->message;
+                std::this_thread::sleep_for(
+                    std::chrono::microseconds(static_cast<std::int64_t>(uni(rng) * 5'000.0)));
+                killNow(pid);
+                acked = {aa->param_version, gain, offset};
+                maxAcked = std::max<std::uint64_t>(maxAcked, aa->param_version);
+                activationInDoubt = false;
+                ++ackedActivations;
+            }
+        }
+        ++kills;
+
+        // What the next start reads.
+        PosixFileSystem posix;
+        StateStore store(posix, {.dir = state.string(), .sensorId = 0});
+        const bool clean = store.open();
+        ASSERT_TRUE(clean) << "iteration " << it << ": " << store.summary();
+        if (!store.active()) {
+            ASSERT_EQ(acked.version, 0U) << "iteration " << it << ": acked v" << acked.version
+                                         << " lost: no active set on disk";
+            continue;
+        }
+        const StoredParameterSet& a = *store.active();
+        if (a.version != acked.version) {
+            // Only an activation killed before its ack may be newer than the last ack.
+            ASSERT_TRUE(activationInDoubt && a.version > inDoubtVersion)
+                << "iteration " << it << ": active v" << a.version << " on disk, last ack v"
+                << acked.version;
+            ASSERT_GT(a.version, acked.version);
+            EXPECT_DOUBLE_EQ(a.matrix[0], inDoubtGain);
+            acked = {a.version, inDoubtGain, a.offset_S_nT[0]};  // it is the active one now
+        } else {
+            EXPECT_DOUBLE_EQ(a.matrix[0], acked.gain) << "iteration " << it;
+            EXPECT_DOUBLE_EQ(a.offset_S_nT[0], acked.offset_nT) << "iteration " << it;
+        }
+        maxAcked = std::max(maxAcked, a.version);
+        activationInDoubt = false;
+    }
+    // One clean start and stop: no temp file survives it.
+    const pid_t pid =
+        spawnDaemon({"--config", cfg.string(), "--sim", "tumbling-leo", "--speed", "100000",
+                     "--orbits", "0.02", "--state-dir", state.string(), "--no-summary"},
+                    dir / "last.err");
+    int st = 0;
+    ASSERT_EQ(::waitpid(pid, &st, 0), pid);
+    EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0) << slurp(dir / "last.err");
+    for (const auto& e : fs::directory_iterator(state)) {
+        EXPECT_NE(e.path().extension(), ".tmp") << e.path();
+    }
+    const double wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+    std::printf(
+        "kill torture: %d kills (%d at random in start-up, %d right after an acked "
+        "activation, %d with the activation in flight), %d acked activations all "
+        "durable, 0 corrupt loads, 0 versions reused, seed %llu, %.1f s\n",
+        kills, startupKills, ackedActivations, killedBeforeAck, ackedActivations,
+        static_cast<unsigned long long>(seed), wall_s);
+    EXPECT_GE(kills, iterations);
+}
+
+long rssKiB(pid_t pid) {
+    std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+    std::string line;
+    while (std::getline(in, line)) {
+        if (line.rfind("VmRSS:", 0) == 0) {
+            return std::atol(line.c_str() + 6);
+        }
+    }
+    return -1;
+}
+
+TEST(MagcaldCommands, AFloodIsRefusedBusyBoundedAndAnOperatorCommandIsStillAnswered) {
+    const fs::path dir = fs::path(MAGCAL_BINARY_DIR) / "test-tmp" / "magcald-flood";
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const fs::path xmlFile = dir / "cyclonedds.xml";
+    std::ofstream(xmlFile) << loopbackXml();
+    const std::string xml = "file://" + xmlFile.string();
+    const fs::path cfg = dir / "magcald.toml";
+    std::ofstream(cfg) << "[dds]\ndomain = " << domain() << "\nconfig_file = \"" << xml
+                       << "\"\n[policy]\nmode = \"manual\"\n";
+    const fs::path err = dir / "magcald.err";
+    const pid_t pid = spawnDaemon({"--config", cfg.string(), "--sim", "tumbling-leo", "--speed",
+                                   "10", "--state-dir", (dir / "state").string(), "--no-summary"},
+                                  err);
+    ASSERT_GT(pid, 0);
+    struct Killer {
+        pid_t pid;
+        ~Killer() { killNow(pid); }
+    } killer{pid};
+    auto flooder = Operator::connect(xml);
+    auto op = Operator::connect(xml);
+    ASSERT_TRUE(flooder && op);
+    ASSERT_TRUE(flooder->waitForDaemon(20s)) << slurp(err);
+    ASSERT_TRUE(op->waitForDaemon(20s)) << slurp(err);
+    const long rssBefore = rssKiB(pid);
+
+    // The flood: set-mode manual (accepted, persisted) as fast as the writer may write.
+    constexpr int FLOOD = 20'000;
+    int written = 0, refusedByDds = 0;
+    std::thread flood([&] {
+        for (int i = 0; i < FLOOD; ++i) {
+            magcal_Command c{};
+            c.command_id = 1'000'000U + static_cast<std::uint64_t>(i);
+            c.kind = magcal_COMMAND_SET_MODE;
+            c.mode = magcal_MODE_MANUAL;
+            std::snprintf(c.issuer, sizeof c.issuer, "flood");
+            (flooder->send(c) ? written : refusedByDds) += 1;
+        }
+    });
+    // The operator's command in the middle of it.
+    std::this_thread::sleep_for(50ms);
+    magcal_Command save{};
+    save.command_id = 42;
+    save.kind = magcal_COMMAND_SAVE;
+    std::snprintf(save.issuer, sizeof save.issuer, "operator");
+    ASSERT_TRUE(op->send(save));
+    const auto answer = op->ack(42, 30s);
+    flood.join();
+    ASSERT_TRUE(answer.has_value()) << "the operator's save got no ack under the flood\n"
+                                    << slurp(err);
+    EXPECT_TRUE(answer->accepted) << answer->message;
+
+    // Count the flood's answers: each written command is executed or refused BUSY, once.
+    int busy = 0, accepted = 0, other = 0;
+    flooder->drain(30s, written, [&](const magcal_CommandAck& a) {
+        if (a.command_id < 1'000'000U) {
+            return;  // the operator's
+        }
+        (a.reason == magcal_ACK_BUSY ? busy : a.accepted ? accepted : other) += 1;
+    });
+    std::printf("flood answers: %d executed, %d BUSY, %d other\n", accepted, busy, other);
+    EXPECT_EQ(accepted + busy + other, written) << "a command was lost or answered twice";
+    EXPECT_GT(busy, 0) << "the flood never exceeded the per-slot share";
+    EXPECT_GT(accepted, 0);
+    EXPECT_EQ(other, 0);
+    const long rssAfter = rssKiB(pid);
+    std::printf(
+        "flood: %d commands written, %d refused by the bounded DDS queue (writer timed "
+        "out), operator ack '%s'; RSS %ld -> %ld KiB\n",
+        written, refusedByDds, answer->message, rssBefore, rssAfter);
+    EXPECT_EQ(written + refusedByDds, FLOOD);
+    // A bounded queue: the process does not grow with the flood (499 905 commands once grew it
+    // by 367 MB). 64 MiB is far above the queue's 1024 commands.
+    EXPECT_LT(rssAfter - rssBefore, 64L * 1024)
+        << "RSS grew from " << rssBefore << " to " << rssAfter << " KiB";
+    const std::string log = slurp(err);
+    EXPECT_NE(log.find("refused BUSY"), std::string::npos) << log.substr(0, 4000);
+}
+
+}  // namespace
+}  // namespace magcal::daemon
