@@ -77,10 +77,10 @@ endif()
 # after each the state loads cleanly and the last acked activation is active
 # (tools/bench/kill_torture.sh runs it with 1000 kills).
 if(TARGET magcald AND TARGET magcal_dds)
-  magcal_add_gtest(NAME daemon_magcald_kill_test SOURCES magcald_kill_test.cpp
+  magcal_add_gtest(NAME daemon_magcald_faults_test SOURCES magcald_faults_test.cpp
                    LIBS magcal_daemon_io magcal_dds LABELS integration TIMEOUT 180
                    RESOURCE_LOCK roudi)
-  target_compile_definitions(daemon_magcald_kill_test PRIVATE
+  target_compile_definitions(daemon_magcald_faults_test PRIVATE
                              MAGCALD_PATH="$<TARGET_FILE:magcald>")
-  add_dependencies(daemon_magcald_kill_test magcald)
+  add_dependencies(daemon_magcald_faults_test magcald)
 endif()

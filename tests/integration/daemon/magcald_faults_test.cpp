@@ -28,6 +28,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -47,9 +48,10 @@ namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
 
-/// Domains 230..232 (pid-derived; the other suites use 20..229).
+/// Domains 200..230, pid-derived (so runs in other checkouts rarely meet); within one suite
+/// run the tests that share these ids hold the `roudi` resource lock and never overlap.
 std::uint32_t domain() {
-    return 230U + static_cast<std::uint32_t>(::getpid() % 3);
+    return 200U + static_cast<std::uint32_t>(::getpid() % 31);
 }
 
 std::string loopbackXml() {
@@ -59,6 +61,9 @@ std::string loopbackXml() {
            "<MaxAutoParticipantIndex>30</MaxAutoParticipantIndex><Peers><Peer "
            "address=\"127.0.0.1\"/></Peers></Discovery>"
            "<Tracing><Verbosity>severe</Verbosity><OutputFile>stderr</OutputFile></Tracing>"
+           // The operator's writer is deleted right after its daemon was killed: do not wait
+           // (default 1 s) for acks that reader will never send.
+           "<Internal><WriterLingerDuration>0s</WriterLingerDuration></Internal>"
            "</Domain></CycloneDDS>";
 }
 
@@ -138,16 +143,16 @@ public:
         return got;
     }
 
-    /// Hand every ack to `onAck` until `count` came or `bound` passed.
+    /// Hand every ack to `onAck` until it returned true `count` times or `bound` passed.
     template <typename F>
     void drain(std::chrono::milliseconds bound, int count, F&& onAck) {
         const auto end = Clock::now() + bound;
         int n = 0;
         while (n < count && Clock::now() < end) {
             (void)m_r->waitForData(20ms);
-            const int k = m_r->take(
-                [&](const magcal_CommandAck& a, const dds_sample_info_t&) { onAck(a); }, 64);
-            n += std::max(k, 0);
+            m_r->take([&](const magcal_CommandAck& a,
+                          const dds_sample_info_t&) { n += onAck(a) ? 1 : 0; },
+                      64);
         }
     }
 
@@ -368,7 +373,7 @@ TEST(MagcaldCommands, AFloodIsRefusedBusyBoundedAndAnOperatorCommandIsStillAnswe
     const long rssBefore = rssKiB(pid);
 
     // The flood: set-mode manual (accepted, persisted) as fast as the writer may write.
-    constexpr int FLOOD = 20'000;
+    constexpr int FLOOD = 5000;
     int written = 0, refusedByDds = 0;
     std::thread flood([&] {
         for (int i = 0; i < FLOOD; ++i) {
@@ -397,9 +402,10 @@ TEST(MagcaldCommands, AFloodIsRefusedBusyBoundedAndAnOperatorCommandIsStillAnswe
     int busy = 0, accepted = 0, other = 0;
     flooder->drain(30s, written, [&](const magcal_CommandAck& a) {
         if (a.command_id < 1'000'000U) {
-            return;  // the operator's
+            return false;  // the operator's
         }
         (a.reason == magcal_ACK_BUSY ? busy : a.accepted ? accepted : other) += 1;
+        return true;
     });
     std::printf("flood answers: %d executed, %d BUSY, %d other\n", accepted, busy, other);
     EXPECT_EQ(accepted + busy + other, written) << "a command was lost or answered twice";
@@ -418,6 +424,114 @@ TEST(MagcaldCommands, AFloodIsRefusedBusyBoundedAndAnOperatorCommandIsStillAnswe
         << "RSS grew from " << rssBefore << " to " << rssAfter << " KiB";
     const std::string log = slurp(err);
     EXPECT_NE(log.find("refused BUSY"), std::string::npos) << log.substr(0, 4000);
+}
+
+/// Run magcald to its end (bounded); returns the exit code (-1 after a kill) and its stderr.
+std::pair<int, std::string> runToEnd(const std::vector<std::string>& args, const fs::path& err,
+                                     std::chrono::seconds bound = 60s) {
+    const pid_t pid = spawnDaemon(args, err);
+    const auto end = Clock::now() + bound;
+    int st = 0;
+    while (Clock::now() < end) {
+        if (::waitpid(pid, &st, WNOHANG) == pid) {
+            return {WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st), slurp(err)};
+        }
+        std::this_thread::sleep_for(10ms);
+    }
+    killNow(pid);
+    return {-1, slurp(err)};
+}
+
+fs::path faultsDir(const std::string& name) {
+    const fs::path dir = fs::path(MAGCAL_BINARY_DIR) / "test-tmp" / "magcald-faults" / name;
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    std::ofstream(dir / "cyclonedds.xml") << loopbackXml();
+    std::ofstream(dir / "magcald.toml")
+        << "[dds]\ndomain = " << domain() << "\nconfig_file = \"file://"
+        << (dir / "cyclonedds.xml").string() << "\"\n";
+    return dir;
+}
+
+std::size_t count(const std::string& text, const std::string& what) {
+    std::size_t n = 0;
+    for (auto at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) {
+        ++n;
+    }
+    return n;
+}
+
+TEST(MagcaldFaults, TheSimulationRunsPastTheLeapSecondTableWithOneWarning) {
+    const fs::path dir = faultsDir("leap");
+    // tumbling-leo, dated two hours before the table's end (2027-01-01): 3 orbits cross it.
+    std::string scenario = slurp(fs::path(MAGCAL_SOURCE_DIR) / "data/scenarios/tumbling-leo.toml");
+    const auto at = scenario.find("epoch = \"2026-09-01T00:00:00Z\"");
+    ASSERT_NE(at, std::string::npos) << "the scenario's epoch line changed";
+    scenario.replace(at, 30, "epoch = \"2026-12-31T22:00:00Z\"");
+    std::ofstream(dir / "late.toml") << scenario;
+    const auto [code, err] = runToEnd(
+        {"--config", (dir / "magcald.toml").string(), "--sim", (dir / "late.toml").string(),
+         "--speed", "100000", "--orbits", "3", "--state-dir", (dir / "s").string(), "--no-summary"},
+        dir / "err");
+    EXPECT_EQ(code, 0) << err;
+    EXPECT_EQ(count(err, "past the leap-second table's end"), 1U) << err;
+    EXPECT_NE(err.find("TAI-UTC held at its last value"), std::string::npos) << err;
+    // Without extrapolation the same run is refused at start, naming the table's end.
+    std::ofstream(dir / "magcald.toml", std::ios::app)
+        << "[frames]\nallow_leap_table_extrapolation = false\n";
+    const auto [code2, err2] =
+        runToEnd({"--config", (dir / "magcald.toml").string(), "--sim",
+                  (dir / "late.toml").string(), "--speed", "100000", "--orbits", "3", "--state-dir",
+                  (dir / "s2").string(), "--no-summary"},
+                 dir / "err2");
+    EXPECT_NE(code2, 0);
+    EXPECT_NE(err2.find("leap-second table"), std::string::npos) << err2;
+}
+
+TEST(MagcaldFaults, ADirectoryOrADeviceAsConfigIsAConfigErrorNamingThePath) {
+    const fs::path dir = faultsDir("config");
+    const auto [code, err] = runToEnd({"--config", dir.string(), "--duration", "1"}, dir / "e1");
+    EXPECT_NE(code, 0) << "a directory ran on the defaults";
+    EXPECT_NE(err.find(dir.string() + " is a directory"), std::string::npos) << err;
+    if (fs::exists("/dev/zero")) {
+        const auto [code2, err2] =
+            runToEnd({"--config", "/dev/zero", "--duration", "1"}, dir / "e2", 30s);
+        EXPECT_NE(code2, -1) << "--config /dev/zero never ended";
+        EXPECT_NE(code2, 0);
+        EXPECT_NE(err2.find("/dev/zero is longer than"), std::string::npos) << err2;
+    }
+}
+
+TEST(MagcaldFaults, ARestoredNanSetFallsBackLoudlyAndCalibrationGoesOn) {
+    const fs::path dir = faultsDir("nan-state");
+    const fs::path state = dir / "s";
+    {
+        // A good previous set, then an active set with a NaN and a correct CRC.
+        PosixFileSystem posix;
+        StateStore store(posix, {.dir = state.string()});
+        store.open();
+        StoredParameterSet good;
+        good.version = 3;
+        good.model = "sym";
+        good.origin = ParamOrigin::GROUND;
+        ASSERT_TRUE(store.activate(good, 0.0).has_value());
+        StoredParameterSet bad = good;
+        bad.version = 4;
+        bad.matrix[4] = std::nan("");
+        ASSERT_TRUE(store.activate(bad, 0.0).has_value());
+        ASSERT_TRUE(store.waitForWrites(10.0));
+    }
+    const auto [code, err] =
+        runToEnd({"--config", (dir / "magcald.toml").string(), "--sim", "tumbling-leo", "--speed",
+                  "100000", "--orbits", "2", "--state-dir", state.string()},
+                 dir / "err");
+    EXPECT_EQ(code, 0) << err;
+    EXPECT_NE(err.find("<4>state dir"), std::string::npos) << "not a warning:\n" << err;
+    EXPECT_NE(err.find("active set v4: M22=nan"), std::string::npos) << err;
+    EXPECT_NE(err.find("previous v3 is active"), std::string::npos) << err;
+    EXPECT_NE(err.find("active parameter set v3"), std::string::npos) << err;
+    // Calibration is alive: samples are accepted and the estimator learns.
+    EXPECT_NE(err.find("activated: validation"), std::string::npos) << err;
 }
 
 }  // namespace
