@@ -94,6 +94,7 @@ void PolicyRunner::restore() {
         rs.ground = load(*m_store.ground());
     }
     rs.maxVersionSeen = m_store.learned() ? m_store.learned()->version : 0;
+    rs.maxVersionSeen = std::max(rs.maxVersionSeen, m_store.refusedMaxVersion());
     for (const auto& c : m_store.commands()) {
         rs.commands.push_back(fromRecord(c));
         rs.maxVersionSeen = std::max(rs.maxVersionSeen, c.paramVersion);

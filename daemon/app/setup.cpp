@@ -38,7 +38,7 @@ StartState readStartState(const StateStore& store, std::span<const std::uint32_t
     } else {
         log.info("no persisted parameter set: using the configured (factory) set");
     }
-    s.versions.next = activeVersion + 1;
+    s.versions.next = std::max(activeVersion, store.refusedMaxVersion()) + 1;
     if (store.learned()) {
         // Its hk terms matched to the configured channels by channel id, as the policy's
         // restore does, so a changed calibration.hk_channels never applies a coefficient to

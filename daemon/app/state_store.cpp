@@ -317,17 +317,24 @@ std::string StateStore::path(RecordId id, std::string_view suffix) const {
 }
 
 void StateStore::validateRestored() {
+    const auto noteVersion = [&](std::uint64_t v) {
+        if (v < MAX_RESTORED_VERSION) {
+            m_refusedMaxVersion = std::max(m_refusedMaxVersion, v);
+        }
+    };
     const auto check = [&](std::optional<StoredParameterSet>& slot, const char* name) {
         if (!slot) {
             return;
         }
         if (auto ok = validateStoredSet(*slot, m_options.sensorId); !ok) {
+            noteVersion(slot->version);
             m_refused.push_back(std::string(name) + " set " + ok.error().message + ": dropped");
             slot.reset();
         }
     };
     for (auto it = m_history.begin(); it != m_history.end();) {
         if (auto ok = validateStoredSet(*it, m_options.sensorId); !ok) {
+            noteVersion(it->version);
             m_refused.push_back("previous set " + ok.error().message + ": dropped");
             it = m_history.erase(it);
         } else {
@@ -336,6 +343,7 @@ void StateStore::validateRestored() {
     }
     if (m_active) {
         if (auto ok = validateStoredSet(*m_active, m_options.sensorId); !ok) {
+            noteVersion(m_active->version);
             std::string line = "active set " + ok.error().message + ": ";
             if (!m_history.empty()) {
                 line += "previous v" + std::to_string(m_history.front().version) + " is active";
@@ -391,6 +399,7 @@ bool StateStore::open() {
             i, {path(id, ""), kindOf(id), s.generation, s.primaryFault == FileFault::NONE});
     }
     m_refused.clear();
+    m_refusedMaxVersion = 0;
     validateRestored();
     m_writer->start();  // now, from the normal-priority start-up thread (see StateWriter::start)
     return clean && m_refused.empty();

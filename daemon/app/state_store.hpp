@@ -252,6 +252,9 @@ public:
     bool storageFailing() const;
     /// Restored sets refused by validateStoredSet at open(), one line each (what replaced it).
     const std::vector<std::string>& refusedSets() const noexcept { return m_refused; }
+    /// The largest version among the refused sets (below MAX_RESTORED_VERSION; 0: none): new
+    /// versions continue above it too, so a refused set's number is never handed out again.
+    std::uint64_t refusedMaxVersion() const noexcept { return m_refusedMaxVersion; }
     /// One line for STATUS= / logs, e.g. "state ok" or "state: params fell back to .prev (...)".
     std::string summary() const;
 
@@ -297,6 +300,7 @@ private:
     std::array<bool, RECORD_COUNT> m_unsubmitted{};
     std::array<std::vector<std::uint8_t>, RECORD_COUNT> m_encoded;  ///< reused encode buffers
     std::vector<std::string> m_refused;                             ///< see refusedSets()
+    std::uint64_t m_refusedMaxVersion{0};
     /// Drop restored sets that fail validateStoredSet (the active one: the newest valid previous
     /// set takes its place, else none, i.e. the factory set); commands with a wrapping version.
     void validateRestored();

@@ -264,6 +264,10 @@ TEST_P(RestoredSetValidation, ABadActiveSetFallsBackLoudlyToThePreviousOne) {
         << store.refusedSets()[0];
     EXPECT_NE(store.summary().find("previous v4 is active"), std::string::npos) << store.summary();
     EXPECT_EQ(store.summary().find('\x1b'), std::string::npos) << "a raw ESC in the summary";
+    // v5's number stays taken (a wrapping or zero version is no number to keep).
+    const std::string name = GetParam().name;
+    const bool noNumber = name == "wrapping_version" || name == "version_zero";
+    EXPECT_EQ(store.refusedMaxVersion(), noNumber ? 0U : 5U);
 }
 
 TEST_P(RestoredSetValidation, ABadLearnedSetIsDroppedAndWithoutHistoryTheFactorySetIsUsed) {
