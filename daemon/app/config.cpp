@@ -202,6 +202,11 @@ std::string crossCheck(const Config& cfg) {
         return "policy.gain_min = " + formatDouble(cfg.policy.gainMin) +
                " must be below policy.gain_max = " + formatDouble(cfg.policy.gainMax);
     }
+    if (cfg.policy.firstSetGainMin >= cfg.policy.firstSetGainMax) {
+        return "policy.first_set_gain_min = " + formatDouble(cfg.policy.firstSetGainMin) +
+               " must be below policy.first_set_gain_max = " +
+               formatDouble(cfg.policy.firstSetGainMax);
+    }
     if (cfg.sensor.driver == "rm3100" && cfg.sensor.spiDevice.empty()) {
         return "sensor.spi_device must be set when sensor.driver = \"rm3100\"";
     }

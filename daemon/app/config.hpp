@@ -119,6 +119,9 @@ struct CalibrationConfig {
     std::vector<std::uint32_t> hkChannelIds;  ///< `hkChannels` as idl HkChannel ids, in order
     std::string payloadScreen;                ///< auto | on | off: the paper's payload-current rule
     PayloadScreen payloadScreenKind{};        ///< `payloadScreen`, parsed
+    /// [s] cold start (no persisted, no ground set): the bootstrap window's length; 0 = off
+    double coldStartWindow_s{};
+    std::int64_t coldStartMaxSamples{};  ///< the window's capacity (allocated at start-up)
 };
 
 /// Whether the paper's payload-current screen applies: `on`, `off`, or `auto` = on unless
@@ -144,6 +147,9 @@ struct PolicyConfig {
     bool requireObservability{};          ///< no learned activation before an observability report
     std::int64_t maxCompareOrbits{};      ///< [orbits] largest N of `compare`
     double compareOrbitTimeout_s{};       ///< [s] abort a comparison without orbit input
+    double firstSetGainMin{};             ///< [-] first set (cold start): lower gain bound
+    double firstSetGainMax{};             ///< [-] first set (cold start): upper gain bound
+    double firstSetOffsetMax_nT{};        ///< [nT] first set (cold start): bound on |offset|
 };
 
 /// `[state]`: the state store.

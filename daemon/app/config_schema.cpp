@@ -171,6 +171,15 @@ const ParamSpec SCHEMA[] = {
      "the paper's rule (reject samples with payload current on): auto = on unless "
      "payload_current_A is in hk_channels (then its bias is modelled and the samples kept)",
      MAGCAL_BIND(std::string, calibration.payloadScreen), false},
+    {"calibration", "cold_start_window_s", ValueType::FLOAT, "s", 0.0, 1e6, ANY, 5700.0,
+     "cold start (no persisted and no ground set): collect this long of samples that pass the "
+     "physical checks, then find a first set from them alone (start-free bootstrap); about one "
+     "orbit at 500 km; 0 = off",
+     MAGCAL_BIND(double, calibration.coldStartWindow_s), false},
+    {"calibration", "cold_start_max_samples", ValueType::INT, "-", 100, 1'000'000, ANY, I{20'000},
+     "capacity of the cold-start window (128 bytes each, allocated at start-up); a faster "
+     "sensor is thinned to at most this many samples over the window",
+     MAGCAL_BIND(std::int64_t, calibration.coldStartMaxSamples), false},
     // [policy]
     {"policy", "mode", ValueType::STRING, "-", 0, 0, MODES, std::string_view{"auto"},
      "auto: activate on validation improvement; manual: wait for ground; frozen: no learning",
@@ -220,6 +229,18 @@ const ParamSpec SCHEMA[] = {
      POLICY.compareOrbitTimeout_s,
      "a comparison without valid adcs/orbit input for this long (sample time) is aborted",
      MAGCAL_BIND(double, policy.compareOrbitTimeout_s), true},
+    {"policy", "first_set_gain_min", ValueType::FLOAT, "-", 0.01, 100.0, ANY,
+     POLICY.firstSet.gainMin,
+     "lower bound on every diagonal gain of a first set (cold start: no parent set to bound "
+     "the change against)",
+     MAGCAL_BIND(double, policy.firstSetGainMin), true},
+    {"policy", "first_set_gain_max", ValueType::FLOAT, "-", 0.01, 100.0, ANY,
+     POLICY.firstSet.gainMax, "upper bound on every diagonal gain of a first set (cold start)",
+     MAGCAL_BIND(double, policy.firstSetGainMax), true},
+    {"policy", "first_set_offset_max_nT", ValueType::FLOAT, "nT", 0.0, 2'000'000.0, ANY,
+     POLICY.firstSet.offsetMax_nT,
+     "bound on |offset| of every axis of a first set (cold start): the sensor's range",
+     MAGCAL_BIND(double, policy.firstSetOffsetMax_nT), true},
     // [state]
     {"state", "dir", ValueType::STRING, "-", 0, 0, ANY, std::string_view{""},
      "state directory; empty = $STATE_DIRECTORY (systemd), else /var/lib/magcald",

@@ -200,6 +200,7 @@ std::uint32_t calibratedQualityFlags(std::uint32_t policyQuality, std::uint8_t o
     return policyQuality | (outFlags & out_flag::REJECTED ? magcal_QUALITY_REJECTED : 0) |
            (outFlags & out_flag::POSITION_INVALID ? magcal_QUALITY_NO_REFERENCE : 0) |
            (outFlags & out_flag::HK_STALE ? magcal_QUALITY_HK_STALE : 0) |
+           (outFlags & out_flag::UNCALIBRATED ? magcal_QUALITY_UNCALIBRATED : 0) |
            (saturated ? magcal_QUALITY_SATURATED : 0);
 }
 

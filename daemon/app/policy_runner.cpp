@@ -26,6 +26,9 @@ policy::PolicyConfig toPolicyConfig(const Config& cfg) {
     p.bounds.hkCoeffMax_nT = cfg.policy.hkCoeffMax_nT;
     p.bounds.maxGainChange = cfg.policy.maxGainChange;
     p.bounds.maxOffsetChange_nT = cfg.policy.maxOffsetChange_nT;
+    p.firstSet.gainMin = cfg.policy.firstSetGainMin;
+    p.firstSet.gainMax = cfg.policy.firstSetGainMax;
+    p.firstSet.offsetMax_nT = cfg.policy.firstSetOffsetMax_nT;
     p.holdoutEvery = static_cast<std::uint32_t>(cfg.calibration.holdoutEvery);
     p.minValidationSamples = static_cast<std::uint32_t>(cfg.policy.minValidationSamples);
     p.minImprovement = cfg.policy.minImprovement;
@@ -55,6 +58,8 @@ PolicyRunner::Options PolicyRunner::optionsFrom(const Config& cfg) {
     o.spec.hkCount = static_cast<std::uint8_t>(o.hkChannels.size());
     o.model = cfg.calibration.model + (o.spec.hkCount > 0 ? "+hk" : "");
     o.sensorSigma_nT = cfg.field.sigmaSensor_nT;
+    o.coldStartWindow_s = cfg.calibration.coldStartWindow_s;
+    o.coldStartMaxSamples = static_cast<std::size_t>(cfg.calibration.coldStartMaxSamples);
     return o;
 }
 
@@ -70,7 +75,41 @@ PolicyRunner::PolicyRunner(const Options& options, const calib::CalibrationParam
       m_sun(frames),
       m_rls(options.spec, factory.matrix),
       m_lastT(now_unix_s),
-      m_hkMoments(std::min<std::size_t>(options.hkChannels.size(), 4)) {}
+      m_hkMoments(std::min<std::size_t>(options.hkChannels.size(), 4)) {
+    if (options.coldStartWindow_s > 0.0) {
+        // Allocated here, at start-up; restore() releases it when a prior set exists.
+        m_window.emplace(std::max<std::size_t>(options.coldStartMaxSamples, 1), options.spec);
+        m_coldStart = ColdStart::COLLECTING;
+    }
+}
+
+namespace {
+
+/// The set maps the raw field to itself: the published vector is the raw field.
+bool isIdentity(const calib::CalibrationParams& p) noexcept {
+    if (!p.matrix.isIdentity(0.0) || !p.offset_nT.isZero(0.0)) {
+        return false;
+    }
+    for (int k = 0; k < std::min<int>(p.hkCount, static_cast<int>(calib::MAX_HK)); ++k) {
+        if (!p.hk_nT_per_unit.col(k).isZero(0.0)) {
+            return false;
+        }
+    }
+    return true;
+}
+
+/// What the cold-start window takes: every check before the paper's 25 % rule passed (the
+/// REFERENCE_MISMATCH and ROBUST_OUTLIER verdicts are against the factory set, which is what
+/// the bootstrap replaces), with fresh housekeeping and in time order.
+bool passedPhysicalChecks(const SampleOutput& out) noexcept {
+    const calib::RejectReason r = out.reason;
+    return out.refMagnitude_nT > 0.0 && std::isfinite(out.refMagnitude_nT) &&
+           (out.flags & (out_flag::HK_STALE | out_flag::TIME_BACKWARDS)) == 0 &&
+           (r == calib::RejectReason::ACCEPTED || r == calib::RejectReason::REFERENCE_MISMATCH ||
+            r == calib::RejectReason::ROBUST_OUTLIER);
+}
+
+}  // namespace
 
 void PolicyRunner::restore() {
     policy::RestoredState rs;
@@ -104,6 +143,13 @@ void PolicyRunner::restore() {
         m_log.warning("calibration.hk_channels differ from the persisted sets':" + hkNote);
     }
     m_rls = calib::RlsEstimator(m_opt.spec, m_policy.active().params.matrix);
+    if (m_coldStart == ColdStart::COLLECTING &&
+        (m_store.active() || m_store.ground() ||
+         m_policy.active().origin != policy::Origin::FACTORY || m_policy.ground() != nullptr ||
+         m_policy.candidate() != nullptr)) {
+        m_coldStart = ColdStart::OFF;  // a prior set exists: nothing to bootstrap
+        m_window.reset();
+    }
     std::string text = std::string("policy: mode ") + policy::toString(m_policy.mode()) +
                        (rs.hasMode ? " (persisted)" : " (configured)") + ", active v" +
                        std::to_string(m_policy.active().version);
@@ -116,6 +162,14 @@ void PolicyRunner::restore() {
     text += ", " + std::to_string(m_policy.history().size()) + " previous set(s), " +
             std::to_string(rs.commands.size()) + " command id(s) remembered";
     m_log.info(text);
+    if (m_coldStart == ColdStart::COLLECTING) {
+        char line[200];
+        std::snprintf(line, sizeof line,
+                      "cold start: no persisted and no ground set; collecting %.0f s of samples "
+                      "(at most %zu) for a first set",
+                      m_opt.coldStartWindow_s, m_window->capacity());
+        m_log.info(line);
+    }
 }
 
 PolicyRunner::Step PolicyRunner::onSample(const SampleInput& in, SampleOutput& out,
@@ -157,6 +211,25 @@ PolicyRunner::Step PolicyRunner::onSample(const SampleInput& in, SampleOutput& o
     const policy::SampleOutcome o = m_policy.onSample(pin);
     const Eigen::Vector3d c = calib::apply(*o.inUse, pin.obs);  // with its hk terms
     out.calibrated_S_nT = {c.x(), c.y(), c.z()};
+    // No set calibrates the output while the factory set in use is the identity: say so
+    // (QUALITY_UNCALIBRATED) rather than publish the raw field as calibrated.
+    if (o.which == policy::InUse::ACTIVE && m_policy.active().origin == policy::Origin::FACTORY &&
+        isIdentity(*o.inUse)) {
+        out.flags |= out_flag::UNCALIBRATED;
+    }
+    if (m_coldStart == ColdStart::COLLECTING && !m_windowReady && passedPhysicalChecks(out) &&
+        std::isfinite(in.t_unix_s) && in.t_unix_s >= m_nextWindow_s) {
+        // Thinned to the capacity over the window's length; allocation-free.
+        if (m_window->add(pin.obs)) {
+            if (m_window->size() == 1) {
+                m_windowStart_s = in.t_unix_s;
+            }
+            m_nextWindow_s =
+                in.t_unix_s + m_opt.coldStartWindow_s / static_cast<double>(m_window->capacity());
+        }
+        m_windowReady =
+            m_window->full() || in.t_unix_s - m_windowStart_s >= m_opt.coldStartWindow_s;
+    }
     if (o.train) {
         (void)m_rls.update(pin.obs);
         m_sumRef_nT += pin.obs.refMagnitude_nT;
@@ -235,6 +308,15 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
                 if (sinks.publishActive) {
                     sinks.publishActive(e.set);
                 }
+                if (e.kind == policy::EventKind::ACTIVATED && m_resetOnFirstActivation &&
+                    e.set.params.matrix == m_firstSet.matrix &&
+                    e.set.params.offset_nT == m_firstSet.offset_nT) {
+                    // The estimators learned only from the few samples the factory set
+                    // accepted: they restart from the first set, as after `reset`.
+                    m_resetOnFirstActivation = false;
+                    resetEstimatorsTo(m_firstSet, sinks);
+                    m_log.info("cold start: the estimators restart from the first set");
+                }
                 (e.kind == policy::EventKind::ROLLED_BACK ? m_log.warning(msg) : m_log.notice(msg));
                 m_log.info("active v" + std::to_string(e.set.version) + " (parent v" +
                            std::to_string(e.set.parentVersion) +
@@ -250,17 +332,12 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
                 m_log.info(msg);
                 break;
             case policy::EventKind::RESET_ESTIMATOR:
-                m_rls = calib::RlsEstimator(m_opt.spec, m_policy.active().params.matrix);
-                m_sumRef_nT = 0.0;
-                m_nRef = 0;
-                m_nRefAtObs = 0;
-                m_hkMoments.reset();
-                m_obs = {};
-                m_policy.setLearnedObservability(m_obs);
-                if (sinks.resetEstimators) {
-                    sinks.resetEstimators(m_policy.active().params);
-                }
+                resetEstimatorsTo(m_policy.active().params, sinks);
                 m_log.notice(msg);
+                break;
+            case policy::EventKind::COLD_START:
+                m_log.notice(msg);
+                m_log.info("first set: " + calib::formatSet(e.set.params));
                 break;
             case policy::EventKind::SAVE:
                 persist = true;
@@ -292,6 +369,71 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
     }
 }
 
+void PolicyRunner::resetEstimatorsTo(const calib::CalibrationParams& set, const Sinks& sinks) {
+    m_rls = calib::RlsEstimator(m_opt.spec, set.matrix);
+    m_sumRef_nT = 0.0;
+    m_nRef = 0;
+    m_nRefAtObs = 0;
+    m_hkMoments.reset();
+    m_obs = {};
+    m_policy.setLearnedObservability(m_obs);
+    if (sinks.resetEstimators) {
+        sinks.resetEstimators(set);
+    }
+}
+
+void PolicyRunner::runColdStart() {
+    if (m_coldStart != ColdStart::COLLECTING || !m_window) {
+        return;
+    }
+    m_windowReady = false;
+    ++m_coldStartAttempts;
+    const std::size_t n = m_window->size();
+    const double span_s = n > 0 ? m_window->rows().back().t_unix_s - m_windowStart_s : 0.0;
+    const calib::CalibrationParams factory = m_policy.factory().params;
+    auto res = m_window->run(&factory);
+    // The next window, if one is needed, starts empty from the next sample.
+    m_window->clear();
+    m_nextWindow_s = -1e300;
+    if (!res) {
+        m_log.warning("cold start: window " + std::to_string(m_coldStartAttempts) + " (" +
+                      std::to_string(n) + " samples over " + std::to_string(std::lround(span_s)) +
+                      " s) gave no first set: " + res.error().message +
+                      "; collecting a new window");
+        return;
+    }
+    char why[96];
+    if (res->path == calib::StartPath::START_SET) {
+        std::snprintf(why, sizeof why,
+                      "not needed: the factory set explains %zu of %zu samples (25 %% rule)",
+                      res->rows - res->rejectedByStartSet, res->rows);
+        m_log.info(std::string("cold start: ") + why);
+        m_coldStart = ColdStart::DONE;
+        m_window.reset();
+        return;
+    }
+    for (const std::string& w : res->warnings) {
+        m_log.info("cold start: " + w);
+    }
+    const calib::Observability gate = policy::gateObservability(
+        res->fit.observability, m_opt.policy.maxConditionNumber, policy::WEAK_SIGMA_NT);
+    const policy::ObservabilitySummary obs = policy::summarise(gate);
+    std::snprintf(why, sizeof why,
+                  "bootstrap on %zu samples (%zu beyond 25 %% under factory): rms %.1f nT",
+                  res->keptFinal, res->rejectedByStartSet, res->fit.train.rms_nT);
+    const double t = m_lastT;
+    m_coldStartFit = res->fit;
+    if (m_policy.offerFirstSet(res->fit.params, obs, res->fit.train.rms_nT, t, why)) {
+        m_coldStart = ColdStart::DONE;
+        m_firstSet = res->fit.params;
+        m_resetOnFirstActivation = true;
+        m_window.reset();
+    } else {
+        m_log.info("cold start: window " + std::to_string(m_coldStartAttempts) +
+                   ": the first set was not used (see the policy event); collecting a new window");
+    }
+}
+
 void PolicyRunner::logCompare(const policy::CompareResult& r) const {
     const bool completed = !r.aborted && r.state == policy::CompareState::DONE;
     char line[256];
@@ -305,6 +447,9 @@ void PolicyRunner::logCompare(const policy::CompareResult& r) const {
 }
 
 void PolicyRunner::statusTick() {
+    if (m_windowReady) {
+        runColdStart();  // off the hot path: the fits allocate and take milliseconds
+    }
     // Throttled by trained samples, not by wall time: in an accelerated simulation a 1 Hz status
     // tick would be several orbits apart. A few hundred µs per report (9×9 eigen-decomposition).
     if (m_nRef < 50 || m_nRef < m_nRefAtObs + OBSERVABILITY_EVERY_SAMPLES) {

@@ -14,6 +14,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -25,6 +26,7 @@
 #include "app/sample_loop.hpp"
 #include "app/state_store.hpp"
 #include "app/store_mapping.hpp"
+#include "calib/bootstrap.hpp"
 #include "calib/rls.hpp"
 #include "calib/types.hpp"
 #include "geo/sun.hpp"
@@ -49,6 +51,16 @@ public:
         std::vector<std::uint32_t> hkChannels;
         double sensorSigma_nT{15.0};
         double sunMaxAge_s{2.0};  ///< [s] an adcs/sun_vector older than this is not used
+        /// [s] cold start window (calibration.cold_start_window_s); 0 = no cold start
+        double coldStartWindow_s{0.0};
+        /// Its capacity (calibration.cold_start_max_samples), allocated at construction.
+        std::size_t coldStartMaxSamples{20000};
+    };
+    /// Where the cold start is (no persisted and no ground set: a first set from the data).
+    enum class ColdStart : std::uint8_t {
+        OFF,         ///< disabled, or a persisted or ground set exists
+        COLLECTING,  ///< samples that pass the physical checks go to the window
+        DONE,        ///< a first set was handed to the policy, or the factory set explains the data
     };
     /// What the daemon does after the runner saw a sample.
     struct Step {
@@ -105,8 +117,24 @@ public:
     void drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, double mono_s);
 
     /// Control path (called from every control slice and the status tick): observability of
-    /// what the estimators learned, for the gate; recomputed every 200 trained samples.
+    /// what the estimators learned, for the gate; recomputed every 200 trained samples. When the
+    /// cold-start window is complete, runs the bootstrap on it (`runColdStart`).
     void statusTick();
+
+    /// Control path: the cold start's bootstrap on the window now (statusTick calls it when the
+    /// window is complete). calib::BootstrapWindow::run with the factory set as the start set:
+    /// when the factory set explains the window, nothing is offered (DONE); otherwise the first
+    /// set goes to Policy::offerFirstSet with its fit's observability. A failure (degenerate
+    /// window, a set refused by the bounds or the gate) is logged and a new window collected.
+    void runColdStart();
+    ColdStart coldStart() const noexcept { return m_coldStart; }
+    /// Samples in the cold-start window now; its capacity (0 without a window).
+    std::size_t coldStartSamples() const noexcept { return m_window ? m_window->size() : 0; }
+    std::size_t coldStartCapacity() const noexcept { return m_window ? m_window->capacity() : 0; }
+    /// The last bootstrap's final fit (σ, covariance, statistics), when one produced a set.
+    const calib::FitReport* coldStartFit() const noexcept {
+        return m_coldStartFit ? &*m_coldStartFit : nullptr;
+    }
 
     /// The policy's fields of magcal/status: mode, active/candidate version, compare state and
     /// orbits, last command id, validation RMS, condition number, and whether the latest
@@ -119,6 +147,8 @@ public:
 
 private:
     void persistPolicyState(double mono_s);
+    /// Restart the gate's RLS and the sinks' estimators from `set` (reset, first activation).
+    void resetEstimatorsTo(const calib::CalibrationParams& set, const Sinks& sinks);
     void logCompare(const policy::CompareResult& r) const;
 
     Options m_opt;
@@ -142,6 +172,19 @@ private:
     /// +hk: the trained samples' regressor moments, for the hk terms' part of the observability
     /// gate (the RLS above has no hk terms).
     policy::HkMoments m_hkMoments;
+    // cold start
+    ColdStart m_coldStart{ColdStart::OFF};
+    std::optional<calib::BootstrapWindow> m_window;  ///< allocated at construction
+    double m_windowStart_s{0.0};                     ///< time of the window's first sample
+    double m_nextWindow_s{-1e300};  ///< thinning: the next sample time the window takes
+    bool m_windowReady{false};      ///< complete: the control path runs the bootstrap
+    std::uint32_t m_coldStartAttempts{0};
+    std::optional<calib::FitReport> m_coldStartFit;
+    /// The cold start's first set, until its activation (auto at once, manual by `activate`)
+    /// restarts the estimators from it: they learned only from samples the factory set
+    /// happened to accept.
+    bool m_resetOnFirstActivation{false};
+    calib::CalibrationParams m_firstSet{};
 };
 
 }  // namespace magcal::daemon

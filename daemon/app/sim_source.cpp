@@ -5,6 +5,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "field/model_catalogue.hpp"
+
 namespace magcal::daemon {
 
 namespace fs = std::filesystem;
@@ -19,8 +21,14 @@ Result<fs::path> resolveScenario(const std::string& arg) {
         return fs::path(arg);
     }
     std::string searched;
-    for (const char* dir : {MAGCAL_SOURCE_DATA_DIR, MAGCAL_INSTALL_DATA_DIR}) {
-        const fs::path p = fs::path(dir) / "scenarios" / (arg + ".toml");
+    // Installed scenarios first; the source tree's only from the build tree (as magcal simulate
+    // and the model files): an installed magcald never reads a stale checkout's scenario.
+    std::vector<fs::path> dirs{MAGCAL_INSTALL_DATA_DIR};
+    if (field::runningFromBuildTree() == field::ProgramLocation::BUILD_TREE) {
+        dirs.emplace_back(MAGCAL_SOURCE_DATA_DIR);
+    }
+    for (const fs::path& dir : dirs) {
+        const fs::path p = dir / "scenarios" / (arg + ".toml");
         if (fs::exists(p)) {
             return p;
         }

@@ -25,8 +25,9 @@
 
 namespace magcal::daemon {
 
-/// A scenario name resolves to data/scenarios/NAME.toml (source tree, then installed data dir);
-/// anything with a '/' or ending in .toml is a file.
+/// A scenario name resolves to SCENARIOS/NAME.toml in the installed data dir, then (only when
+/// magcald runs from its build tree) in the source tree's data/; anything with a '/' or ending in
+/// .toml is a file. The error names every path looked at.
 Result<std::filesystem::path> resolveScenario(const std::string& arg);
 
 /// The simulator side's orbit state in `frame` (`sim.orbit_frame`), from the simulated GCRS

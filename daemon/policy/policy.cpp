@@ -120,6 +120,8 @@ const char* toString(EventKind k) noexcept {
             return "compare-done";
         case EventKind::COMPARE_ABORTED:
             return "compare-aborted";
+        case EventKind::COLD_START:
+            return "cold-start";
     }
     return "unknown";
 }
@@ -226,6 +228,48 @@ BoundsCheck checkBounds(const calib::CalibrationParams& set, const Bounds& b,
     return out;
 }
 
+BoundsCheck checkFirstSetBounds(const calib::CalibrationParams& set, const FirstSetBounds& first,
+                                const Bounds& bounds) noexcept {
+    // Finiteness, off-diagonal and hk terms as for any set; the gains and offsets against the
+    // first-set bounds below (widened here so that they are judged only once).
+    Bounds b = bounds;
+    b.gainMin = std::min(bounds.gainMin, first.gainMin);
+    b.gainMax = std::max(bounds.gainMax, first.gainMax);
+    b.offsetMax_nT = std::max(bounds.offsetMax_nT, first.offsetMax_nT);
+    BoundsCheck out = checkBounds(set, b, nullptr);
+    if (!out.ok) {
+        return out;
+    }
+    static constexpr const char* G_NAMES[3] = {"M11", "M22", "M33"};
+    static constexpr const char* O_NAMES[3] = {"o_x", "o_y", "o_z"};
+    auto fail = [&out](const char* name, double value, double bound, const char* what) {
+        out.ok = false;
+        std::snprintf(out.param.data(), out.param.size(), "%s", name);
+        out.value = value;
+        out.bound = bound;
+        format(out.message, "%s=%.9g %s %.9g", name, value, what, bound);
+    };
+    for (int i = 0; i < 3; ++i) {
+        const double g = set.matrix(i, i);
+        if (g < first.gainMin) {
+            fail(G_NAMES[i], g, first.gainMin, "below first_set_gain_min");
+            return out;
+        }
+        if (g > first.gainMax) {
+            fail(G_NAMES[i], g, first.gainMax, "above first_set_gain_max");
+            return out;
+        }
+    }
+    for (int i = 0; i < 3; ++i) {
+        if (std::abs(set.offset_nT(i)) > first.offsetMax_nT) {
+            fail(O_NAMES[i], set.offset_nT(i), first.offsetMax_nT,
+                 "nT beyond first_set_offset_max_nT +-");
+            return out;
+        }
+    }
+    return out;
+}
+
 ObservabilitySummary summarise(const calib::Observability& obs) {
     ObservabilitySummary s;
     s.known = true;
@@ -305,6 +349,10 @@ void Policy::restore(const RestoredState& st) {
     m_candidate = st.candidate;
     m_hasGround = st.hasGround;
     m_ground = st.ground;
+    // A learned candidate waiting while the factory set is active and no ground set exists has
+    // no parent to bound its change against: a cold start's first set.
+    m_candidateFirstSet = m_hasCandidate && !m_hasGround && m_active.origin == Origin::FACTORY &&
+                          m_candidate.origin == Origin::LEARNED;
     std::uint64_t v = std::max({m_lastVersion, st.maxVersionSeen, m_active.version});
     for (const VersionedSet& h : st.history) {
         v = std::max(v, h.version);
@@ -537,8 +585,54 @@ void Policy::closeWindow(double t) noexcept {
     } else {
         m_candidate = vs;
         m_hasCandidate = true;
+        m_candidateFirstSet = false;
         push(EventKind::CANDIDATE, t, &m_candidate, "candidate: %s", why.data());
     }
+}
+
+bool Policy::offerFirstSet(const calib::CalibrationParams& set, const ObservabilitySummary& obs,
+                           double validationRms_nT, double t, const char* why) {
+    VersionedSet first;
+    first.origin = Origin::LEARNED;
+    first.params = set;
+    first.created_unix_s = t;
+    first.validationRms_nT = validationRms_nT;
+    push(EventKind::COLD_START, t, &first, "cold start: %s", why);
+    if (m_mode == Mode::FROZEN) {
+        push(EventKind::ACTIVATION_BLOCKED, t, nullptr, "first set not used: mode is frozen");
+        return false;
+    }
+    if (comparing()) {
+        push(EventKind::ACTIVATION_BLOCKED, t, nullptr,
+             "first set not used: a comparison is running");
+        return false;
+    }
+    const BoundsCheck bc = checkFirstSetBounds(set, m_cfg.firstSet, m_cfg.bounds);
+    if (!bc.ok) {
+        push(EventKind::ACTIVATION_BLOCKED, t, nullptr, "first set refused: %s", bc.message.data());
+        return false;
+    }
+    if (!obs.known || !(obs.conditionNumber <= m_cfg.maxConditionNumber) || obs.weakCount > 0) {
+        push(EventKind::ACTIVATION_BLOCKED, t, nullptr,
+             "first set blocked: poorly determined [%s] (condition %.3g)",
+             obs.weakParameters.data(), obs.conditionNumber);
+        return false;
+    }
+    first.version = ++m_lastVersion;
+    first.parentVersion = m_active.version;
+    Text text;
+    format(text, "cold start: %s", why);
+    if (m_mode == Mode::AUTO) {
+        // Watched like any activation: a first set worse than the factory set on held-out
+        // samples is rolled back.
+        makeActive(first, t, EventKind::ACTIVATED, true, text);
+    } else {
+        m_candidate = first;
+        m_hasCandidate = true;
+        m_candidateFirstSet = true;
+        push(EventKind::CANDIDATE, t, &m_candidate, "candidate: %s", text.data());
+    }
+    return true;
 }
 
 void Policy::compareSample(const SampleInput& in, bool node) noexcept {

@@ -112,12 +112,27 @@ struct BoundsCheck {
 BoundsCheck checkBounds(const calib::CalibrationParams& set, const Bounds& bounds,
                         const calib::CalibrationParams* from = nullptr) noexcept;
 
+/// Absolute bounds of a first set: a set with no parent to bound its change against (the
+/// daemon's cold start, with no persisted and no ground set). Config `[policy]` first_set_*.
+struct FirstSetBounds {
+    double gainMin{0.5};             ///< [-] lower bound on M11, M22, M33
+    double gainMax{2.0};             ///< [-] upper bound on M11, M22, M33
+    double offsetMax_nT{800'000.0};  ///< [nT] bound on |o_i|: the sensor's range (RM3100 ±800 µT)
+};
+
+/// Check a first set: diagonal gains within [first.gainMin, first.gainMax] and every |o_i| within
+/// first.offsetMax_nT (messages name `first_set_gain_min`, ...), then the other absolute bounds
+/// of `bounds` (finiteness, off-diagonal, hk terms); no change bound. No allocation.
+BoundsCheck checkFirstSetBounds(const calib::CalibrationParams& set, const FirstSetBounds& first,
+                                const Bounds& bounds) noexcept;
+
 /// Policy configuration. Keys that exist in `[policy]` / `[calibration]` are marked (key); the
 /// others are new keys, listed in daemon/policy/README.md with unit, range and default.
 struct PolicyConfig {
-    Mode mode{Mode::AUTO};                    ///< (policy.mode)
-    Bounds bounds{};                          ///< (policy.gain_min ... max_offset_change_nT)
-    std::uint32_t holdoutEvery{10};           ///< (calibration.holdout_every) every k-th accepted
+    Mode mode{Mode::AUTO};           ///< (policy.mode)
+    Bounds bounds{};                 ///< (policy.gain_min ... max_offset_change_nT)
+    FirstSetBounds firstSet{};       ///< (policy.first_set_*) a set without a parent (cold start)
+    std::uint32_t holdoutEvery{10};  ///< (calibration.holdout_every) every k-th accepted
     std::uint32_t minValidationSamples{200};  ///< (policy.min_validation_samples) window size
     double minImprovement{0.05};  ///< [-] challenger RMS must be below (1 − this)·active RMS
     double rollbackMargin{0.1};   ///< (policy.rollback_margin) rollback if RMS > (1+m)·previous
@@ -216,6 +231,9 @@ enum class EventKind : std::uint8_t {
     COMPARE_PHASE_B,     ///< set B is in use from this sample
     COMPARE_DONE,        ///< `compareResult()` holds the figures: publish them
     COMPARE_ABORTED,     ///< no valid orbit input for compareOrbitTimeout_s: figures so far
+    /// The cold start's bootstrap produced a first set (`set`, its message the figures); an
+    /// ACTIVATED, CANDIDATE or ACTIVATION_BLOCKED event for it follows. Log it.
+    COLD_START,
 };
 const char* toString(EventKind k) noexcept;
 
@@ -335,6 +353,20 @@ public:
     /// Execute one command (control path). Results also queue events for persistence.
     CommandResult handle(const Command& cmd, double now_unix_s);
 
+    /// The daemon's cold start (control path): a first set found from the data alone, with no
+    /// persisted and no ground set, `obs` its own fit's observability. Queues COLD_START, then:
+    /// with the first-set bounds (checkFirstSetBounds) and the observability gate passed, in
+    /// auto mode the set becomes active (origin LEARNED, watched for rollback, ACTIVATED), in
+    /// manual mode the candidate (CANDIDATE; `activate` then applies the first-set bounds, not
+    /// the change bound); otherwise ACTIVATION_BLOCKED naming the bound or the weak parameters
+    /// (also in frozen mode and during a comparison). Returns true when the set became active
+    /// or the candidate.
+    bool offerFirstSet(const calib::CalibrationParams& set, const ObservabilitySummary& obs,
+                       double validationRms_nT, double t_unix_s, const char* why);
+    /// The candidate is a first set (offerFirstSet, or restored while the factory set is active
+    /// and no ground set exists): `activate` checks it with the first-set bounds.
+    bool candidateIsFirstSet() const noexcept { return m_hasCandidate && m_candidateFirstSet; }
+
     /// Observability of the learned set (control path, e.g. at the 1 Hz status tick).
     void setLearnedObservability(const ObservabilitySummary& obs) noexcept { m_obs = obs; }
     /// Change the configuration (SIGHUP); mode is not changed here (use set-mode).
@@ -407,6 +439,7 @@ private:
     Mode m_mode;
     VersionedSet m_factory, m_active, m_candidate, m_ground;
     bool m_hasCandidate{false}, m_hasGround{false};
+    bool m_candidateFirstSet{false};  ///< the candidate has no parent set (offerFirstSet)
     SetHistory m_history;
     std::uint64_t m_lastVersion{0};
     ObservabilitySummary m_obs{};

@@ -114,6 +114,7 @@ CommandResult Policy::execute(const Command& cmd, double now) {
             m_hasGround = true;
             m_candidate = vs;
             m_hasCandidate = true;
+            m_candidateFirstSet = false;
             push(EventKind::CANDIDATE, now, &m_candidate, "ground set v%llu stored as candidate",
                  static_cast<unsigned long long>(vs.version));
             r.paramVersion = vs.version;
@@ -154,10 +155,14 @@ CommandResult Policy::activateCandidate(const Command& cmd, double now, CommandR
                                   " (candidate is v" + std::to_string(m_candidate.version) + ")"
                             : std::string("no candidate to activate"));
     }
-    const BoundsCheck bc = checkBounds(m_candidate.params, m_cfg.bounds, &m_active.params);
+    // A first set (cold start) has no parent: absolute first-set bounds, no change bound.
+    const BoundsCheck bc =
+        m_candidateFirstSet ? checkFirstSetBounds(m_candidate.params, m_cfg.firstSet, m_cfg.bounds)
+                            : checkBounds(m_candidate.params, m_cfg.bounds, &m_active.params);
     if (!bc.ok) {
         return outOfBounds(r, bc, "activate refused: ");
     }
+    m_candidateFirstSet = false;
     VersionedSet vs = m_candidate;
     vs.parentVersion = m_candidate.version;
     vs.version = ++m_lastVersion;

@@ -9,4 +9,6 @@ add_library(magcal_replay STATIC pipeline.cpp options.cpp ingest.cpp split.cpp f
 target_include_directories(magcal_replay PUBLIC ${PROJECT_SOURCE_DIR}/tools)
 target_link_libraries(magcal_replay PUBLIC magcal_core magcal_calib magcal_telemetry
                       PRIVATE magcal_geo magcal_field nlohmann_json::nlohmann_json Threads::Threads)
+# The cold start (start-set check, bootstrap, screen against the first set).
+target_sources(magcal_replay PRIVATE coldstart.cpp)
 magcal_warnings(magcal_replay)

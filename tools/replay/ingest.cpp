@@ -489,7 +489,7 @@ private:
             accepted == 0 ? 0.0 : std::sqrt(m_sumRefVar / static_cast<double>(accepted));
         m_res.floor_nT = std::sqrt(m_res.sensorSigma_nT * m_res.sensorSigma_nT +
                                    m_res.refSigmaRms_nT * m_res.refSigmaRms_nT);
-        if (accepted == 0) {
+        if (accepted == 0 && m_cfg.requireAccepted) {
             std::string counts;
             for (std::size_t r = 0; r < m_res.rejects.size(); ++r) {
                 if (m_res.rejects[r] > 0) {

@@ -33,6 +33,9 @@ struct IngestConfig {
     calib::CalibrationParams screenSet{};
     bool keepLatitude{false};  ///< keep the latitude's sign carrier per row (orbit split)
     unsigned threads{1};       ///< threads of the reference evaluation (1..64)
+    /// false: a pass in which no row is accepted is not an error (the caller screens again,
+    /// e.g. the cold start against a first set, and reports it).
+    bool requireAccepted{true};
 };
 
 /// What the pass leaves besides the rows, counts and floors it writes into ReplayResult.

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "calib/calib.hpp"
+#include "replay/coldstart.hpp"
 #include "replay/fit.hpp"
 #include "replay/ingest.hpp"
 #include "replay/options.hpp"
@@ -38,13 +39,23 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     icfg.screenSet = p.existing ? *p.existing : calib::CalibrationParams{};
     icfg.keepLatitude = p.split.kind == SplitSpec::Kind::ORBIT;
     icfg.threads = p.threads;
+    icfg.requireAccepted = false;  // the cold start below decides, and names the counts
     auto ingested = ingest(opts, icfg, res, progress);
     if (!ingested) {
         return tl::unexpected(ingested.error());
     }
+    const calib::ModelSpec spec{p.kind, static_cast<std::uint8_t>(res.hkNames.size())};
+
+    // Does the start set explain the data? If not, the start-free bootstrap's first set and a
+    // screen against it replace the ingest's verdicts on the rows that passed the physical
+    // checks (coldstart.hpp).
+    if (auto c = coldStart(res, opts, spec, icfg.screenSet, p.existing.has_value(),
+                           ingested->acceptedRow);
+        !c) {
+        return tl::unexpected(c.error());
+    }
 
     // Split the accepted samples; the per-row latitude and the accepted list go afterwards.
-    const calib::ModelSpec spec{p.kind, static_cast<std::uint8_t>(res.hkNames.size())};
     if (auto s = applySplit(p.split, spec, ingested->acceptedRow, ingested->lat, res); !s) {
         return tl::unexpected(s.error());
     }
@@ -61,6 +72,7 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     }
 
     addFixedSets(res, p.existing, p.compares);
+    addBootstrapSet(res);
 
     // The fits, spread over the threads.
     const auto t0 = std::chrono::steady_clock::now();
@@ -75,6 +87,9 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
     ctx.warm = p.existing ? &*p.existing : nullptr;
     if (ctx.warm == nullptr && !p.compares.empty()) {
         ctx.warm = &p.compares.front().second;
+    }
+    if (res.start.path == calib::StartPath::BOOTSTRAP) {
+        ctx.warm = &res.start.first.params;  // the set the screen calibrated with
     }
     ctx.seed = opts.seed;
     ctx.recordLoss = !opts.plots.empty();

@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "calib/bootstrap.hpp"
 #include "calib/nlls.hpp"
 #include "calib/screening.hpp"
 #include "calib/types.hpp"
@@ -99,6 +100,23 @@ struct AnglePair {
 };
 
 struct ReplayResult;
+
+/// The cold-start decision (coldstart.hpp): which path produced the set the screen calibrated
+/// with, and the counts the reports print.
+struct StartReport {
+    std::string startSet{"identity"};  ///< "existing" (--uncalibrate) or "identity"
+    calib::StartPath path{calib::StartPath::START_SET};
+    std::uint64_t rows{0};  ///< rows that passed the physical checks (the rows checked)
+    /// Of those, the rows the paper's 25 % rule against the start set alone rejects.
+    std::uint64_t rejectedByStartSet{0};
+    /// Bootstrap path: the rows the 25 % rule against the first set rejects (the
+    /// REFERENCE_MISMATCH count of the report); the start-set path: = rejectedByStartSet.
+    std::uint64_t rejectedByScreenSet{0};
+    std::uint64_t bootstrapRows{0};  ///< rows the first set was fitted on (bootstrap path)
+    calib::FirstSet first;           ///< the bootstrap's steps 1-2 (bootstrap path only)
+    /// Parameters the bootstrap held at the factory set (a barely excited raw direction).
+    std::vector<std::string> heldParameters;
+};
 
 /// The observations of a list of rows of a ReplayResult, built on demand from its compact
 /// rows (calib::Observation is 128 bytes; 1M of them per split were ~15 % of a 1M-row replay,
@@ -205,6 +223,7 @@ struct ReplayResult {
     std::string baseline;         ///< the set the improvements and angles are measured against
     std::vector<AnglePair> angles;
     std::vector<std::string> warnings;  ///< observability and data warnings
+    StartReport start;                  ///< the cold-start decision (coldstart.hpp)
     double readSeconds{0.0}, referenceSeconds{0.0}, fitSeconds{0.0};
 };
 

@@ -43,6 +43,20 @@ std::map<std::string, double> sigmaByName(const SetResult& s) {
     return out;
 }
 
+/// True when the fit of `s` reports parameter `name` undetermined (lib/calib: rank-deficient,
+/// condition past 1e12 or 1σ past 1e4 nT as field effect); its number is then not an estimate.
+bool undeterminedIn(const SetResult& s, const std::string& name) {
+    if (!s.fit) {
+        return false;
+    }
+    for (std::size_t i = 0; i < s.fit->names.size(); ++i) {
+        if (s.fit->names[i] == name) {
+            return s.fit->isUndetermined(i);
+        }
+    }
+    return false;
+}
+
 json finiteOrNull(double v) {
     return std::isfinite(v) ? json(v) : json(nullptr);
 }
@@ -174,6 +188,33 @@ void tableTwo(const ReplayResult& r, std::string& o) {
     line("");
 }
 
+/// Which path produced the set the screen calibrated with, and what the 25 % rule against the
+/// start set alone would have rejected (coldstart.hpp).
+void startSection(const ReplayResult& r, std::string& o) {
+    auto line = [&](const std::string& s) { o += s + "\n"; };
+    const StartReport& st = r.start;
+    line("## Start set");
+    line("");
+    const std::string against = "the 25 % rule against the " + st.startSet + " set rejects " +
+                                std::to_string(st.rejectedByStartSet) + " of " +
+                                std::to_string(st.rows) + " rows that passed the physical checks";
+    if (st.path == calib::StartPath::BOOTSTRAP) {
+        line("Path: **bootstrap**. The " + st.startSet +
+             " set does not explain the data: " + against +
+             " (more than half). The start-free bootstrap on " + std::to_string(st.bootstrapRows) +
+             " of them (closed form, then " + std::to_string(st.first.robustIterations) +
+             " robust refits keeping " + std::to_string(st.first.robustKept) + " rows, robust σ " +
+             fix(1, st.first.robustSigma_nT) +
+             " nT) gave the first set `bootstrap`; the 25 % "
+             "rule against it rejects " +
+             std::to_string(st.rejectedByScreenSet) + ".");
+    } else {
+        line("Path: **start-set**. The " + st.startSet + " set explains the data: " + against +
+             ".");
+    }
+    line("");
+}
+
 /// Parameters with 1σ (paper Table 3).
 void tableThree(const ReplayResult& r, std::string& o) {
     auto line = [&](const std::string& s) { o += s + "\n"; };
@@ -213,7 +254,9 @@ void tableThree(const ReplayResult& r, std::string& o) {
             const auto sig = sigmaByName(s);
             std::string cell = fix(pr.digits, pr.sign * pr.get(s.params));
             auto it = sig.find(pr.sigmaName);
-            if (it != sig.end()) {
+            if (undeterminedIn(s, pr.sigmaName)) {
+                cell = "undetermined";  // the value and its σ carry no information
+            } else if (it != sig.end()) {
                 cell += " ± " + fix(pr.digits, it->second);
             }
             l += " " + cell + " |";
@@ -310,6 +353,32 @@ void warningList(const ReplayResult& r, std::string& o) {
     for (std::size_t i = 0; i < r.skippedMessages.size(); ++i) {
         line("- skipped: " + r.skippedMessages[i]);
     }
+}
+
+/// The cold-start decision: the path, the rows checked, what the 25 % rule against the start
+/// set alone rejects and what it rejects against the set the screen used.
+json startJson(const ReplayResult& r) {
+    const StartReport& st = r.start;
+    json j{{"path", calib::toString(st.path)},
+           {"start_set", st.startSet},
+           {"rows_checked", st.rows},
+           {"rejected_by_start_set", st.rejectedByStartSet},
+           {"rejected_by_screen_set", st.rejectedByScreenSet}};
+    if (st.path == calib::StartPath::BOOTSTRAP) {
+        auto setJson = [](const calib::CalibrationParams& p) {
+            return json{{"matrix", rowMajor(p.matrix)},
+                        {"offset_nT", {p.offset_nT.x(), p.offset_nT.y(), p.offset_nT.z()}}};
+        };
+        j["bootstrap"] = json{{"rows", st.bootstrapRows},
+                              {"robust_iterations", st.first.robustIterations},
+                              {"robust_kept", st.first.robustKept},
+                              {"robust_sigma_nT", finiteOrNull(st.first.robustSigma_nT)},
+                              {"closed_form", setJson(st.first.closedForm)},
+                              {"first_set", setJson(st.first.params)},
+                              {"held_parameters", st.heldParameters},
+                              {"warnings", st.first.warnings}};
+    }
+    return j;
 }
 
 }  // namespace
@@ -430,6 +499,8 @@ std::string jsonReport(const ReplayResult& r) {
             json{{"condition_number", finiteOrNull(s.observability.conditionNumber)},
                  {"weak_directions", weak},
                  {"weak_parameters", s.observability.weakParameters}};
+        j["observability"]["undetermined_parameters"] =
+            s.fit ? s.fit->observability.undeterminedParameters : std::vector<std::string>{};
         j["metrics"] = json{{"train", metricsJson(s.train)},
                             {"val", metricsJson(s.val)},
                             {"test", metricsJson(s.test)}};
@@ -456,6 +527,7 @@ std::string jsonReport(const ReplayResult& r) {
                                        {"n", a.n}};
     }
     doc["angles_deg"] = ang;
+    doc["start"] = startJson(r);
     doc["warnings"] = r.warnings;
     return doc.dump(2) + "\n";
 }
@@ -463,6 +535,7 @@ std::string jsonReport(const ReplayResult& r) {
 std::string markdownReport(const ReplayResult& r) {
     std::string o;
     tableTwo(r, o);
+    startSection(r, o);
     tableThree(r, o);
     angleTable(r, o);
     rejectTable(r, o);

@@ -72,3 +72,13 @@ if(TARGET magcald)
                              MAGCALD_PATH="$<TARGET_FILE:magcald>")
   add_dependencies(daemon_magcald_realtime_test magcald)
 endif()
+
+# The cold start end to end: magcald --sim boom-cold (no prior set) beside a DDS subscriber: a
+# first set active within 2 orbits, the floor, QUALITY_UNCALIBRATED until then.
+if(TARGET magcald AND TARGET magcal_dds)
+  magcal_add_gtest(NAME daemon_magcald_coldstart_test SOURCES magcald_coldstart_test.cpp
+                   LIBS magcal_dds LABELS integration TIMEOUT 120 RESOURCE_LOCK roudi)
+  target_compile_definitions(daemon_magcald_coldstart_test PRIVATE
+                             MAGCALD_PATH="$<TARGET_FILE:magcald>")
+  add_dependencies(daemon_magcald_coldstart_test magcald)
+endif()

@@ -9,3 +9,11 @@ magcal_warnings(replay_make_sim_csv)
 magcal_add_gtest(NAME replay_acceptance_test SOURCES replay_acceptance_test.cpp
   LIBS magcal_replay magcal_sim magcal_telemetry nlohmann_json::nlohmann_json
   LABELS integration TIMEOUT 120)
+
+# The cold start: `magcal simulate boom-cold` then `magcal replay` with no start set (the
+# acceptance), the start-set path, degenerate data as errors, undetermined parameters printed.
+magcal_add_gtest(NAME replay_coldstart_test SOURCES replay_coldstart_test.cpp
+  LIBS magcal_replay magcal_sim magcal_telemetry nlohmann_json::nlohmann_json
+  LABELS integration TIMEOUT 120)
+add_dependencies(replay_coldstart_test magcal)
+target_compile_definitions(replay_coldstart_test PRIVATE MAGCAL_CLI="$<TARGET_FILE:magcal>")

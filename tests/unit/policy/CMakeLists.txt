@@ -12,3 +12,7 @@ magcal_add_gtest(NAME policy_runner_test SOURCES policy_runner_test.cpp
                  LIBS magcal_daemon_runtime LABELS unit)
 magcal_add_gtest(NAME policy_runner_no_alloc_test SOURCES policy_runner_no_alloc_test.cpp
                  LIBS magcal_daemon_runtime magcal_test_counting_allocator LABELS unit)
+# The daemon's cold start: first-set bounds, Policy::offerFirstSet, PolicyRunner's bootstrap
+# window on a synthetic stream (uncalibrated flag, events, retries, restart).
+magcal_add_gtest(NAME policy_cold_start_test SOURCES cold_start_test.cpp
+                 LIBS magcal_daemon_runtime LABELS unit TIMEOUT 120)
