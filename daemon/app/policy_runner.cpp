@@ -308,6 +308,10 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
                 if (sinks.publishActive) {
                     sinks.publishActive(e.set);
                 }
+                (e.kind == policy::EventKind::ROLLED_BACK ? m_log.warning(msg) : m_log.notice(msg));
+                m_log.info("active v" + std::to_string(e.set.version) + " (parent v" +
+                           std::to_string(e.set.parentVersion) +
+                           "): " + calib::formatSet(e.set.params));
                 if (e.kind == policy::EventKind::ACTIVATED && m_resetOnFirstActivation &&
                     e.set.params.matrix == m_firstSet.matrix &&
                     e.set.params.offset_nT == m_firstSet.offset_nT) {
@@ -317,10 +321,6 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
                     resetEstimatorsTo(m_firstSet, sinks);
                     m_log.info("cold start: the estimators restart from the first set");
                 }
-                (e.kind == policy::EventKind::ROLLED_BACK ? m_log.warning(msg) : m_log.notice(msg));
-                m_log.info("active v" + std::to_string(e.set.version) + " (parent v" +
-                           std::to_string(e.set.parentVersion) +
-                           "): " + calib::formatSet(e.set.params));
                 break;
             case policy::EventKind::CANDIDATE:
             case policy::EventKind::CANDIDATE_CLEARED:

@@ -230,12 +230,12 @@ BoundsCheck checkBounds(const calib::CalibrationParams& set, const Bounds& b,
 
 BoundsCheck checkFirstSetBounds(const calib::CalibrationParams& set, const FirstSetBounds& first,
                                 const Bounds& bounds) noexcept {
-    // Finiteness, off-diagonal and hk terms as for any set; the gains and offsets against the
-    // first-set bounds below (widened here so that they are judged only once).
+    // Finiteness, off-diagonal and hk terms as for any set; the gains and offsets only against
+    // the first-set bounds below (open here, so that the message names the first-set key).
     Bounds b = bounds;
-    b.gainMin = std::min(bounds.gainMin, first.gainMin);
-    b.gainMax = std::max(bounds.gainMax, first.gainMax);
-    b.offsetMax_nT = std::max(bounds.offsetMax_nT, first.offsetMax_nT);
+    b.gainMin = -std::numeric_limits<double>::infinity();
+    b.gainMax = std::numeric_limits<double>::infinity();
+    b.offsetMax_nT = std::numeric_limits<double>::infinity();
     BoundsCheck out = checkBounds(set, b, nullptr);
     if (!out.ok) {
         return out;

@@ -203,8 +203,8 @@ void startSection(const ReplayResult& r, std::string& o) {
              " set does not explain the data: " + against +
              " (more than half). The start-free bootstrap on " + std::to_string(st.bootstrapRows) +
              " of them (closed form, then " + std::to_string(st.first.robustIterations) +
-             " robust refits keeping " + std::to_string(st.first.robustKept) + " rows, robust σ " +
-             fix(1, st.first.robustSigma_nT) +
+             " robust refit(s) keeping " + std::to_string(st.first.robustKept) +
+             " rows, robust σ " + fix(1, st.first.robustSigma_nT) +
              " nT) gave the first set `bootstrap`; the 25 % "
              "rule against it rejects " +
              std::to_string(st.rejectedByScreenSet) + ".");

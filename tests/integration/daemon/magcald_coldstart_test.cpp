@@ -114,7 +114,7 @@ TEST(MagcaldColdStart, BoomColdBootstrapsWithinTwoOrbitsAndNeverPublishesUncalib
         (void)params->take(
             [&](const magcal_CalibrationParams& p, const dds_sample_info_t&) {
                 if (p.origin == magcal_ORIGIN_LEARNED && firstLearnedVersion == 0) {
-                    firstLearnedVersion = p.param_version;
+                    firstLearnedVersion = p.version;
                 }
             },
             16);
