@@ -71,10 +71,10 @@ Result<void> coldStart(ReplayResult& res, const ReplayOptions& opts, calib::Mode
     st.rows = physical.size();
     const std::string file = opts.file.string();
     if (physical.empty()) {
-        return fail(ErrorCode::INVALID_ARGUMENT, file + ": no row passed the physical checks (" +
-                                                     std::to_string(res.data.size()) +
-                                                     " rows rejected: " + rejectCounts(res) +
-                                                     "); nothing to calibrate from");
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    file + ": no sample passed screening (" + std::to_string(res.data.size()) +
+                        " rows rejected: " + rejectCounts(res) +
+                        "): no row passed the physical checks, nothing to calibrate from");
     }
     calib::BootstrapConfig bc;
     bc.outlierK = opts.outlierK;

@@ -4,7 +4,8 @@
 // the nlls fit is within 4 sigma of the truth; the test RMS is within 10 % of the empirical
 // floor. Then the start-set path on data the identity explains, degenerate data (too few rows,
 // no attitude variation, every row beyond a physical limit) as clear errors, and undetermined
-// parameters printed as "undetermined".
+// parameters printed as "undetermined"; and the README's "Reproduce the paper" run held to what
+// the README says of it.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -311,6 +312,66 @@ TEST(ReplayColdStart, EveryRowBeyondAPhysicalLimitIsAnErrorNamingTheReasons) {
     EXPECT_NE(r.error().message.find("no row passed the physical checks"), std::string::npos)
         << r.error().message;
     EXPECT_NE(r.error().message.find("SATURATED 300"), std::string::npos) << r.error().message;
+}
+
+// The README's "Reproduce the paper" run, as printed there: `magcal simulate brmm-like` (its
+// full length), then the replay with the existing set undone and the paper's date split. What
+// the README claims is asserted: every method cuts the test mean |error| against the existing set
+// by at least 98 %, and every NLLS parameter (paper form g, b) is within 4 sigma of the truth.
+TEST(ReplayPaper, TheReadmeRunCutsTheErrorNinetyEightPercentAndNllsIsWithinFourSigma) {
+    if (!haveModels()) {
+        GTEST_SKIP() << "data/wmm model files are missing";
+    }
+    const fs::path dir = workDir();
+    const fs::path csv = dir / "brmm-like.csv";
+    const fs::path truthFile = dir / "brmm-like.truth.json";
+    ASSERT_EQ(magcal("simulate brmm-like --out '" + csv.string() + "' --truth '" +
+                         truthFile.string() + "'",
+                     dir / "sim.out", dir / "sim.err"),
+              0)
+        << readAll(dir / "sim.err");
+    const fs::path report = dir / "out.json";
+    ASSERT_EQ(magcal("replay '" + csv.string() +
+                         "' --uncalibrate 'g=0.84,0.79,0.81;b=35766.7,-5601.3,1037.5' "
+                         "--split date:2026-06-03 --methods sgd-b25s0,sgd-b1sb,nlls "
+                         "--compare 'paper-b25s0=g=0.8064,0.8950,0.8759;b=34282.7,-6004.3,-599.3' "
+                         "--json '" +
+                         report.string() + "' --no-progress",
+                     dir / "replay.out", dir / "replay.err"),
+              0)
+        << readAll(dir / "replay.err");
+    const json j = json::parse(readAll(report));
+    const json truth = json::parse(readAll(truthFile));
+    EXPECT_EQ(j.at("start").at("path"), "start-set") << "the existing set explains the data";
+    auto set = [&](const std::string& name) -> const json& {
+        for (const auto& s : j.at("sets")) {
+            if (s.at("name") == name) {
+                return s;
+            }
+        }
+        ADD_FAILURE() << "no set " << name;
+        return j;
+    };
+    const double existing = set("existing").at("metrics").at("test").at("mean_abs_nT");
+    ASSERT_GT(existing, 1000.0);
+    for (const char* m : {"sgd-b25s0", "sgd-b1sb", "nlls"}) {
+        const double fit = set(m).at("metrics").at("test").at("mean_abs_nT");
+        EXPECT_LE(fit, 0.02 * existing) << m << ": " << fit << " nT against " << existing;
+    }
+    const json& nlls = set("nlls");
+    const auto& g = nlls.at("params").at("paper").at("g");
+    const auto& b = nlls.at("params").at("paper").at("b_nT");
+    const auto& sm = nlls.at("sigma").at("matrix");
+    const auto& so = nlls.at("sigma").at("offset_nT");
+    const auto& tg = truth.at("params").at("paper").at("g");
+    const auto& tb = truth.at("params").at("paper").at("b_nT");
+    for (int a = 0; a < 3; ++a) {
+        // σ(g_a) = σ(M_aa); σ(b_a) = σ(o_a) (b = −o for a diagonal M).
+        EXPECT_LE(std::abs(g[a].get<double>() - tg[a].get<double>()), 4.0 * sm[4 * a].get<double>())
+            << "g[" << a << "] " << g[a] << " truth " << tg[a] << " sigma " << sm[4 * a];
+        EXPECT_LE(std::abs(b[a].get<double>() - tb[a].get<double>()), 4.0 * so[a].get<double>())
+            << "b[" << a << "] " << b[a] << " truth " << tb[a] << " sigma " << so[a];
+    }
 }
 
 TEST(ReplayReport, UndeterminedParametersPrintAsUndeterminedNotAsANumber) {
