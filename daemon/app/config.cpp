@@ -211,6 +211,11 @@ std::string crossCheck(const Config& cfg) {
     if (cfg.field.model.empty()) {
         return "field.model must be \"auto\" or a model name, not empty";
     }
+    if (cfg.calibration.estimators.empty()) {
+        // [] would leave nothing learning: the daemon would run with its active set forever.
+        return "calibration.estimators = [] is not allowed: name at least one of sgd, sgd-pre, "
+               "rls, ekf (the first one feeds the policy)";
+    }
     if (cfg.sensor.dcmBodySensor.size() != 9) {
         return "sensor.dcm_body_sensor must have 9 numbers (row-major 3x3), not " +
                std::to_string(cfg.sensor.dcmBodySensor.size());

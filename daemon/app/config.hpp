@@ -46,6 +46,7 @@ struct EstimatorRuns {
     bool rls{false};
     bool ekf{false};
     bool rlsFirst{false};  ///< `rls` is listed first: its set is the policy's candidate
+    bool ekfFirst{false};  ///< `ekf` is listed first: its set is the policy's candidate
 };
 
 /// `[sensor]`: which magnetometer and how to talk to it.
@@ -144,6 +145,15 @@ struct PolicyConfig {
     bool requireObservability{};          ///< no learned activation before an observability report
     std::int64_t maxCompareOrbits{};      ///< [orbits] largest N of `compare`
     double compareOrbitTimeout_s{};       ///< [s] abort a comparison without orbit input
+    /// [orbits] mean interval between false alarms of the change detector (unchanged
+    /// calibration); its threshold is derived from it. 0 = change detection off.
+    double changeFalseAlarmInterval_orbits{};
+    /// Accepted samples without an alarm on the active set before the detector arms (after the
+    /// start, a new active set or a detection): a set that does not explain the data never
+    /// arms it, so neither the cold start nor the old set after a change alarm again.
+    std::int64_t changeArmSamples{};
+    /// [s] auto mode: the first validation window after a detection starts this long after it.
+    double changeSettle_s{};
 };
 
 /// `[state]`: the state store.

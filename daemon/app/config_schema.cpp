@@ -220,6 +220,19 @@ const ParamSpec SCHEMA[] = {
      POLICY.compareOrbitTimeout_s,
      "a comparison without valid adcs/orbit input for this long (sample time) is aborted",
      MAGCAL_BIND(double, policy.compareOrbitTimeout_s), true},
+    {"policy", "change_false_alarm_interval_orbits", ValueType::FLOAT, "orbit", 0.0, 1e6, ANY,
+     100.0,
+     "change detection: mean interval between false alarms on an unchanged calibration (the "
+     "CUSUM threshold is derived from it); 0 = off",
+     MAGCAL_BIND(double, policy.changeFalseAlarmInterval_orbits), false},
+    {"policy", "change_arm_samples", ValueType::INT, "-", 30, 1'000'000, ANY, I{300},
+     "the change detector arms after this many accepted samples without an alarm on the "
+     "active set (after the start, a new active set or a detection)",
+     MAGCAL_BIND(std::int64_t, policy.changeArmSamples), false},
+    {"policy", "change_settle_s", ValueType::FLOAT, "s", 0.0, 1e6, ANY, POLICY.changeSettle_s,
+     "auto mode: the first validation window after a detected change starts this long after it "
+     "(the estimators re-learn meanwhile)",
+     MAGCAL_BIND(double, policy.changeSettle_s), false},
     // [state]
     {"state", "dir", ValueType::STRING, "-", 0, 0, ANY, std::string_view{""},
      "state directory; empty = $STATE_DIRECTORY (systemd), else /var/lib/magcald",
@@ -315,6 +328,7 @@ void resolveChoices(Config& cfg) {
         cal.runs.rls = cal.runs.rls || e == "rls";
         cal.runs.ekf = cal.runs.ekf || e == "ekf";
         cal.runs.rlsFirst = cal.runs.rlsFirst || (i == 0 && e == "rls");
+        cal.runs.ekfFirst = cal.runs.ekfFirst || (i == 0 && e == "ekf");
     }
     cal.hkChannelIds.clear();
     for (const auto& name : cal.hkChannels) {

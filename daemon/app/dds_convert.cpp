@@ -326,6 +326,10 @@ void toIdl(const PolicyStatus& p, magcal_Status& s) noexcept {
     s.last_command_id = p.lastCommandId;
     s.validation_rms_nT = p.validationRms_nT;
     s.condition_number = p.conditionNumber;
+    s.change_detections = p.changeDetections;
+    s.last_change_unix_ns = p.lastChange_unix_s > 0.0 && std::isfinite(p.lastChange_unix_s)
+                                ? static_cast<std::int64_t>(std::llround(p.lastChange_unix_s * 1e9))
+                                : 0;
 }
 
 }  // namespace magcal::daemon

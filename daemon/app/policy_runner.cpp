@@ -13,6 +13,9 @@ namespace {
 
 /// Trained samples between two observability reports.
 constexpr std::uint64_t OBSERVABILITY_EVERY_SAMPLES = 200;
+/// Accepted samples whose time span gives the detector's sample interval.
+constexpr std::uint32_t DETECTOR_INTERVAL_SAMPLES = 64;
+constexpr double EARTH_MU_M3_S2 = 3.986004418e14;
 
 }  // namespace
 
@@ -38,6 +41,7 @@ policy::PolicyConfig toPolicyConfig(const Config& cfg) {
     p.sensorId = static_cast<std::uint32_t>(cfg.dds.sensorId);
     p.commandHistoryLen = static_cast<std::size_t>(cfg.state.commandHistoryLen);
     p.historyLen = static_cast<std::size_t>(cfg.state.historyLen);
+    p.changeSettle_s = cfg.policy.changeSettle_s;
     for (int r = 0; r < 3; ++r) {
         for (int c = 0; c < 3; ++c) {
             p.dcmBodySensor(r, c) = cfg.sensor.dcmBodySensor[static_cast<std::size_t>(3 * r + c)];
@@ -55,6 +59,8 @@ PolicyRunner::Options PolicyRunner::optionsFrom(const Config& cfg) {
     o.spec.hkCount = static_cast<std::uint8_t>(o.hkChannels.size());
     o.model = cfg.calibration.model + (o.spec.hkCount > 0 ? "+hk" : "");
     o.sensorSigma_nT = cfg.field.sigmaSensor_nT;
+    o.changeFalseAlarmInterval_orbits = cfg.policy.changeFalseAlarmInterval_orbits;
+    o.changeArmSamples = static_cast<std::uint64_t>(cfg.policy.changeArmSamples);
     return o;
 }
 
@@ -157,6 +163,10 @@ PolicyRunner::Step PolicyRunner::onSample(const SampleInput& in, SampleOutput& o
     const policy::SampleOutcome o = m_policy.onSample(pin);
     const Eigen::Vector3d c = calib::apply(*o.inUse, pin.obs);  // with its hk terms
     out.calibrated_S_nT = {c.x(), c.y(), c.z()};
+    bool detected = false;
+    if (pin.accepted && o.which == policy::InUse::ACTIVE) {
+        detected = feedDetector(pin.obs, c, out);
+    }
     if (o.train) {
         (void)m_rls.update(pin.obs);
         m_sumRef_nT += pin.obs.refMagnitude_nT;
@@ -170,8 +180,73 @@ PolicyRunner::Step PolicyRunner::onSample(const SampleInput& in, SampleOutput& o
     st.paramVersion = o.inUseVersion;
     st.compareB = o.which == policy::InUse::COMPARE_B;
     st.heldOut = o.heldOut;
-    st.events = o.events > 0;
+    st.events = o.events > 0 || detected;
+    st.changeDetected = detected;
+    st.relearn = detected && m_policy.relearning();
     return st;
+}
+
+bool PolicyRunner::feedDetector(const calib::Observation& obs,
+                                const Eigen::Vector3d& calibrated_S_nT,
+                                const SampleOutput& out) noexcept {
+    if (!(m_opt.changeFalseAlarmInterval_orbits > 0.0)) {
+        return false;
+    }
+    const double t = obs.t_unix_s;
+    if (m_orbitPeriod_s <= 0.0 && usable(out.orbit)) {
+        // Near-circular orbit: the period from the radius (the false-alarm rate is per orbit;
+        // a few per cent of eccentricity change it by as much, which is within its meaning).
+        const auto& p = out.orbitState.pos_m;
+        const double r = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+        if (std::isfinite(r) && r > 6.0e6) {
+            m_orbitPeriod_s = 2.0 * M_PI * std::sqrt(r * r * r / EARTH_MU_M3_S2);
+        }
+    }
+    if (!m_detectorReady) {
+        if (m_dtCount == 0) {
+            m_dtStart_s = t;
+        }
+        ++m_dtCount;
+        if (m_dtCount >= DETECTOR_INTERVAL_SAMPLES && m_orbitPeriod_s > 0.0 && t > m_dtStart_s) {
+            calib::ChangeDetectorConfig dc;
+            dc.sampleInterval_s = (t - m_dtStart_s) / static_cast<double>(m_dtCount - 1);
+            dc.falseAlarmInterval_s = m_opt.changeFalseAlarmInterval_orbits * m_orbitPeriod_s;
+            m_detector = calib::ChangeDetector(dc);  // noexcept, no allocation
+            m_detectorReady = true;
+        }
+        return false;
+    }
+    // The detector judges the active set against its own baseline: its statistics restart
+    // with every new active set, and it arms only after changeArmSamples samples without an
+    // alarm. A set that does not explain the data (the cold start's pre-flight set, the old
+    // set after a detected change) keeps alarming, so it never arms and nothing is reported:
+    // a detection is a departure from residuals that were in control.
+    const policy::VersionedSet& active = m_policy.active();
+    if (active.version != m_detectorVersion) {
+        m_detectorVersion = active.version;
+        m_inControl = 0;
+        m_detector.reset();
+    }
+    // σ_r as every estimator weighs the sample: σ_ref² + σ_s²·|Mᵀŷ|² (ŷ = B_C/|B_C|).
+    const double mag = calibrated_S_nT.norm();
+    if (!(mag > 0.0)) {
+        return false;
+    }
+    const Eigen::Vector3d mty = active.params.matrix.transpose() * calibrated_S_nT / mag;
+    const double sigma = std::sqrt(obs.refSigma_nT * obs.refSigma_nT +
+                                   obs.sensorSigma_nT * obs.sensorSigma_nT * mty.squaredNorm());
+    const calib::ChangeEvent ev = m_detector.update(mag - obs.refMagnitude_nT, sigma, t);
+    const bool armed = m_inControl >= m_opt.changeArmSamples;
+    ++m_inControl;
+    if (!ev) {
+        return false;
+    }
+    m_inControl = 0;  // the detector restarted itself; arming starts again
+    if (!armed) {
+        return false;
+    }
+    m_policy.onChangeDetected(ev);
+    return true;
 }
 
 void PolicyRunner::onSunVector(const SunVectorInput& s) noexcept {
@@ -273,6 +348,10 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
             case policy::EventKind::COMPARE_PHASE_B:
                 m_log.notice(msg);
                 break;
+            case policy::EventKind::CHANGE_DETECTED:
+                // The re-learning itself already ran on the sample path (Step::relearn).
+                m_log.warning(msg);
+                break;
             case policy::EventKind::COMPARE_DONE:
             case policy::EventKind::COMPARE_ABORTED:
                 if (sinks.publishCompare) {
@@ -354,6 +433,8 @@ PolicyStatus PolicyRunner::status() const noexcept {
     s.lastCommandId = m_policy.lastCommandId();
     s.validationRms_nT = m_policy.validationRms_nT();
     s.conditionNumber = m_obs.known ? m_obs.conditionNumber : std::nan("");
+    s.changeDetections = m_policy.changeDetections();
+    s.lastChange_unix_s = m_policy.lastChange_unix_s();
     return s;
 }
 

@@ -25,6 +25,7 @@
 #include "app/sample_loop.hpp"
 #include "app/state_store.hpp"
 #include "app/store_mapping.hpp"
+#include "calib/change_detector.hpp"
 #include "calib/rls.hpp"
 #include "calib/types.hpp"
 #include "geo/sun.hpp"
@@ -49,13 +50,20 @@ public:
         std::vector<std::uint32_t> hkChannels;
         double sensorSigma_nT{15.0};
         double sunMaxAge_s{2.0};  ///< [s] an adcs/sun_vector older than this is not used
+        /// [orbits] policy.change_false_alarm_interval_orbits (0 = no change detection)
+        double changeFalseAlarmInterval_orbits{100.0};
+        std::uint64_t changeArmSamples{300};  ///< policy.change_arm_samples
     };
     /// What the daemon does after the runner saw a sample.
     struct Step {
         std::uint64_t paramVersion{0};  ///< the active version (also during a comparison)
         bool compareB{false};           ///< phase B of a comparison (QUALITY_COMPARE_B)
         bool heldOut{false};
-        bool events{false};  ///< events are queued: call `drainEvents` soon
+        bool events{false};          ///< events are queued: call `drainEvents` soon
+        bool changeDetected{false};  ///< the change detector alarmed on this sample
+        /// ... in auto mode: the caller makes the online estimators re-learn now
+        /// (SampleLoop::relearnAfterChange), in sample time, not at the next control slice.
+        bool relearn{false};
     };
     /// Executes what the policy requests. Every member may be empty.
     struct Sinks {
@@ -119,6 +127,10 @@ public:
 
 private:
     void persistPolicyState(double mono_s);
+    /// Change detection on the active set's normalised residual of one accepted sample; true
+    /// when it alarmed (an event is queued). No allocation.
+    bool feedDetector(const calib::Observation& obs, const Eigen::Vector3d& calibrated_S_nT,
+                      const SampleOutput& out) noexcept;
     void logCompare(const policy::CompareResult& r) const;
 
     Options m_opt;
@@ -142,6 +154,17 @@ private:
     /// +hk: the trained samples' regressor moments, for the hk terms' part of the observability
     /// gate (the RLS above has no hk terms).
     policy::HkMoments m_hkMoments;
+    // Change detection. The detector is designed once the sample interval (from the first
+    // accepted samples) and the orbit period (from the first position) are known.
+    calib::ChangeDetector m_detector;
+    bool m_detectorReady{false};
+    std::uint32_t m_dtCount{0};
+    double m_dtStart_s{0.0};
+    double m_orbitPeriod_s{0.0};
+    /// Samples fed since the last alarm or reset; the detector is armed (its alarms are
+    /// detections) from changeArmSamples on.
+    std::uint64_t m_inControl{0};
+    std::uint64_t m_detectorVersion{0};  ///< the active version the detector's statistics are of
 };
 
 }  // namespace magcal::daemon

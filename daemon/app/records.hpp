@@ -50,8 +50,10 @@ struct PolicyStatus {
     std::uint32_t compareOrbitsDone{0};
     std::uint32_t compareOrbitsTotal{0};
     std::uint64_t lastCommandId{0};
-    double validationRms_nT{0.0};  ///< [nT] NaN when unknown
-    double conditionNumber{0.0};   ///< [-] NaN when unknown
+    double validationRms_nT{0.0};       ///< [nT] NaN when unknown
+    double conditionNumber{0.0};        ///< [-] NaN when unknown
+    std::uint64_t changeDetections{0};  ///< calibration changes detected since the start
+    double lastChange_unix_s{0.0};      ///< [s] time of the last detection (0 = none)
 };
 
 /// magcal/status as the controller assembles it (Controller::publishStatus).

@@ -5,7 +5,9 @@
 #include <cmath>
 #include <cstdio>
 
+#include "calib/ekf.hpp"
 #include "calib/params.hpp"
+#include "policy/policy.hpp"
 
 namespace magcal::daemon {
 
@@ -89,7 +91,11 @@ SimReport::SimReport(const PacedSimSource& source, const SampleLoop& loop, Sampl
       m_evalOrbit(static_cast<std::size_t>(
                       std::ceil(m_period_s / source.sim().scenario().sampleInterval_s)) +
                   1),
-      m_eval(std::min<std::size_t>(m_evalOrbit, EVAL_CAP)) {}
+      m_eval(std::min<std::size_t>(m_evalOrbit, EVAL_CAP)) {
+    if (!source.sim().scenario().events.empty()) {
+        m_event_unix_s = m_t0_unix_s + source.sim().scenario().events.front().start_s;
+    }
+}
 
 void SimReport::onSample(const SampleInput& in, const PipelineStep& step) noexcept {
     const SampleOutput& out = step.out;
@@ -103,6 +109,22 @@ void SimReport::onSample(const SampleInput& in, const PipelineStep& step) noexce
         e.trueMag = m_source.truth().fieldTrue_S_nT.norm();
         m_head = (m_head + 1) % m_eval.size();
         m_count = std::min(m_count + 1, m_eval.size());
+    }
+    const policy::Policy& pol = m_pipeline.policy().policy();
+    if (pol.changeDetections() > m_detections) {
+        m_detections = pol.changeDetections();
+        const double t = pol.lastChange_unix_s();
+        if (m_event_unix_s == 0.0 || t < m_event_unix_s) {
+            ++m_falseDetections;
+        } else if (m_detect_unix_s == 0.0) {
+            m_detect_unix_s = t;
+            m_versionAtDetect = pol.active().version;
+        }
+    }
+    if (m_detect_unix_s > 0.0 && m_relearned_unix_s == 0.0 &&
+        pol.active().version != m_versionAtDetect) {
+        m_relearned_unix_s = in.t_unix_s;
+        m_relearnedVersion = pol.active().version;
     }
     const double orbitsDone = (in.t_unix_s - m_t0_unix_s) / m_period_s;
     if (orbitsDone >= m_nextProgressOrbit) {
@@ -120,9 +142,17 @@ void SimReport::onSample(const SampleInput& in, const PipelineStep& step) noexce
 
 void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
     const auto& c = m_loop.counters();
-    ResidualTally sInit, sLearned, sTruth, sFloor, sRls;
+    ResidualTally sInit, sLearned, sTruth, sFloor, sRls, sEkf, sActive;
     calib::CalibrationParams rlsSet;
     const bool haveRls = m_loop.shadowRls().estimate(rlsSet);
+    const bool haveEkf = m_loop.shadowEkf().enabled();
+    const calib::CalibrationParams& ekfSet = m_loop.shadowEkf().params();
+    const calib::CalibrationParams& activeSet = m_pipeline.policy().policy().active().params;
+    // With events the truth moves: score and print the truth of the last sample.
+    const calib::CalibrationParams truthEnd =
+        m_event_unix_s > 0.0
+            ? truthSet(m_source.sim().simulator().truthAt(m_source.lastRead_unix_s()), m_hkIds)
+            : m_truth;
     for (std::size_t i = 0; i < m_count; ++i) {
         const EvalSample& e = m_eval[i];
         // Every set with its hk terms on the sample's regressors (none: the raw field).
@@ -132,8 +162,10 @@ void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
         o.hkCount = e.hkCount;
         sInit.add(calib::apply(m_initial, o).norm() - e.ref);
         sLearned.add(calib::apply(m_loop.learned(), o).norm() - e.ref);
-        sTruth.add(calib::apply(m_truth, o).norm() - e.ref);
+        sTruth.add(calib::apply(truthEnd, o).norm() - e.ref);
         sRls.add(calib::apply(rlsSet, o).norm() - e.ref);
+        sEkf.add(calib::apply(ekfSet, o).norm() - e.ref);
+        sActive.add(calib::apply(activeSet, o).norm() - e.ref);
         sFloor.add(e.trueMag - e.ref);
     }
     const double simulated_s = m_source.lastRead_unix_s() - m_t0_unix_s;
@@ -156,13 +188,63 @@ void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
     if (haveRls) {
         row("shadow rls set", sRls);
     }
+    if (haveEkf) {
+        row("shadow ekf set", sEkf);
+    }
+    row("active set at the end", sActive);
     row("truth set", sTruth);
     row("floor (|B_true| - |B_ref|)", sFloor);
     std::printf("learned: %s\n", summarySet(m_loop.learned(), m_hkIds).c_str());
     if (haveRls) {
         std::printf("rls:     %s\n", summarySet(rlsSet, m_hkIds).c_str());
     }
+    if (haveEkf) {
+        std::printf("ekf:     %s\n", summarySet(ekfSet, m_hkIds).c_str());
+        // The filter's own 1 sigma (sqrt of P's diagonal), in paramNames order.
+        const calib::EkfEstimator& f = m_loop.shadowEkf().filter();
+        const std::vector<std::string> names = calib::paramNames(f.spec());
+        std::string sig;
+        for (std::size_t i = 0; i < names.size(); ++i) {
+            const auto k = static_cast<Eigen::Index>(i);
+            char buf[64];
+            std::snprintf(buf, sizeof buf, "%s%s=%.6g", i == 0 ? "" : ",", names[i].c_str(),
+                          std::sqrt(std::max(0.0, f.covariance()(k, k))));
+            sig += buf;
+        }
+        std::printf("ekf 1-sigma: %s (%llu samples)\n", sig.c_str(),
+                    static_cast<unsigned long long>(m_loop.shadowEkf().samples()));
+    }
+    std::printf("active:  v%llu %s\n",
+                static_cast<unsigned long long>(m_pipeline.policy().policy().active().version),
+                summarySet(activeSet, m_hkIds).c_str());
     std::printf("truth:   %s\n", summarySet(m_truth, m_hkIds).c_str());
+    if (m_event_unix_s > 0.0) {
+        std::printf("truth at the end: %s\n", summarySet(truthEnd, m_hkIds).c_str());
+    }
+    // Change detection: the detection delay and the re-convergence time after the scenario's
+    // first event, and the detections without a change (before it, or in a run without one).
+    const double simulatedOrbits = simulated_s / m_period_s;
+    std::printf("change detection: %llu detection(s) in %.2f orbits, %llu without a change",
+                static_cast<unsigned long long>(m_detections), simulatedOrbits,
+                static_cast<unsigned long long>(m_falseDetections));
+    if (m_event_unix_s > 0.0) {
+        const double stepOrbit = (m_event_unix_s - m_t0_unix_s) / m_period_s;
+        std::printf("; change at orbit %.3f", stepOrbit);
+        if (m_detect_unix_s > 0.0) {
+            const double d = m_detect_unix_s - m_event_unix_s;
+            std::printf("; detection delay %.0f s (%.4f orbit)", d, d / m_period_s);
+        } else {
+            std::printf("; not detected");
+        }
+        if (m_relearned_unix_s > 0.0) {
+            const double r = m_relearned_unix_s - m_event_unix_s;
+            std::printf("; re-convergence time %.0f s (%.3f orbit, v%llu active)", r,
+                        r / m_period_s, static_cast<unsigned long long>(m_relearnedVersion));
+        } else if (m_detect_unix_s > 0.0) {
+            std::printf("; no re-learned set activated");
+        }
+    }
+    std::printf("\n");
     std::fflush(stdout);
 }
 

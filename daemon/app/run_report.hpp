@@ -85,6 +85,15 @@ private:
     std::size_t m_head{0};
     std::size_t m_count{0};
     double m_nextProgressOrbit{1.0};
+    // Change detection against the scenario's first event (its step time): the first
+    // detection at or after it, and the first activation after that detection.
+    double m_event_unix_s{0.0};  ///< 0 = the scenario has no event
+    std::uint64_t m_detections{0};
+    std::uint64_t m_falseDetections{0};  ///< before the first event (all of them without one)
+    double m_detect_unix_s{0.0};
+    std::uint64_t m_versionAtDetect{0};
+    double m_relearned_unix_s{0.0};
+    std::uint64_t m_relearnedVersion{0};
 };
 
 }  // namespace magcal::daemon

@@ -38,6 +38,7 @@ SampleLoop::SampleLoop(const field::ModelSet& models, geo::FrameTransformer fram
       m_screen(cfg.screening),
       m_sgd(cfg.model, cfg.sgd, learnedStart),
       m_rls(cfg.model, cfg.shadowRls),
+      m_ekf(cfg.model, cfg.shadowEkf, learnedStart),
       m_learned(learnedStart) {}
 
 bool SampleLoop::restoreSgd(const calib::SgdStreamState& s) noexcept {
@@ -52,7 +53,18 @@ void SampleLoop::resetLearning(const calib::CalibrationParams& start) noexcept {
     m_sgd.reset(start);
     m_learned = start;
     m_rls = ShadowRls(m_cfg.model, m_cfg.shadowRls);
+    m_ekf.reset(start);
     m_learnPending = false;  // a sample evaluated before the reset is not learned into it
+}
+
+void SampleLoop::relearnAfterChange() noexcept {
+    // The robust outlier scale was learned from the old calibration's residuals: kept, it
+    // would reject the samples that show the change most (a large ŷ along a stepped offset),
+    // and the estimators would re-learn from the least informative ones. It warms up again.
+    m_screen = calib::Screening(m_cfg.screening);
+    m_sgd.reset(m_learned);
+    m_rls.reset();
+    m_ekf.relearn();
 }
 
 SampleOutput SampleLoop::process(const SampleInput& in,
@@ -177,6 +189,7 @@ void SampleLoop::learn(SampleOutput& out) noexcept {
     const std::uint64_t before = m_sgd.steps();
     (void)m_sgd.update(m_toLearn);
     m_rls.update(m_toLearn);
+    m_ekf.update(m_toLearn);
     if (m_sgd.steps() != before) {
         m_learned = m_sgd.params();
         ++m_counters.sgdSteps;

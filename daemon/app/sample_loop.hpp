@@ -74,6 +74,7 @@ struct SampleLoopConfig {
     double sigmaRefOverride_nT{0.0};    ///< [nT] 0 = the model's own figure
     bool allowTimeExtrapolation{true};  ///< evaluate the field model outside its years (flagged)
     bool shadowRls{false};  ///< run the shadow RLS on the accepted samples (`rls` in estimators)
+    bool shadowEkf{false};  ///< run the shadow EKF on the accepted samples (`ekf` in estimators)
     /// The channels of the model's hk terms (calibration.hk_channels); count = model.hkCount.
     /// The loop only needs the regressor values (SampleInput::hk); the list identifies the
     /// terms in the estimator blobs and the published sets.
@@ -130,6 +131,16 @@ public:
     /// learned set follows it. False (nothing changed) when the state does not fit the model.
     bool restoreSgd(const calib::SgdStreamState& s) noexcept;
     bool restoreRls(const calib::RlsStatistics& s) noexcept { return m_rls.restore(s); }
+    /// The shadow EKF (its set: shadowEkf().params()).
+    const ShadowEkf& shadowEkf() const noexcept { return m_ekf; }
+    /// After a detected calibration change: the screening's robust outlier
+    /// scale restarts (warm-up: the next 50 samples set it), the EKF's covariance is inflated
+    /// (it re-learns from the next samples, keeping its state), the RLS's statistics restart
+    /// (it has no forgetting: its estimate would be the average of before and after), and the
+    /// SGD stream restarts from its current set (its step-size decay and running Fisher
+    /// estimate start over, so it moves as at the start). Real-time safe (no allocation): the
+    /// daemon calls it on the sample path (SamplePipeline, PolicyRunner::Step::relearn).
+    void relearnAfterChange() noexcept;
 
 private:
     const field::ModelSet& m_models;
@@ -139,6 +150,7 @@ private:
     calib::Screening m_screen;
     calib::SgdStream m_sgd;
     ShadowRls m_rls;
+    ShadowEkf m_ekf;
     calib::CalibrationParams m_learned;
     SampleCounters m_counters{};
     double m_lastT{-1e300};

@@ -16,6 +16,7 @@ double norm3(const std::array<double, 3>& v) noexcept {
 SamplePipeline::SamplePipeline(const PipelineParts& parts) noexcept
     : m_p(parts),
       m_rlsFeedsPolicy(parts.cfg.calibration.runs.rlsFirst),
+      m_ekfFeedsPolicy(parts.cfg.calibration.runs.ekfFirst),
       m_rlsForPolicy(parts.policy.policy().active().params) {}
 
 const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noexcept {
@@ -41,7 +42,13 @@ const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noex
         (void)m_p.loop.shadowRls().estimate(m_rlsForPolicy);  // unchanged while too few
     }
     const PolicyRunner::Step pstep =
-        m_p.policy.onSample(in, out, m_rlsFeedsPolicy ? m_rlsForPolicy : m_p.loop.learned());
+        m_p.policy.onSample(in, out,
+                            m_rlsFeedsPolicy   ? m_rlsForPolicy
+                            : m_ekfFeedsPolicy ? m_p.loop.shadowEkf().params()
+                                               : m_p.loop.learned());
+    if (pstep.relearn) {
+        m_p.loop.relearnAfterChange();  // a detected change (auto mode): noexcept, no allocation
+    }
     m_lastOrbit = out.orbit;
     const double residual = norm3(out.calibrated_S_nT) - out.refMagnitude_nT;
     m_step.residual_nT = residual;

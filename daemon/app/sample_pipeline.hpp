@@ -75,10 +75,15 @@ public:
     std::uint64_t seq() const noexcept { return m_step.seq; }
     /// The set the policy compares with when `rls` is the first estimator.
     bool rlsFeedsPolicy() const noexcept { return m_rlsFeedsPolicy; }
+    /// The set the policy compares with is the shadow EKF's (`ekf` is the first estimator).
+    bool ekfFeedsPolicy() const noexcept { return m_ekfFeedsPolicy; }
+    /// The policy side (change detections, the active set) for the end-of-run report.
+    const PolicyRunner& policy() const noexcept { return m_p.policy; }
 
 private:
     PipelineParts m_p;
     bool m_rlsFeedsPolicy{false};
+    bool m_ekfFeedsPolicy{false};
     calib::CalibrationParams m_rlsForPolicy;
     PipelineStep m_step{};
     PublishedSample m_published{};

@@ -142,6 +142,7 @@ SampleLoopConfig loopConfig(const Config& cfg, Logger& log) {
     lc.sensorSigma_nT = cfg.field.sigmaSensor_nT;
     lc.sigmaRefOverride_nT = cfg.field.sigmaRef_nT;
     lc.shadowRls = cal.runs.rls;
+    lc.shadowEkf = cal.runs.ekf;
     // +hk: the terms' channels; plain SGD steps d_k with the bias rate (∂S_C/∂d_k = ŷ·h_k has
     // the bias gradient's scale for h ~ 1 unit); sgd-pre has one rate.
     lc.hkChannels.count = lc.model.hkCount;

@@ -14,6 +14,7 @@
 
 #include <cstdint>
 
+#include "calib/ekf.hpp"
 #include "calib/rls.hpp"
 #include "calib/types.hpp"
 
@@ -43,9 +44,46 @@ public:
     /// regressors); restore() is false (nothing changed) for another dimension.
     calib::RlsStatistics state() const noexcept { return m_rls.state(); }
     bool restore(const calib::RlsStatistics& s) noexcept { return m_rls.restore(s); }
+    /// Forget every sample (no allocation): after a detected change.
+    void reset() noexcept { m_rls.reset(); }
 
 private:
     calib::RlsEstimator m_rls;
+    bool m_enabled;
+};
+
+/// lib/calib's EKF (`calib::EkfEstimator`, random-walk process noise per parameter group, the
+/// library's default Q) on the same learned samples as the shadow RLS, for a calibration that
+/// changes on orbit. It starts from the set the loop's learning starts from (the active set):
+/// an EKF started far from the truth can settle on a wrong solution (lib/calib/README.md).
+/// Printed in the simulation summary and the policy's challenger when `ekf` is the first of
+/// calibration.estimators; a detected change inflates its covariance (`relearn`) so that it
+/// re-learns. Not persisted: after a restart it starts again from the active set with the
+/// prior covariance (it converges in a few hundred samples). update() is real-time safe.
+class ShadowEkf {
+public:
+    /// @param[in] spec the calibration model, hk terms included
+    /// @param[in] enabled false when `ekf` is not in calibration.estimators (update() no-ops)
+    /// @param[in] start the set the filter starts from
+    ShadowEkf(calib::ModelSpec spec, bool enabled, const calib::CalibrationParams& start);
+
+    bool enabled() const noexcept { return m_enabled; }
+    calib::ModelSpec spec() const noexcept { return m_ekf.spec(); }
+    /// Add one learned sample. Real-time safe: no allocation, O(p²).
+    void update(const calib::Observation& obs) noexcept;
+    std::uint64_t samples() const noexcept { return m_ekf.count(); }
+    /// The filter's current set (its start set before any sample).
+    const calib::CalibrationParams& params() const noexcept { return m_ekf.params(); }
+    /// The filter's state and its covariance P (paramNames order).
+    const calib::EkfEstimator& filter() const noexcept { return m_ekf; }
+    /// After a detected change: P ← P + the prior variance of the offsets and gains, so that
+    /// the next samples move the state as at the start. No allocation.
+    void relearn() noexcept;
+    /// Back to `start` with the prior covariance (the policy's reset).
+    void reset(const calib::CalibrationParams& start) noexcept;
+
+private:
+    calib::EkfEstimator m_ekf;
     bool m_enabled;
 };
 

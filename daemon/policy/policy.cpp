@@ -120,6 +120,8 @@ const char* toString(EventKind k) noexcept {
             return "compare-done";
         case EventKind::COMPARE_ABORTED:
             return "compare-aborted";
+        case EventKind::CHANGE_DETECTED:
+            return "change-detected";
     }
     return "unknown";
 }
@@ -393,6 +395,7 @@ void Policy::makeActive(VersionedSet set, double now, EventKind kind, bool watch
         m_monitor.startAccepted = m_accepted;
     }
     m_window.active = false;  // a challenger is judged against the new active set
+    m_relearning = false;     // a new active set ends a re-learning after a detected change
     push(kind, now, &m_active, "%s", why.data());
 }
 
@@ -477,7 +480,7 @@ void Policy::onHeldOut(const SampleInput& in) noexcept {
         return;  // no challenger while an activation is on probation
     }
     if (!m_window.active) {
-        if (in.learned == nullptr) {
+        if (in.learned == nullptr || t < m_windowNotBefore_s) {
             return;
         }
         m_window = {};
@@ -505,6 +508,8 @@ void Policy::closeWindow(double t) noexcept {
     if (!(rmsC < (1.0 - m_cfg.minImprovement) * rmsA)) {
         return;  // not better: the active set stays, a new window starts
     }
+    // Also after a detected change: the change bound is relative to the active set, which is
+    // the set in use when the change was detected (re-learning ends at the next activation).
     const BoundsCheck bc = checkBounds(m_window.challenger, m_cfg.bounds, &m_active.params);
     if (!bc.ok) {
         push(EventKind::ACTIVATION_BLOCKED, t, nullptr, "learned set refused: %s",
@@ -539,6 +544,26 @@ void Policy::closeWindow(double t) noexcept {
         m_hasCandidate = true;
         push(EventKind::CANDIDATE, t, &m_candidate, "candidate: %s", why.data());
     }
+}
+
+void Policy::onChangeDetected(const calib::ChangeEvent& ev) noexcept {
+    if (!ev || comparing()) {
+        return;  // the operator's test owns the output; its sets are not the active one
+    }
+    const double t = ev.t_unix_s;
+    ++m_changeCount;
+    m_lastChange_s = t;
+    m_lastChangeOnset_s = ev.onset_unix_s;
+    if (m_mode == Mode::AUTO) {
+        m_relearning = true;
+        m_window = {};
+        m_monitor = {};
+        m_windowNotBefore_s = t + std::max(0.0, m_cfg.changeSettle_s);
+    }
+    push(EventKind::CHANGE_DETECTED, t, nullptr,
+         "change %llu (%s, cusum %.1f > %.1f, onset %.0f s before): %s",
+         static_cast<unsigned long long>(m_changeCount), calib::toString(ev.kind), ev.statistic,
+         ev.threshold, t - ev.onset_unix_s, m_mode == Mode::AUTO ? "re-learning" : "reported only");
 }
 
 void Policy::compareSample(const SampleInput& in, bool node) noexcept {

@@ -23,6 +23,7 @@
 #include <string>
 #include <string_view>
 
+#include "calib/change_detector.hpp"
 #include "calib/metrics.hpp"
 #include "calib/types.hpp"
 
@@ -134,6 +135,10 @@ struct PolicyConfig {
     /// v_B = dcmBodySensor · v_S: the sensor's mounting, to compare the sun (body frame) with the
     /// calibrated field (sensor frame).
     Eigen::Matrix3d dcmBodySensor{Eigen::Matrix3d::Identity()};
+    /// (policy.change_settle_s) [s] auto mode, after a detected change: the first validation
+    /// window starts this long after the detection, so that its challenger is a set the
+    /// estimators re-learned from samples after the change, not the old one.
+    double changeSettle_s{900.0};
 };
 
 /// A parameter set with its identity. Versions come from one counter and strictly increase:
@@ -216,6 +221,9 @@ enum class EventKind : std::uint8_t {
     COMPARE_PHASE_B,     ///< set B is in use from this sample
     COMPARE_DONE,        ///< `compareResult()` holds the figures: publish them
     COMPARE_ABORTED,     ///< no valid orbit input for compareOrbitTimeout_s: figures so far
+    /// A calibration change was detected (`onChangeDetected`): log, publish the count in status;
+    /// when the event's mode is AUTO, make the online estimators re-learn.
+    CHANGE_DETECTED,
 };
 const char* toString(EventKind k) noexcept;
 
@@ -335,6 +343,21 @@ public:
     /// Execute one command (control path). Results also queue events for persistence.
     CommandResult handle(const Command& cmd, double now_unix_s);
 
+    /// A change detector (on the active set's residuals) alarmed. Counted and queued as
+    /// CHANGE_DETECTED in every mode. AUTO: the validation window and any rollback watch in
+    /// progress end (their samples straddle the change), the next window starts
+    /// `changeSettle_s` after the detection; the candidate then passes the usual gates, the
+    /// change bound relative to the active set (the set in use when the change was detected:
+    /// re-learning ends at the next activation). MANUAL and FROZEN: reported only. Ignored
+    /// during a comparison. No allocation.
+    void onChangeDetected(const calib::ChangeEvent& ev) noexcept;
+    std::uint64_t changeDetections() const noexcept { return m_changeCount; }
+    /// [s] time of the last detection (0 = none) and the detector's onset estimate.
+    double lastChange_unix_s() const noexcept { return m_lastChange_s; }
+    double lastChangeOnset_unix_s() const noexcept { return m_lastChangeOnset_s; }
+    /// AUTO after a detection, until a learned set is activated.
+    bool relearning() const noexcept { return m_relearning; }
+
     /// Observability of the learned set (control path, e.g. at the 1 Hz status tick).
     void setLearnedObservability(const ObservabilitySummary& obs) noexcept { m_obs = obs; }
     /// Change the configuration (SIGHUP); mode is not changed here (use set-mode).
@@ -426,6 +449,13 @@ private:
     std::array<Acc, 4> m_cmpMag{};  ///< A own phase, B own phase, A all, B all
     std::array<Acc, 4> m_cmpSun{};  ///< same for sun–mag (only sum, sumSq, mx used)
     Acc m_cmpAngle{};
+
+    // change detection
+    std::uint64_t m_changeCount{0};
+    double m_lastChange_s{0.0};
+    double m_lastChangeOnset_s{0.0};
+    bool m_relearning{false};
+    double m_windowNotBefore_s{-1e300};  ///< no validation window starts before this time
 
     // events
     std::array<Event, 32> m_events{};

@@ -64,7 +64,7 @@ void setupReplay(CLI::App& sub, ExitCode& exitCode) {
                    "orbit:TRAIN,VAL,TEST (fractions, or whole-orbit counts)")
         ->default_val("random:0.7,0.1,0.2,seed=1");
     sub.add_option("--methods", o.methods,
-                   "default,sgd-b25s0,sgd-b1sb,sgd,sgd-pre,nlls,twostep,rls or all")
+                   "default,sgd-b25s0,sgd-b1sb,sgd,sgd-pre,nlls,twostep,rls,ekf or all")
         ->default_val("sgd-b25s0,sgd-b1sb,nlls");
     sub.add_option("--model", o.model, "bias|diag|sym")->default_val("diag");
     sub.add_option("--hk", f->hk, "housekeeping regressor columns COL,COL,... (+hk model)");
@@ -100,6 +100,10 @@ void setupReplay(CLI::App& sub, ExitCode& exitCode) {
     sub.add_option("--truth", f->truth,
                    "truth JSON of magcal simulate: also report the empirical floor from the "
                    "simulated field (default: STEM.truth.json next to FILE, if present)");
+    sub.add_flag("--segments", f->opts.segments,
+                 "also find where the best-fitting calibration changes along the recording "
+                 "(every accepted row, in time order) and fit each segment: the report says "
+                 "when the calibration moved");
     sub.add_flag("--no-progress", f->noProgress, "no progress on stderr even on a terminal");
     sub.callback([f, &exitCode] {
         replay::ReplayOptions opts = f->opts;

@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "calib/calib.hpp"
+#include "calib/ekf.hpp"
 #include "replay/rows.hpp"
 
 namespace magcal::replay {
@@ -93,6 +94,11 @@ Result<calib::FitReport> runMethod(const std::string& m, const Splits& s, const 
     if (m == "rls") {
         return calib::fitRls(s.data, ctx.spec);
     }
+    if (m == "ekf") {
+        // The library's default process noise: a recording may hold a slowly changing
+        // calibration; the report's set is the filter's at the end of the training rows.
+        return calib::fitEkf(s.data, ctx.spec);
+    }
     return fail(ErrorCode::INTERNAL, "not run");
 }
 
@@ -122,8 +128,8 @@ void fitOne(const std::string& m, const Splits& s, const FitContext& ctx, SetRes
 }  // namespace
 
 const std::vector<std::string>& knownMethods() {
-    static const std::vector<std::string> m{"default", "sgd-b25s0", "sgd-b1sb", "sgd",
-                                            "sgd-pre", "nlls",      "twostep",  "rls"};
+    static const std::vector<std::string> m{"default", "sgd-b25s0", "sgd-b1sb", "sgd", "sgd-pre",
+                                            "nlls",    "twostep",   "rls",      "ekf"};
     return m;
 }
 

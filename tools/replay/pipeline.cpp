@@ -4,6 +4,7 @@
 /// screening pass and the fits (fit.cpp), the compared sets and their figures (report_figures.cpp).
 /// The Markdown and JSON text is report.cpp's.
 
+#include <algorithm>
 #include <chrono>
 #include <string>
 #include <vector>
@@ -87,6 +88,23 @@ Result<ReplayResult> runPipeline(const ReplayOptions& opts, const Progress& prog
             res.warnings.push_back(f.name + ": fit failed: " + f.error);
         }
         res.sets.push_back(std::move(f));
+    }
+
+    if (opts.segments) {
+        // Every accepted row (train, validation and test together) in time order: the
+        // segmentation is about when the calibration changed, not about held-out figures.
+        std::vector<std::size_t> all(res.trainValRows);
+        all.insert(all.end(), res.testRows.begin(), res.testRows.end());
+        std::sort(all.begin(), all.end());
+        const std::vector<calib::Observation> obs = ObservationRows(res, all).materialise();
+        calib::SegmentationConfig sc;
+        sc.spec = spec;
+        if (auto seg = calib::segmentRecording(obs, sc); seg) {
+            res.segmentation = std::move(*seg);
+        } else {
+            res.segmentsError = seg.error().message;
+            res.warnings.push_back("--segments: " + res.segmentsError);
+        }
     }
 
     computeFigures(res, spec.kind);

@@ -22,6 +22,7 @@
 
 #include "calib/nlls.hpp"
 #include "calib/screening.hpp"
+#include "calib/segments.hpp"
 #include "calib/types.hpp"
 #include "core/result.hpp"
 
@@ -57,6 +58,9 @@ struct ReplayOptions {
     /// Inflate each fit's 1 sigma by sqrt(tau), tau the autocorrelation time of its training
     /// residuals (correlated reference error); false (--white-sigma) keeps the library sigma.
     bool correlatedSigma{true};
+    /// --segments: also cut the accepted rows (every split, in time order) where the
+    /// best-fitting calibration changes (calib::segmentRecording) and fit each segment.
+    bool segments{false};
 };
 
 /// Row::reason of a sample removed by the second, fitted-set screening pass (a replay code
@@ -206,6 +210,11 @@ struct ReplayResult {
     std::vector<AnglePair> angles;
     std::vector<std::string> warnings;  ///< observability and data warnings
     double readSeconds{0.0}, referenceSeconds{0.0}, fitSeconds{0.0};
+    /// --segments: the segmentation of the accepted rows (Segment::begin/end and
+    /// ChangePoint::index count accepted rows in time order); empty with segmentsError set
+    /// when it failed.
+    std::optional<calib::Segmentation> segmentation;
+    std::string segmentsError;
 };
 
 /// The calib::Observation of row `row` (field, reference, sigmas, time, --hk values).

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "calib/calib.hpp"
+#include "core/time.hpp"
 #include "replay/replay.hpp"
 #include "replay/rows.hpp"
 
@@ -296,6 +297,69 @@ void fitTable(const ReplayResult& r, std::string& o) {
     line("");
 }
 
+/// A time as the ground engineer reads it: "2026-09-01 12:34:56 UTC" (the raw number if the
+/// time cannot be formatted).
+std::string utcText(double t_unix_s) {
+    auto iso = time::formatIso8601(t_unix_s, 0);
+    if (!iso) {
+        return fix(3, t_unix_s) + " s (unix)";
+    }
+    std::string s = *iso;
+    if (s.size() > 10 && s[10] == 'T') {
+        s[10] = ' ';
+    }
+    if (!s.empty() && s.back() == 'Z') {
+        s.pop_back();
+    }
+    return s + " UTC";
+}
+
+/// --segments: where the best-fitting calibration changes, and each segment's fit.
+void segmentTable(const ReplayResult& r, std::string& o) {
+    if (!r.options.segments) {
+        return;
+    }
+    auto line = [&](const std::string& s) { o += s + "\n"; };
+    line("## Segments");
+    line("");
+    if (!r.segmentation) {
+        line("Segmentation failed: " + r.segmentsError);
+        line("");
+        return;
+    }
+    const calib::Segmentation& sg = *r.segmentation;
+    if (sg.changes.empty()) {
+        line("No change of the calibration found: one segment fits the whole recording.");
+    }
+    for (const auto& c : sg.changes) {
+        line("- The calibration moved on " + utcText(c.t_unix_s) + " (accepted row " +
+             std::to_string(c.index) + "; likelihood gain " + fix(1, c.gain) +
+             " against a penalty of " + fix(1, c.penalty) + ").");
+    }
+    line("");
+    line("| segment | from | to | rows | σ × | parameters ± 1σ |");
+    line("|---|---|---|---:|---:|---|");
+    for (std::size_t i = 0; i < sg.segments.size(); ++i) {
+        const calib::Segment& s = sg.segments[i];
+        std::string params;
+        for (std::size_t k = 0; k < s.fit.names.size(); ++k) {
+            const auto j = static_cast<Eigen::Index>(k);
+            if (j >= s.fit.values.size()) {
+                break;
+            }
+            char b[96];
+            std::snprintf(b, sizeof b, "%s%s = %.6g ± %.3g", k == 0 ? "" : ", ",
+                          s.fit.names[k].c_str(), s.fit.values(j),
+                          j < s.fit.sigma.size() ? s.fit.sigma(j) : std::nan(""));
+            params += b;
+        }
+        line("| " + std::to_string(i + 1) + " | " + utcText(s.tBegin_unix_s) + " | " +
+             utcText(s.tEnd_unix_s) + " | " + std::to_string(s.end - s.begin) + " | " +
+             fix(2, std::sqrt(s.correlationInflation)) + " | " + params + " |");
+    }
+    line("");
+}
+
 /// Observability and data warnings, and the skipped rows.
 void warningList(const ReplayResult& r, std::string& o) {
     auto line = [&](const std::string& s) { o += s + "\n"; };
@@ -457,6 +521,34 @@ std::string jsonReport(const ReplayResult& r) {
     }
     doc["angles_deg"] = ang;
     doc["warnings"] = r.warnings;
+    if (r.segmentation) {  // --segments only
+        json segs = json::array();
+        for (const auto& s : r.segmentation->segments) {
+            json values = json::object();
+            json sigma = json::object();
+            for (std::size_t k = 0; k < s.fit.names.size(); ++k) {
+                const auto j = static_cast<Eigen::Index>(k);
+                values[s.fit.names[k]] =
+                    j < s.fit.values.size() ? finiteOrNull(s.fit.values(j)) : json(nullptr);
+                sigma[s.fit.names[k]] =
+                    j < s.fit.sigma.size() ? finiteOrNull(s.fit.sigma(j)) : json(nullptr);
+            }
+            segs.push_back(json{{"t_begin_unix_s", s.tBegin_unix_s},
+                                {"t_end_unix_s", s.tEnd_unix_s},
+                                {"rows", s.end - s.begin},
+                                {"correlation_inflation", s.correlationInflation},
+                                {"values", values},
+                                {"sigma", sigma}});
+        }
+        json changes = json::array();
+        for (const auto& c : r.segmentation->changes) {
+            changes.push_back(json{{"t_unix_s", c.t_unix_s},
+                                   {"t_utc", utcText(c.t_unix_s)},
+                                   {"gain", c.gain},
+                                   {"penalty", c.penalty}});
+        }
+        doc["segments"] = json{{"segments", segs}, {"changes", changes}};
+    }
     return doc.dump(2) + "\n";
 }
 
@@ -467,6 +559,7 @@ std::string markdownReport(const ReplayResult& r) {
     angleTable(r, o);
     rejectTable(r, o);
     fitTable(r, o);
+    segmentTable(r, o);
     warningList(r, o);
     return o;
 }

@@ -72,3 +72,13 @@ if(TARGET magcald)
                              MAGCALD_PATH="$<TARGET_FILE:magcald>")
   add_dependencies(daemon_magcald_realtime_test magcald)
 endif()
+
+# Change detection at process level: step-change detected and re-learned; no false alarms on
+# 100 unchanged orbits (both at the simulator's fastest speed).
+if(TARGET magcald)
+  magcal_add_gtest(NAME daemon_magcald_change_test SOURCES magcald_change_test.cpp
+                   LIBS magcal_calib LABELS integration TIMEOUT 180)
+  target_compile_definitions(daemon_magcald_change_test PRIVATE
+                             MAGCALD_PATH="$<TARGET_FILE:magcald>")
+  add_dependencies(daemon_magcald_change_test magcald)
+endif()

@@ -9,3 +9,8 @@ magcal_warnings(replay_make_sim_csv)
 magcal_add_gtest(NAME replay_acceptance_test SOURCES replay_acceptance_test.cpp
   LIBS magcal_replay magcal_sim magcal_telemetry nlohmann_json::nlohmann_json
   LABELS integration TIMEOUT 120)
+
+# --segments and --methods ekf on a step-change recording.
+magcal_add_gtest(NAME replay_segments_test SOURCES replay_segments_test.cpp
+  LIBS magcal_replay magcal_sim magcal_telemetry
+  LABELS integration TIMEOUT 120)

@@ -35,3 +35,6 @@ magcal_add_gtest(NAME daemon_wake_lead_test SOURCES wake_lead_test.cpp
 # The DDS adapter's conversions (daemon/app/dds_convert.*): status, calibrated, ADCS inputs.
 magcal_add_gtest(NAME daemon_dds_convert_test SOURCES dds_convert_test.cpp
                  LIBS magcal_daemon_io LABELS unit)
+# Every allowed calibration.estimators value runs the estimator it names (schema walk).
+magcal_add_gtest(NAME daemon_estimator_choice_test SOURCES estimator_choice_test.cpp
+                 LIBS magcal_daemon_runtime LABELS unit)

@@ -12,3 +12,6 @@ magcal_add_gtest(NAME policy_runner_test SOURCES policy_runner_test.cpp
                  LIBS magcal_daemon_runtime LABELS unit)
 magcal_add_gtest(NAME policy_runner_no_alloc_test SOURCES policy_runner_no_alloc_test.cpp
                  LIBS magcal_daemon_runtime magcal_test_counting_allocator LABELS unit)
+# A detected calibration change: what each mode does (Policy::onChangeDetected).
+magcal_add_gtest(NAME policy_change_test SOURCES policy_change_test.cpp
+                 LIBS magcal_policy magcal_calib LABELS unit)

@@ -1,0 +1,197 @@
+// SPDX-License-Identifier: Apache-2.0
+// Change detection in magcald, as a process on the simulator at its fastest speed
+// (`--speed 100000`), reading the end-of-run summary:
+//  - step-change (+1500 nT on x at orbit 8): detected within 0.25 orbit of the step, a
+//    re-learned set active within 1.5 orbits, the last orbit's RMS of the EKF's set within
+//    10 % of the floor, its parameters within 4σ of the post-step truth; the summary reports
+//    the detection delay and the re-convergence time;
+//  - tumbling-leo for 100 orbits, unchanged: no more detections than the configured rate
+//    (one per 100 orbits) allows (≤ 2).
+#include <unistd.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "calib/params.hpp"
+#include "calib/types.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+/// This test's DDS domain: 200..229, pid-derived so parallel runs do not meet, clear of the
+/// process test's 120..149, the e2e test's 20..119 and the DDS tests' 150.. .
+std::string domain() {
+    return std::to_string(200 + ::getpid() % 30);
+}
+
+fs::path tempDir(const std::string& name) {
+    const fs::path p = fs::path(MAGCAL_BINARY_DIR) / "test-tmp" / "magcald-change" / name;
+    fs::remove_all(p);
+    fs::create_directories(p);
+    return p;
+}
+
+struct ProcessRun {
+    int status{-1};
+    std::string out;
+};
+
+/// magcald with `args` (stdout captured, stderr into DIR/stderr.log).
+ProcessRun magcald(const fs::path& dir, const std::string& args) {
+    const std::string cmd = std::string(MAGCALD_PATH) + " --domain " + domain() + " --state-dir " +
+                            (dir / "state").string() + " " + args + " 2>" +
+                            (dir / "stderr.log").string();
+    ProcessRun r;
+    std::FILE* p = ::popen(cmd.c_str(), "r");
+    if (p == nullptr) {
+        ADD_FAILURE() << "cannot run " << cmd;
+        return r;
+    }
+    std::array<char, 4096> buf{};
+    std::size_t n = 0;
+    while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) {
+        r.out.append(buf.data(), n);
+    }
+    const int st = ::pclose(p);
+    r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    return r;
+}
+
+std::string stderrOf(const fs::path& dir) {
+    std::ifstream in(dir / "stderr.log");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+/// The rms [nT] column of the summary table's row whose name starts with `row`, or -1.
+double rms_nT(const std::string& out, const std::string& row) {
+    const auto at = out.find("| " + row);
+    if (at == std::string::npos) {
+        return -1.0;
+    }
+    std::size_t p = at + 2 + row.size();
+    for (int bar = 0; bar < 2; ++bar) {
+        p = out.find('|', p + 1);
+        if (p == std::string::npos) {
+            return -1.0;
+        }
+    }
+    return std::stod(out.substr(p + 1));
+}
+
+/// The number after `key` on the summary's change-detection line, or NaN.
+double after(const std::string& out, const std::string& key) {
+    const auto line = out.find("change detection:");
+    if (line == std::string::npos) {
+        return std::nan("");
+    }
+    const auto at = out.find(key, line);
+    if (at == std::string::npos || at > out.find('\n', line)) {
+        return std::nan("");
+    }
+    return std::stod(out.substr(at + key.size()));
+}
+
+/// The text after `prefix` up to the end of its line.
+std::string lineAfter(const std::string& out, const std::string& prefix) {
+    const auto at = out.find(prefix);
+    if (at == std::string::npos) {
+        return {};
+    }
+    const auto b = at + prefix.size();
+    return out.substr(b, out.find('\n', b) - b);
+}
+
+/// "M11=0.1,M22=..." → name → value.
+std::map<std::string, double> namedValues(const std::string& text) {
+    std::map<std::string, double> m;
+    std::stringstream ss(text.substr(0, text.find(' ')));
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+        const auto eq = item.find('=');
+        if (eq != std::string::npos) {
+            m[item.substr(0, eq)] = std::stod(item.substr(eq + 1));
+        }
+    }
+    return m;
+}
+
+TEST(MagcaldChange, StepChangeIsDetectedAndReLearned) {
+    const fs::path dir = tempDir("step");
+    std::ofstream(dir / "c.toml") << "[calibration]\nestimators = [\"ekf\", \"rls\"]\n";
+    const ProcessRun r =
+        magcald(dir, "--config " + (dir / "c.toml").string() + " --sim step-change --speed 100000");
+    ASSERT_EQ(r.status, 0) << r.out << stderrOf(dir);
+    std::printf("%s", r.out.c_str());
+    // Detection delay and re-convergence time, in orbits, from the summary's line
+    // "...; detection delay 34 s (0.0060 orbit); re-convergence time 4100 s (0.722 orbit, ...".
+    const std::string line = lineAfter(r.out, "change detection: ");
+    const auto orbitsOf = [&](const std::string& key) {
+        const auto at = line.find(key);
+        return at == std::string::npos ? std::nan("")
+                                       : std::stod(line.substr(line.find('(', at) + 1));
+    };
+    const double delay = orbitsOf("detection delay ");
+    const double relearn = orbitsOf("re-convergence time ");
+    ASSERT_TRUE(std::isfinite(delay)) << r.out;
+    EXPECT_GE(delay, 0.0);
+    EXPECT_LE(delay, 0.25) << line;
+    ASSERT_TRUE(std::isfinite(relearn)) << r.out;
+    EXPECT_LE(relearn, 1.5) << line;
+    EXPECT_EQ(after(r.out, "orbits, "), 0.0) << "a detection before the step: " << line;
+    EXPECT_NE(stderrOf(dir).find("change-detected"), std::string::npos);
+    // The last orbit: the learned (EKF) set at the floor (within 10 %), the active set near it.
+    const double floor = rms_nT(r.out, "floor (|B_true| - |B_ref|)");
+    const double ekf = rms_nT(r.out, "shadow ekf set");
+    const double active = rms_nT(r.out, "active set at the end");
+    ASSERT_GT(floor, 0.0) << r.out;
+    EXPECT_LE(ekf, 1.10 * floor) << r.out;  // measured 1.05
+    // The active set is the EKF's set of the last winning window (measured 1.25 × the floor;
+    // the truth set itself is 1.09 × with this reference error).
+    EXPECT_LE(active, 1.35 * floor) << r.out;
+    // The EKF's parameters within 4σ (its own P) of the truth after the step.
+    auto ekfSet = magcal::calib::parseSet(lineAfter(r.out, "ekf:     "));
+    auto truthEnd = magcal::calib::parseSet(lineAfter(r.out, "truth at the end: "));
+    ASSERT_TRUE(ekfSet) << ekfSet.error().message;
+    ASSERT_TRUE(truthEnd) << truthEnd.error().message;
+    const auto sigma = namedValues(lineAfter(r.out, "ekf 1-sigma: "));
+    const magcal::calib::ModelSpec spec{magcal::calib::ModelKind::SYM, 0};
+    const auto names = magcal::calib::paramNames(spec);
+    const auto est = magcal::calib::pack(*ekfSet, spec);
+    const auto tru = magcal::calib::pack(*truthEnd, spec);
+    ASSERT_EQ(sigma.size(), names.size()) << lineAfter(r.out, "ekf 1-sigma: ");
+    for (std::size_t i = 0; i < names.size(); ++i) {
+        const auto k = static_cast<Eigen::Index>(i);
+        EXPECT_LE(std::abs(est(k) - tru(k)), 4.0 * sigma.at(names[i]))
+            << names[i] << " = " << est(k) << " ± " << sigma.at(names[i]) << ", truth " << tru(k);
+    }
+}
+
+TEST(MagcaldChange, NoFalseAlarmsOnAHundredUnchangedOrbits) {
+    const fs::path dir = tempDir("quiet");
+    std::ofstream(dir / "c.toml") << "[calibration]\nestimators = [\"ekf\", \"rls\"]\n";
+    const ProcessRun r = magcald(dir, "--config " + (dir / "c.toml").string() +
+                                          " --sim tumbling-leo --orbits 100 --speed 100000");
+    ASSERT_EQ(r.status, 0) << r.out << stderrOf(dir);
+    const std::string line = lineAfter(r.out, "change detection: ");
+    std::printf("change detection: %s\n", line.c_str());
+    ASSERT_FALSE(line.empty()) << r.out;
+    const double detections = std::stod(line);
+    const double orbits = after(r.out, "detection(s) in ");
+    EXPECT_GE(orbits, 99.0) << line;
+    // Designed for one false alarm per 100 orbits: ≤ 2 (P(≥ 3) = 8 % for a Poisson mean of 1).
+    EXPECT_LE(detections, 2.0) << line;
+}
+
+}  // namespace
