@@ -207,7 +207,9 @@ json toJson(const magcal_Status& s) {
             {"last_command_id", s.last_command_id},
             {"flags", s.flags},
             {"simulated", (s.flags & magcal_STATUS_SIMULATED) != 0U},
-            {"summary", std::string(textOf(s.summary))}};
+            {"summary", std::string(textOf(s.summary))},
+            {"change_detections", s.change_detections},
+            {"last_change_unix_ns", s.last_change_unix_ns}};
 }
 
 json toJson(const magcal_Command& s) {

@@ -5,6 +5,7 @@
 //    re-learned set active within 1.5 orbits, the last orbit's RMS of the EKF's set within
 //    10 % of the floor, its parameters within 4σ of the post-step truth; the summary reports
 //    the detection delay and the re-convergence time;
+//  - drift: the EKF follows it, the RLS (no process noise) does not;
 //  - tumbling-leo for 100 orbits, unchanged: no more detections than the configured rate
 //    (one per 100 orbits) allows (≤ 2).
 #include <unistd.h>
@@ -176,6 +177,25 @@ TEST(MagcaldChange, StepChangeIsDetectedAndReLearned) {
         EXPECT_LE(std::abs(est(k) - tru(k)), 4.0 * sigma.at(names[i]))
             << names[i] << " = " << est(k) << " ± " << sigma.at(names[i]) << ", truth " << tru(k);
     }
+}
+
+// Drift (50, −30, 20) nT per orbit for 15 orbits: the EKF with its default Q keeps the last
+// orbit's RMS within 20 % of the floor (measured 1.08), the RLS without process noise does not
+// (measured 7.2: its estimate is the drift's average).
+TEST(MagcaldChange, DriftIsFollowedByTheEkfAndNotByAnEstimatorWithoutProcessNoise) {
+    const fs::path dir = tempDir("drift");
+    std::ofstream(dir / "c.toml") << "[calibration]\nestimators = [\"ekf\", \"rls\"]\n";
+    const ProcessRun r =
+        magcald(dir, "--config " + (dir / "c.toml").string() + " --sim drift --speed 100000");
+    ASSERT_EQ(r.status, 0) << r.out << stderrOf(dir);
+    const double floor = rms_nT(r.out, "floor (|B_true| - |B_ref|)");
+    const double ekf = rms_nT(r.out, "shadow ekf set");
+    const double rls = rms_nT(r.out, "shadow rls set");
+    std::printf("drift, last orbit: ekf %.1f nT, rls %.1f nT, floor %.1f nT\n", ekf, rls, floor);
+    ASSERT_GT(floor, 0.0) << r.out;
+    EXPECT_GT(ekf, 0.0) << r.out;
+    EXPECT_LE(ekf, 1.2 * floor) << r.out;
+    EXPECT_GT(rls, 1.2 * floor) << r.out;
 }
 
 TEST(MagcaldChange, NoFalseAlarmsOnAHundredUnchangedOrbits) {

@@ -71,6 +71,18 @@ TEST(DdsConvert, StatusCarriesWriteFailuresFlagsAndThePolicysPart) {
     EXPECT_DOUBLE_EQ(s.validation_rms_nT, 28.0);
     EXPECT_TRUE(std::isnan(s.condition_number));
     EXPECT_STREQ(s.summary, "99 samples/s");
+    EXPECT_EQ(s.change_detections, 0U);
+    EXPECT_EQ(s.last_change_unix_ns, 0) << "no detection: 0, not 1970";
+}
+
+TEST(DdsConvert, StatusCarriesTheChangeDetections) {
+    StatusReport r;
+    r.policy.changeDetections = 2;
+    r.policy.lastChange_unix_s = 1500.25;  // exact in ns
+    magcal_Status s{};
+    toIdl(r, 1, 0, s);
+    EXPECT_EQ(s.change_detections, 2U);
+    EXPECT_EQ(s.last_change_unix_ns, 1'500'250'000'000);
 }
 
 TEST(DdsConvert, CalibratedSampleCarriesQualityFlagsAndNoResidualWithoutAReference) {
