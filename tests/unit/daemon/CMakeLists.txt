@@ -37,4 +37,4 @@ magcal_add_gtest(NAME daemon_dds_convert_test SOURCES dds_convert_test.cpp
                  LIBS magcal_daemon_io LABELS unit)
 # Every allowed calibration.estimators value runs the estimator it names (schema walk).
 magcal_add_gtest(NAME daemon_estimator_choice_test SOURCES estimator_choice_test.cpp
-                 LIBS magcal_daemon_runtime LABELS unit)
+                 LIBS magcal_daemon_runtime magcal_test_counting_allocator LABELS unit)

@@ -3,7 +3,8 @@
 // configuration walks from the schema's choices through resolveChoices and loopConfig into a
 // SampleLoop on simulated tumbling-leo samples, and the named estimator is the one that
 // learned (not plain SGD under another name). Also: [] and an unknown name are configuration
-// errors naming the value, and the shadow EKF re-learns after relearnAfterChange().
+// errors naming the value, and the shadow EKF re-learns after relearnAfterChange(), allocating
+// nothing on the sample path.
 #include <cmath>
 #include <memory>
 #include <optional>
@@ -19,6 +20,7 @@
 #include "app/setup.hpp"
 #include "app/sim_source.hpp"
 #include "calib/params.hpp"
+#include "counting_allocator.hpp"
 #include "field/model_catalogue.hpp"
 
 namespace {
@@ -181,6 +183,24 @@ TEST(EstimatorChoice, EkfReLearnsAfterAChangeAndTheSgdRestartsFromItsSet) {
     EXPECT_EQ(rig.loop->sgd().samples(), 0U);
     rig.run(500);
     EXPECT_LT(offsetError_nT(rig.loop->shadowEkf().params(), rig.truthSet), 100.0);
+}
+
+TEST(EstimatorChoice, EkfAndTheReLearningAllocateNothingOnTheSamplePath) {
+    const Config cfg = withEstimators({"ekf", "rls"});
+    Logger log(LogLevel::WARNING);
+    Rig rig(loopConfig(cfg, log));
+    rig.run(60);  // warm-up: first frame refresh, first SGD steps
+    const std::uint64_t before = rig.loop->shadowEkf().samples();
+    std::size_t allocations = 0;
+    {
+        magcal::test::AllocationScope scope;
+        rig.run(300);
+        rig.loop->relearnAfterChange();
+        rig.run(100);
+        allocations = scope.allocations();
+    }
+    EXPECT_EQ(allocations, 0U) << "sample loop with SGD, shadow RLS and EKF, and a re-learning";
+    EXPECT_GT(rig.loop->shadowEkf().samples(), before + 350);
 }
 
 }  // namespace
