@@ -149,8 +149,8 @@ struct PolicyConfig {
     /// calibration); its threshold is derived from it. 0 = change detection off.
     double changeFalseAlarmInterval_orbits{};
     /// Accepted samples without an alarm on the active set before the detector arms (after the
-    /// start, a new active set or a detection): a set that does not explain the data never
-    /// arms it, so neither the cold start nor the old set after a change alarm again.
+    /// start or a new active set): a set that does not explain the data never arms it, so the
+    /// cold start is not reported as a change. One detection per active set.
     std::int64_t changeArmSamples{};
     /// [s] auto mode: the first validation window after a detection starts this long after it.
     double changeSettle_s{};

@@ -227,7 +227,7 @@ const ParamSpec SCHEMA[] = {
      MAGCAL_BIND(double, policy.changeFalseAlarmInterval_orbits), false},
     {"policy", "change_arm_samples", ValueType::INT, "-", 30, 1'000'000, ANY, I{300},
      "the change detector arms after this many accepted samples without an alarm on the "
-     "active set (after the start, a new active set or a detection)",
+     "active set (after the start or a new active set)",
      MAGCAL_BIND(std::int64_t, policy.changeArmSamples), false},
     {"policy", "change_settle_s", ValueType::FLOAT, "s", 0.0, 1e6, ANY, POLICY.changeSettle_s,
      "auto mode: the first validation window after a detected change starts this long after it "

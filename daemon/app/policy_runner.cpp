@@ -218,14 +218,18 @@ bool PolicyRunner::feedDetector(const calib::Observation& obs,
     }
     // The detector judges the active set against its own baseline: its statistics restart
     // with every new active set, and it arms only after changeArmSamples samples without an
-    // alarm. A set that does not explain the data (the cold start's pre-flight set, the old
-    // set after a detected change) keeps alarming, so it never arms and nothing is reported:
-    // a detection is a departure from residuals that were in control.
+    // alarm. A set that does not explain the data (the cold start's pre-flight set) keeps
+    // alarming, so it never arms and nothing is reported: a detection is a departure from
+    // residuals that were in control. After a detection it waits for a new active set.
     const policy::VersionedSet& active = m_policy.active();
     if (active.version != m_detectorVersion) {
         m_detectorVersion = active.version;
         m_inControl = 0;
+        m_detectorHeld = false;
         m_detector.reset();
+    }
+    if (m_detectorHeld) {
+        return false;  // this set was reported as changed: once per active set
     }
     // σ_r as every estimator weighs the sample: σ_ref² + σ_s²·|Mᵀŷ|² (ŷ = B_C/|B_C|).
     const double mag = calibrated_S_nT.norm();
@@ -246,6 +250,7 @@ bool PolicyRunner::feedDetector(const calib::Observation& obs,
         return false;
     }
     m_policy.onChangeDetected(ev);
+    m_detectorHeld = true;
     return true;
 }
 

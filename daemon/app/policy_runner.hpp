@@ -164,6 +164,7 @@ private:
     /// Samples fed since the last alarm or reset; the detector is armed (its alarms are
     /// detections) from changeArmSamples on.
     std::uint64_t m_inControl{0};
+    bool m_detectorHeld{false};          ///< a detection on this active set: none until a new one
     std::uint64_t m_detectorVersion{0};  ///< the active version the detector's statistics are of
 };
 

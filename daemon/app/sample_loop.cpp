@@ -62,7 +62,8 @@ void SampleLoop::relearnAfterChange() noexcept {
     // would reject the samples that show the change most (a large ŷ along a stepped offset),
     // and the estimators would re-learn from the least informative ones. It warms up again.
     m_screen = calib::Screening(m_cfg.screening);
-    m_sgd.reset(m_learned);
+    // SGD is left as it is: restarted, sgd-pre's bias-corrected Fisher estimate takes large
+    // first steps from a partly learned set and diverged (magcald e2e, tumbling-leo).
     m_rls.reset();
     m_ekf.relearn();
 }

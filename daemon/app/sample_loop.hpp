@@ -136,9 +136,9 @@ public:
     /// After a detected calibration change: the screening's robust outlier
     /// scale restarts (warm-up: the next 50 samples set it), the EKF's covariance is inflated
     /// (it re-learns from the next samples, keeping its state), the RLS's statistics restart
-    /// (it has no forgetting: its estimate would be the average of before and after), and the
-    /// SGD stream restarts from its current set (its step-size decay and running Fisher
-    /// estimate start over, so it moves as at the start). Real-time safe (no allocation): the
+    /// (it has no forgetting: its estimate would be the average of before and after); the SGD
+    /// stream is left as it is (a restart of sgd-pre from a partly learned set diverged).
+    /// Real-time safe (no allocation): the
     /// daemon calls it on the sample path (SamplePipeline, PolicyRunner::Step::relearn).
     void relearnAfterChange() noexcept;
 

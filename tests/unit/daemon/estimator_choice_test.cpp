@@ -166,7 +166,7 @@ TEST(EstimatorChoice, EmptyAndUnknownListsAreErrorsNamingTheValue) {
     EXPECT_NE(p.error().message.find("\"kalman\""), std::string::npos) << p.error().message;
 }
 
-TEST(EstimatorChoice, EkfReLearnsAfterAChangeAndTheSgdRestartsFromItsSet) {
+TEST(EstimatorChoice, EkfReLearnsAfterAChangeAndTheSgdIsLeftAsItIs) {
     const Config cfg = withEstimators({"ekf", "rls"});
     Logger log(LogLevel::WARNING);
     Rig rig(loopConfig(cfg, log));
@@ -179,8 +179,8 @@ TEST(EstimatorChoice, EkfReLearnsAfterAChangeAndTheSgdRestartsFromItsSet) {
     // Offsets re-get their prior variance (3000 nT)²: the trace grows by at least 3 × 9e6.
     EXPECT_GT(rig.loop->shadowEkf().filter().covariance().trace(), beforeTrace + 2.7e7);
     EXPECT_EQ(rig.loop->shadowRls().samples(), 0U);                  // restarted statistics
-    EXPECT_EQ(offsetError_nT(rig.loop->learned(), sgdBefore), 0.0);  // SGD keeps its set
-    EXPECT_EQ(rig.loop->sgd().samples(), 0U);
+    EXPECT_EQ(offsetError_nT(rig.loop->learned(), sgdBefore), 0.0);  // SGD is left as it is
+    EXPECT_GT(rig.loop->sgd().samples(), 0U);
     rig.run(500);
     EXPECT_LT(offsetError_nT(rig.loop->shadowEkf().params(), rig.truthSet), 100.0);
 }
