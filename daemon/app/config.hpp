@@ -46,6 +46,7 @@ struct EstimatorRuns {
     bool rls{false};
     bool ekf{false};
     bool rlsFirst{false};  ///< `rls` is listed first: its set is the policy's candidate
+    bool ekfFirst{false};  ///< `ekf` is listed first: its set is the policy's candidate
 };
 
 /// `[sensor]`: which magnetometer and how to talk to it.
@@ -150,6 +151,15 @@ struct PolicyConfig {
     double firstSetGainMin{};             ///< [-] first set (cold start): lower gain bound
     double firstSetGainMax{};             ///< [-] first set (cold start): upper gain bound
     double firstSetOffsetMax_nT{};        ///< [nT] first set (cold start): bound on |offset|
+    /// [orbits] mean interval between false alarms of the change detector (unchanged
+    /// calibration); its threshold is derived from it. 0 = change detection off.
+    double changeFalseAlarmInterval_orbits{};
+    /// Accepted samples without an alarm on the active set before the detector arms (after the
+    /// start or a new active set): a set that does not explain the data never arms it, so the
+    /// cold start is not reported as a change. One detection per active set.
+    std::int64_t changeArmSamples{};
+    /// [s] auto mode: the first validation window after a detection starts this long after it.
+    double changeSettle_s{};
 };
 
 /// `[state]`: the state store.

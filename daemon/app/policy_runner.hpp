@@ -27,6 +27,7 @@
 #include "app/state_store.hpp"
 #include "app/store_mapping.hpp"
 #include "calib/bootstrap.hpp"
+#include "calib/change_detector.hpp"
 #include "calib/rls.hpp"
 #include "calib/training_window.hpp"
 #include "calib/types.hpp"
@@ -62,6 +63,9 @@ public:
         double coldStartWindow_s{0.0};
         /// Its capacity (calibration.cold_start_max_samples), allocated at construction.
         std::size_t coldStartMaxSamples{20000};
+        /// [orbits] policy.change_false_alarm_interval_orbits (0 = no change detection)
+        double changeFalseAlarmInterval_orbits{100.0};
+        std::uint64_t changeArmSamples{300};  ///< policy.change_arm_samples
     };
     /// Where the cold start is (no persisted and no ground set: a first set from the data).
     enum class ColdStart : std::uint8_t {
@@ -74,7 +78,11 @@ public:
         std::uint64_t paramVersion{0};  ///< the active version (also during a comparison)
         bool compareB{false};           ///< phase B of a comparison (QUALITY_COMPARE_B)
         bool heldOut{false};
-        bool events{false};  ///< events are queued: call `drainEvents` soon
+        bool events{false};          ///< events are queued: call `drainEvents` soon
+        bool changeDetected{false};  ///< the change detector alarmed on this sample
+        /// ... in auto mode: the caller makes the online estimators re-learn now
+        /// (SampleLoop::relearnAfterChange), in sample time, not at the next control slice.
+        bool relearn{false};
     };
     /// Executes what the policy requests. Every member may be empty.
     struct Sinks {
@@ -184,6 +192,10 @@ private:
     void judgeChallenger();
     /// Restart the gate's RLS and the sinks' estimators from `set` (reset, first activation).
     void resetEstimatorsTo(const calib::CalibrationParams& set, const Sinks& sinks);
+    /// Change detection on the active set's normalised residual of one accepted sample; true
+    /// when it alarmed (an event is queued). No allocation.
+    bool feedDetector(const calib::Observation& obs, const Eigen::Vector3d& calibrated_S_nT,
+                      const SampleOutput& out) noexcept;
     void logCompare(const policy::CompareResult& r) const;
 
     Options m_opt;
@@ -226,6 +238,18 @@ private:
     /// happened to accept.
     bool m_resetOnFirstActivation{false};
     calib::CalibrationParams m_firstSet{};
+    // Change detection. The detector is designed once the sample interval (from the first
+    // accepted samples) and the orbit period (from the first position) are known.
+    calib::ChangeDetector m_detector;
+    bool m_detectorReady{false};
+    std::uint32_t m_dtCount{0};
+    double m_dtStart_s{0.0};
+    double m_orbitPeriod_s{0.0};
+    /// Samples fed since the last alarm or reset; the detector is armed (its alarms are
+    /// detections) from changeArmSamples on.
+    std::uint64_t m_inControl{0};
+    bool m_detectorHeld{false};          ///< a detection on this active set: none until a new one
+    std::uint64_t m_detectorVersion{0};  ///< the active version the detector's statistics are of
 };
 
 }  // namespace magcal::daemon

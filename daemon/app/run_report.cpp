@@ -13,7 +13,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "calib/ekf.hpp"
 #include "calib/params.hpp"
+#include "policy/policy.hpp"
 
 namespace magcal::daemon {
 
@@ -97,7 +99,11 @@ SimReport::SimReport(const PacedSimSource& source, const SampleLoop& loop, Sampl
       m_evalOrbit(static_cast<std::size_t>(
                       std::ceil(m_period_s / source.sim().scenario().sampleInterval_s)) +
                   1),
-      m_eval(std::min<std::size_t>(m_evalOrbit, EVAL_CAP)) {}
+      m_eval(std::min<std::size_t>(m_evalOrbit, EVAL_CAP)) {
+    if (!source.sim().scenario().events.empty()) {
+        m_event_unix_s = m_t0_unix_s + source.sim().scenario().events.front().start_s;
+    }
+}
 
 void SimReport::onSample(const SampleInput& in, const PipelineStep& step) noexcept {
     const SampleOutput& out = step.out;
@@ -111,6 +117,22 @@ void SimReport::onSample(const SampleInput& in, const PipelineStep& step) noexce
         e.trueMag = m_source.truth().fieldTrue_S_nT.norm();
         m_head = (m_head + 1) % m_eval.size();
         m_count = std::min(m_count + 1, m_eval.size());
+    }
+    const policy::Policy& pol = m_pipeline.policy().policy();
+    if (pol.changeDetections() > m_detections) {
+        m_detections = pol.changeDetections();
+        const double t = pol.lastChange_unix_s();
+        if (m_event_unix_s == 0.0 || t < m_event_unix_s) {
+            ++m_falseDetections;
+        } else if (m_detect_unix_s == 0.0) {
+            m_detect_unix_s = t;
+            m_versionAtDetect = pol.active().version;
+        }
+    }
+    if (m_detect_unix_s > 0.0 && m_relearned_unix_s == 0.0 &&
+        pol.active().version != m_versionAtDetect) {
+        m_relearned_unix_s = in.t_unix_s;
+        m_relearnedVersion = pol.active().version;
     }
     const double orbitsDone = (in.t_unix_s - m_t0_unix_s) / m_period_s;
     if (orbitsDone >= m_nextProgressOrbit) {
@@ -129,6 +151,14 @@ void SimReport::onSample(const SampleInput& in, const PipelineStep& step) noexce
 SimReport::Figures SimReport::figures() const {
     Figures f;
     f.haveRls = m_loop.shadowRls().estimate(f.rlsSet);
+    f.haveEkf = m_loop.shadowEkf().enabled();
+    const calib::CalibrationParams& ekfSet = m_loop.shadowEkf().params();
+    const calib::CalibrationParams& activeSet = m_pipeline.policy().policy().active().params;
+    // With events the truth moves: score and print the truth of the last sample.
+    f.truthEnd =
+        m_event_unix_s > 0.0
+            ? truthSet(m_source.sim().simulator().truthAt(m_source.lastRead_unix_s()), m_hkIds)
+            : m_truth;
     for (std::size_t i = 0; i < m_count; ++i) {
         const EvalSample& e = m_eval[i];
         // Every set with its hk terms on the sample's regressors (none: the raw field).
@@ -138,8 +168,10 @@ SimReport::Figures SimReport::figures() const {
         o.hkCount = e.hkCount;
         f.init.add(calib::apply(m_initial, o).norm() - e.ref);
         f.learned.add(calib::apply(m_loop.learned(), o).norm() - e.ref);
-        f.truth.add(calib::apply(m_truth, o).norm() - e.ref);
+        f.truth.add(calib::apply(f.truthEnd, o).norm() - e.ref);
         f.rls.add(calib::apply(f.rlsSet, o).norm() - e.ref);
+        f.ekf.add(calib::apply(ekfSet, o).norm() - e.ref);
+        f.active.add(calib::apply(activeSet, o).norm() - e.ref);
         f.floor.add(e.trueMag - e.ref);
     }
     // σ of the two streaming sets at their final point, on the same trained samples.
@@ -258,6 +290,10 @@ void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
     if (f.haveRls) {
         row("shadow rls set", f.rls);
     }
+    if (f.haveEkf) {
+        row("shadow ekf set", f.ekf);
+    }
+    row("active set at the end", f.active);
     row("truth set", f.truth);
     row("floor (|B_true| - |B_ref|)", f.floor);
     // The sets as a table with 1σ (inverse Fisher × reduced χ² × τ over the trained samples
@@ -266,7 +302,7 @@ void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
     const std::vector<std::string> names = calib::paramNames(spec);
     const calib::ParamVec vl = calib::pack(m_loop.learned(), spec);
     const calib::ParamVec vr = calib::pack(f.rlsSet, spec);
-    const calib::ParamVec vt = calib::pack(m_truth, spec);
+    const calib::ParamVec vt = calib::pack(f.truthEnd, spec);
     std::printf("\n| parameter | learned (%s) | 1σ |%s truth |\n|---|---|---|%s---|\n",
                 policy::toString(f.learnedQuality.estimator), f.haveRls ? " rls | 1σ |" : "",
                 f.haveRls ? "---|---|" : "");
@@ -291,6 +327,53 @@ void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
     if (f.haveRls) {
         std::printf("rls tau %.3g\n", f.rlsQuality.sigmaInflation * f.rlsQuality.sigmaInflation);
     }
+    if (f.haveEkf) {
+        std::printf("ekf:     %s\n", summarySet(m_loop.shadowEkf().params(), m_hkIds).c_str());
+        // The filter's own 1 sigma (sqrt of P's diagonal), in paramNames order.
+        const calib::EkfEstimator& ekf = m_loop.shadowEkf().filter();
+        const std::vector<std::string> names = calib::paramNames(ekf.spec());
+        std::string sig;
+        for (std::size_t i = 0; i < names.size(); ++i) {
+            const auto k = static_cast<Eigen::Index>(i);
+            char buf[64];
+            std::snprintf(buf, sizeof buf, "%s%s=%.6g", i == 0 ? "" : ",", names[i].c_str(),
+                          std::sqrt(std::max(0.0, ekf.covariance()(k, k))));
+            sig += buf;
+        }
+        std::printf("ekf 1-sigma: %s (%llu samples)\n", sig.c_str(),
+                    static_cast<unsigned long long>(m_loop.shadowEkf().samples()));
+    }
+    std::printf("active:  v%llu %s\n",
+                static_cast<unsigned long long>(m_pipeline.policy().policy().active().version),
+                summarySet(m_pipeline.policy().policy().active().params, m_hkIds).c_str());
+    std::printf("truth:   %s\n", summarySet(m_truth, m_hkIds).c_str());
+    if (m_event_unix_s > 0.0) {
+        std::printf("truth at the end: %s\n", summarySet(f.truthEnd, m_hkIds).c_str());
+    }
+    // Change detection: the detection delay and the re-convergence time after the scenario's
+    // first event, and the detections without a change (before it, or in a run without one).
+    const double simulatedOrbits = f.simulated_s / m_period_s;
+    std::printf("change detection: %llu detection(s) in %.2f orbits, %llu without a change",
+                static_cast<unsigned long long>(m_detections), simulatedOrbits,
+                static_cast<unsigned long long>(m_falseDetections));
+    if (m_event_unix_s > 0.0) {
+        const double stepOrbit = (m_event_unix_s - m_t0_unix_s) / m_period_s;
+        std::printf("; change at orbit %.3f", stepOrbit);
+        if (m_detect_unix_s > 0.0) {
+            const double d = m_detect_unix_s - m_event_unix_s;
+            std::printf("; detection delay %.0f s (%.4f orbit)", d, d / m_period_s);
+        } else {
+            std::printf("; not detected");
+        }
+        if (m_relearned_unix_s > 0.0) {
+            const double r = m_relearned_unix_s - m_event_unix_s;
+            std::printf("; re-convergence time %.0f s (%.3f orbit, v%llu active)", r,
+                        r / m_period_s, static_cast<unsigned long long>(m_relearnedVersion));
+        } else if (m_detect_unix_s > 0.0) {
+            std::printf("; no re-learned set activated");
+        }
+    }
+    std::printf("\n");
     std::fflush(stdout);
 }
 
@@ -316,6 +399,8 @@ std::string SimReport::json(double wall_s, std::uint64_t sensorFaults) const {
         {"initial", tallyJson(f.init)},
         {"learned", tallyJson(f.learned)},
         {"rls", f.haveRls ? tallyJson(f.rls) : nlohmann::json(nullptr)},
+        {"ekf", f.haveEkf ? tallyJson(f.ekf) : nlohmann::json(nullptr)},
+        {"active_at_end", tallyJson(f.active)},
         {"truth", tallyJson(f.truth)},
         {"floor", tallyJson(f.floor)}};
     const calib::ModelSpec spec = m_loop.config().model;
@@ -323,7 +408,24 @@ std::string SimReport::json(double wall_s, std::uint64_t sensorFaults) const {
     j["parameters"] = {{"learned", setJson(m_loop.learned(), spec, &f.learnedQuality, m_hkIds)},
                        {"rls", f.haveRls ? setJson(f.rlsSet, spec, &f.rlsQuality, m_hkIds)
                                          : nlohmann::json(nullptr)},
-                       {"truth", setJson(m_truth, spec, nullptr, m_hkIds)}};
+                       {"ekf", f.haveEkf ? setJson(m_loop.shadowEkf().params(), spec, nullptr,
+                                                   m_hkIds)
+                                         : nlohmann::json(nullptr)},
+                       {"truth", setJson(m_truth, spec, nullptr, m_hkIds)},
+                       {"truth_at_end", setJson(f.truthEnd, spec, nullptr, m_hkIds)}};
+    // Change detection (the scenario's first event is the change): null where it does not apply.
+    const auto orNull = [](bool have, double v) {
+        return have ? nlohmann::json(v) : nlohmann::json(nullptr);
+    };
+    j["change_detection"] = {
+        {"detections", m_detections},
+        {"without_a_change", m_falseDetections},
+        {"change_orbit",
+         orNull(m_event_unix_s > 0.0, (m_event_unix_s - m_t0_unix_s) / m_period_s)},
+        {"detection_delay_s",
+         orNull(m_event_unix_s > 0.0 && m_detect_unix_s > 0.0, m_detect_unix_s - m_event_unix_s)},
+        {"reconvergence_time_s", orNull(m_event_unix_s > 0.0 && m_relearned_unix_s > 0.0,
+                                        m_relearned_unix_s - m_event_unix_s)}};
     const PolicyRunner& runner = m_pipeline.policyRunner();
     nlohmann::json events = nlohmann::json::array();
     for (const auto& e : runner.eventLog()) {

@@ -18,6 +18,7 @@ double norm3(const std::array<double, 3>& v) noexcept {
 SamplePipeline::SamplePipeline(const PipelineParts& parts) noexcept
     : m_p(parts),
       m_rlsFeedsPolicy(parts.cfg.calibration.runs.rlsFirst),
+      m_ekfFeedsPolicy(parts.cfg.calibration.runs.ekfFirst),
       m_rlsForPolicy(parts.policy.policy().active().params),
       m_spec(parts.policy.options().spec),
       m_cov(Eigen::MatrixXd::Zero(calib::paramCount(m_spec), calib::paramCount(m_spec))) {}
@@ -60,7 +61,13 @@ const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noex
         (void)m_p.loop.shadowRls().estimate(m_rlsForPolicy);  // unchanged while too few
     }
     const PolicyRunner::Step pstep =
-        m_p.policy.onSample(in, out, m_rlsFeedsPolicy ? m_rlsForPolicy : m_p.loop.learned());
+        m_p.policy.onSample(in, out,
+                            m_rlsFeedsPolicy   ? m_rlsForPolicy
+                            : m_ekfFeedsPolicy ? m_p.loop.shadowEkf().params()
+                                               : m_p.loop.learned());
+    if (pstep.relearn) {
+        m_p.loop.relearnAfterChange();  // a detected change (auto mode): noexcept, no allocation
+    }
     m_lastOrbit = out.orbit;
     m_p.policy.noteLearnedSteps(m_rlsFeedsPolicy ? m_p.loop.shadowRls().samples()
                                                  : m_p.loop.sgd().steps());

@@ -122,6 +122,8 @@ const char* toString(EventKind k) noexcept {
             return "compare-aborted";
         case EventKind::COLD_START:
             return "cold-start";
+        case EventKind::CHANGE_DETECTED:
+            return "change-detected";
     }
     return "unknown";
 }
@@ -441,6 +443,7 @@ void Policy::makeActive(VersionedSet set, double now, EventKind kind, bool watch
         m_monitor.startAccepted = m_accepted;
     }
     m_window.active = false;  // a challenger is judged against the new active set
+    m_relearning = false;     // a new active set ends a re-learning after a detected change
     push(kind, now, &m_active, "%s", why.data());
 }
 
@@ -525,7 +528,7 @@ void Policy::onHeldOut(const SampleInput& in) noexcept {
         return;  // no challenger while an activation is on probation
     }
     if (!m_window.active) {
-        if (in.learned == nullptr) {
+        if (in.learned == nullptr || t < m_windowNotBefore_s) {
             return;
         }
         m_window = {};
@@ -553,6 +556,8 @@ void Policy::closeWindow(double t) noexcept {
     if (!(rmsC < (1.0 - m_cfg.minImprovement) * rmsA)) {
         return;  // not better: the active set stays, a new window starts
     }
+    // Also after a detected change: the change bound is relative to the active set, which is
+    // the set in use when the change was detected (re-learning ends at the next activation).
     const BoundsCheck bc = checkBounds(m_window.challenger, m_cfg.bounds, &m_active.params);
     if (!bc.ok) {
         push(EventKind::ACTIVATION_BLOCKED, t, nullptr, "learned set refused: %s",
@@ -635,6 +640,26 @@ bool Policy::offerFirstSet(const calib::CalibrationParams& set, const Observabil
         push(EventKind::CANDIDATE, t, &m_candidate, "candidate: %s", text.data());
     }
     return true;
+}
+
+void Policy::onChangeDetected(const calib::ChangeEvent& ev) noexcept {
+    if (!ev || comparing()) {
+        return;  // the operator's test owns the output; its sets are not the active one
+    }
+    const double t = ev.t_unix_s;
+    ++m_changeCount;
+    m_lastChange_s = t;
+    m_lastChangeOnset_s = ev.onset_unix_s;
+    if (m_mode == Mode::AUTO) {
+        m_relearning = true;
+        m_window = {};
+        m_monitor = {};
+        m_windowNotBefore_s = t + std::max(0.0, m_cfg.changeSettle_s);
+    }
+    push(EventKind::CHANGE_DETECTED, t, nullptr,
+         "change %llu (%s, cusum %.1f > %.1f, onset %.0f s before): %s",
+         static_cast<unsigned long long>(m_changeCount), calib::toString(ev.kind), ev.statistic,
+         ev.threshold, t - ev.onset_unix_s, m_mode == Mode::AUTO ? "re-learning" : "reported only");
 }
 
 void Policy::compareSample(const SampleInput& in, bool node) noexcept {

@@ -17,3 +17,7 @@ magcal_add_gtest(NAME replay_coldstart_test SOURCES replay_coldstart_test.cpp
   LABELS integration TIMEOUT 120)
 add_dependencies(replay_coldstart_test magcal)
 target_compile_definitions(replay_coldstart_test PRIVATE MAGCAL_CLI="$<TARGET_FILE:magcal>")
+# --segments and --methods ekf on a step-change recording.
+magcal_add_gtest(NAME replay_segments_test SOURCES replay_segments_test.cpp
+  LIBS magcal_replay magcal_sim magcal_telemetry
+  LABELS integration TIMEOUT 120)

@@ -45,3 +45,6 @@ magcal_add_gtest(NAME daemon_dds_convert_test SOURCES dds_convert_test.cpp
 # per-sample covariance and flags on magcal/calibrated and the ROS MagneticField.
 magcal_add_gtest(NAME daemon_uncertainty_outputs_test SOURCES uncertainty_outputs_test.cpp
                  LIBS magcal_daemon_io LABELS unit)
+# Every allowed calibration.estimators value runs the estimator it names (schema walk).
+magcal_add_gtest(NAME daemon_estimator_choice_test SOURCES estimator_choice_test.cpp
+                 LIBS magcal_daemon_runtime magcal_test_counting_allocator LABELS unit)

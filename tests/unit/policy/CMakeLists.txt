@@ -19,3 +19,6 @@ magcal_add_gtest(NAME policy_runner_no_alloc_test SOURCES policy_runner_no_alloc
 # window on a synthetic stream (uncalibrated flag, events, retries, restart).
 magcal_add_gtest(NAME policy_cold_start_test SOURCES cold_start_test.cpp
                  LIBS magcal_daemon_runtime LABELS unit TIMEOUT 120)
+# A detected calibration change: what each mode does (Policy::onChangeDetected).
+magcal_add_gtest(NAME policy_change_test SOURCES policy_change_test.cpp
+                 LIBS magcal_policy magcal_calib LABELS unit)
