@@ -190,7 +190,7 @@ int runTopology(Topology& t, Lifecycle& lifecycle, Config& cfg, const RunOptions
         log.error("--summary-json " + *opt.summaryJson +
                   ": only a simulation run (--sim or sim.scenario) has a summary to write");
         lifecycle.stop();
-        return EXIT_BAD_INPUT;
+        return exit_code::USAGE;
     }
     if (t.paced) {
         report.emplace(*t.paced, *t.loop, pipeline, t.policy->policy().active().params,
@@ -212,7 +212,7 @@ int runTopology(Topology& t, Lifecycle& lifecycle, Config& cfg, const RunOptions
                                        controller.sensorFaults());
             !w) {
             log.error(w.error().message);
-            exitCode = exitCode == 0 ? EXIT_BAD_INPUT : exitCode;
+            exitCode = exitCode == 0 ? exit_code::RUNTIME : exitCode;
         } else {
             log.info("summary written to " + *opt.summaryJson);
         }

@@ -331,12 +331,12 @@ void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
         std::printf("ekf:     %s\n", summarySet(m_loop.shadowEkf().params(), m_hkIds).c_str());
         // The filter's own 1 sigma (sqrt of P's diagonal), in paramNames order.
         const calib::EkfEstimator& ekf = m_loop.shadowEkf().filter();
-        const std::vector<std::string> names = calib::paramNames(ekf.spec());
+        const std::vector<std::string> ekfNames = calib::paramNames(ekf.spec());
         std::string sig;
-        for (std::size_t i = 0; i < names.size(); ++i) {
+        for (std::size_t i = 0; i < ekfNames.size(); ++i) {
             const auto k = static_cast<Eigen::Index>(i);
             char buf[64];
-            std::snprintf(buf, sizeof buf, "%s%s=%.6g", i == 0 ? "" : ",", names[i].c_str(),
+            std::snprintf(buf, sizeof buf, "%s%s=%.6g", i == 0 ? "" : ",", ekfNames[i].c_str(),
                           std::sqrt(std::max(0.0, ekf.covariance()(k, k))));
             sig += buf;
         }
