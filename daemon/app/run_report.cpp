@@ -405,14 +405,14 @@ std::string SimReport::json(double wall_s, std::uint64_t sensorFaults) const {
         {"floor", tallyJson(f.floor)}};
     const calib::ModelSpec spec = m_loop.config().model;
     j["model"] = {{"kind", calib::toString(spec.kind)}, {"hk_terms", spec.hkCount}};
-    j["parameters"] = {{"learned", setJson(m_loop.learned(), spec, &f.learnedQuality, m_hkIds)},
-                       {"rls", f.haveRls ? setJson(f.rlsSet, spec, &f.rlsQuality, m_hkIds)
-                                         : nlohmann::json(nullptr)},
-                       {"ekf", f.haveEkf ? setJson(m_loop.shadowEkf().params(), spec, nullptr,
-                                                   m_hkIds)
-                                         : nlohmann::json(nullptr)},
-                       {"truth", setJson(m_truth, spec, nullptr, m_hkIds)},
-                       {"truth_at_end", setJson(f.truthEnd, spec, nullptr, m_hkIds)}};
+    j["parameters"] = {
+        {"learned", setJson(m_loop.learned(), spec, &f.learnedQuality, m_hkIds)},
+        {"rls",
+         f.haveRls ? setJson(f.rlsSet, spec, &f.rlsQuality, m_hkIds) : nlohmann::json(nullptr)},
+        {"ekf", f.haveEkf ? setJson(m_loop.shadowEkf().params(), spec, nullptr, m_hkIds)
+                          : nlohmann::json(nullptr)},
+        {"truth", setJson(m_truth, spec, nullptr, m_hkIds)},
+        {"truth_at_end", setJson(f.truthEnd, spec, nullptr, m_hkIds)}};
     // Change detection (the scenario's first event is the change): null where it does not apply.
     const auto orNull = [](bool have, double v) {
         return have ? nlohmann::json(v) : nlohmann::json(nullptr);
@@ -420,8 +420,7 @@ std::string SimReport::json(double wall_s, std::uint64_t sensorFaults) const {
     j["change_detection"] = {
         {"detections", m_detections},
         {"without_a_change", m_falseDetections},
-        {"change_orbit",
-         orNull(m_event_unix_s > 0.0, (m_event_unix_s - m_t0_unix_s) / m_period_s)},
+        {"change_orbit", orNull(m_event_unix_s > 0.0, (m_event_unix_s - m_t0_unix_s) / m_period_s)},
         {"detection_delay_s",
          orNull(m_event_unix_s > 0.0 && m_detect_unix_s > 0.0, m_detect_unix_s - m_event_unix_s)},
         {"reconvergence_time_s", orNull(m_event_unix_s > 0.0 && m_relearned_unix_s > 0.0,

@@ -408,7 +408,26 @@ TEST(MagcaldCommands, AFloodIsRefusedBusyBoundedAndAnOperatorCommandIsStillAnswe
         return true;
     });
     std::printf("flood answers: %d executed, %d BUSY, %d other\n", accepted, busy, other);
-    EXPECT_EQ(accepted + busy + other, written) << "a command was lost or answered twice";
+    // Every written command is answered once. An ack the daemon could not write (the ack topic
+    // is reliable keep-all: on a loaded machine this subscriber can fall behind 5000 acks and
+    // the daemon's write time out) must be counted and logged as a failed DDS write, never lost
+    // silently; `magcal command` then writes the command again and gets the first result.
+    const int answered = accepted + busy + other;
+    int failedWrites = 0;
+    if (answered < written) {
+        std::this_thread::sleep_for(2s);  // the daemon logs failed writes once per status period
+        const std::string log = slurp(err);
+        const std::string key = " write(s) failed since the last status (";
+        for (auto at = log.find(key); at != std::string::npos; at = log.find(key, at + 1)) {
+            failedWrites = std::max(failedWrites, std::atoi(log.c_str() + at + key.size()));
+        }
+        std::printf("flood: %d answer(s) missing, the daemon counted %d failed DDS write(s)\n",
+                    written - answered, failedWrites);
+    }
+    EXPECT_LE(answered, written) << "a command was answered twice";
+    EXPECT_GE(answered + failedWrites, written)
+        << "a command was lost: no ack and no failed write counted\n"
+        << slurp(err);
     EXPECT_GT(busy, 0) << "the flood never exceeded the per-slot share";
     EXPECT_GT(accepted, 0);
     EXPECT_EQ(other, 0);

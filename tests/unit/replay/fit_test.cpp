@@ -166,8 +166,8 @@ TEST(ReplayFit, MethodsRecoverTheTruthWhateverTheThreadCount) {
 }
 
 TEST(ReplayFit, KnownMethodsAreTheDocumentedListInOrder) {
-    const std::vector<std::string> want{"default", "sgd-b25s0", "sgd-b1sb", "sgd",
-                                        "sgd-pre", "nlls",      "twostep",  "rls"};
+    const std::vector<std::string> want{"default", "sgd-b25s0", "sgd-b1sb", "sgd", "sgd-pre",
+                                        "nlls",    "twostep",   "rls",      "ekf"};
     EXPECT_EQ(replay::knownMethods(), want);
     replay::FitContext ctx;
     ctx.spec = calib::ModelSpec{calib::ModelKind::DIAG, 0};
