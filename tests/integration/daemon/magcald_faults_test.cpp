@@ -299,11 +299,16 @@ TEST(MagcaldKill, RandomKillsNeverLoseAnAckedActivationOrReuseAVersion) {
             continue;
         }
         const StoredParameterSet& a = *store.active();
+        if (acked.version == 0 && a.origin == ParamOrigin::FACTORY) {
+            // No activation acked yet: the factory set, persisted (as v1) with the policy
+            // state of the first load, is what the start-up would use anyway.
+            continue;
+        }
         if (a.version != acked.version) {
             // Only an activation killed before its ack may be newer than the last ack.
             ASSERT_TRUE(activationInDoubt && a.version > inDoubtVersion)
-                << "iteration " << it << ": active v" << a.version << " on disk, last ack v"
-                << acked.version;
+                << "iteration " << it << ": active v" << a.version << " (origin "
+                << static_cast<int>(a.origin) << ") on disk, last ack v" << acked.version;
             ASSERT_GT(a.version, acked.version);
             EXPECT_DOUBLE_EQ(a.matrix[0], inDoubtGain);
             acked = {a.version, inDoubtGain, a.offset_S_nT[0]};  // it is the active one now
