@@ -1,7 +1,7 @@
 // calib_accuracy_table: RMS parameter error ÷ Cramér–Rao bound for every estimator × model on
 // the standard synthetic case (tumbling through a 24–48 µT dipole-like field, 15 nT sensor
 // noise, N = 2000 train + 500 validation, standard truth of tests/unit/calib/synthetic.hpp).
-// Prints a Markdown table (the one in lib/calib/README.md). Deterministic (fixed seeds).
+// Prints a Markdown table (recorded in tests/bench/RESULTS.md). Deterministic (fixed seeds).
 //   cmake --build build/<dir> --target calib_accuracy_table
 //   build/<dir>/tests/bench/calib/calib_accuracy_table [runs=50]
 #include <cmath>
