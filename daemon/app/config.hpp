@@ -158,6 +158,10 @@ struct PolicyConfig {
     /// start or a new active set): a set that does not explain the data never arms it, so the
     /// cold start is not reported as a change. One detection per active set.
     std::int64_t changeArmSamples{};
+    /// [orbit] ...and over at least this span of time: a set in control over a whole orbit has
+    /// seen the orbit's geometry (field strength, latitude); a set still being learned has
+    /// residuals that follow it and would alarm where it changes.
+    double changeArmOrbits{};
     /// [s] auto mode: the first validation window after a detection starts this long after it.
     double changeSettle_s{};
 };

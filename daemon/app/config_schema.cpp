@@ -250,6 +250,10 @@ const ParamSpec SCHEMA[] = {
      "the change detector arms after this many accepted samples without an alarm on the "
      "active set (after the start or a new active set)",
      MAGCAL_BIND(std::int64_t, policy.changeArmSamples), false},
+    {"policy", "change_arm_orbits", ValueType::FLOAT, "orbit", 0.0, 100.0, ANY, 1.0,
+     "...and over at least this many orbits (a set in control over an orbit has seen its "
+     "geometry); a learned set activated as a refinement of an armed one keeps it armed",
+     MAGCAL_BIND(double, policy.changeArmOrbits), false},
     {"policy", "change_settle_s", ValueType::FLOAT, "s", 0.0, 1e6, ANY, POLICY.changeSettle_s,
      "auto mode: the first validation window after a detected change starts this long after it "
      "(the estimators re-learn meanwhile)",
@@ -266,7 +270,9 @@ const ParamSpec SCHEMA[] = {
     {"state", "checkpoint_s", ValueType::FLOAT, "s", 1.0, 86'400.0, ANY, 60.0,
      "interval between estimator-state checkpoints", MAGCAL_BIND(double, state.checkpoint_s), true},
     // [dds]
-    {"dds", "domain", ValueType::INT, "-", 0, 232, ANY, I{0}, "DDS domain id",
+    {"dds", "domain", ValueType::INT, "-", 0, 230, ANY, I{0},
+     "DDS domain id (at most 230: the RTPS ports 7400 + 250·id + 11 + 2·participant stay below "
+     "65536 for 312 participants)",
      MAGCAL_BIND(std::int64_t, dds.domain), false},
     {"dds", "config_file", ValueType::STRING, "-", 0, 0, ANY, std::string_view{""},
      "Cyclone DDS XML; empty = $CYCLONEDDS_URI", MAGCAL_BIND(std::string, dds.configFile), false},

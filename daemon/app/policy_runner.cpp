@@ -72,6 +72,7 @@ PolicyRunner::Options PolicyRunner::optionsFrom(const Config& cfg) {
     o.coldStartMaxSamples = static_cast<std::size_t>(cfg.calibration.coldStartMaxSamples);
     o.changeFalseAlarmInterval_orbits = cfg.policy.changeFalseAlarmInterval_orbits;
     o.changeArmSamples = static_cast<std::uint64_t>(cfg.policy.changeArmSamples);
+    o.changeArmOrbits = cfg.policy.changeArmOrbits;
     return o;
 }
 
@@ -299,16 +300,27 @@ bool PolicyRunner::feedDetector(const calib::Observation& obs,
         return false;
     }
     // The detector judges the active set against its own baseline: its statistics restart
-    // with every new active set, and it arms only after changeArmSamples samples without an
-    // alarm. A set that does not explain the data (the cold start's pre-flight set) keeps
-    // alarming, so it never arms and nothing is reported: a detection is a departure from
-    // residuals that were in control. After a detection it waits for a new active set.
+    // with every new active set, and it arms only after an arm window without an alarm that
+    // spans changeArmSamples samples and changeArmOrbits orbits. A set that does not explain the
+    // data (the cold start's pre-flight set, or a set still being learned, whose residuals
+    // follow the field strength and latitude along the orbit) alarms within an orbit and so never
+    // arms it: a detection is a departure from residuals that were in control over the orbit's
+    // whole geometry. A learned set activated on an armed set that saw no detection (a
+    // refinement: it passed the held-out validation against it) keeps the detector armed, or a
+    // daemon whose sets improve every orbit would never watch for a change. After a detection
+    // it waits for a new active set.
     const policy::VersionedSet& active = m_policy.active();
     if (active.version != m_detectorVersion) {
+        const bool refinement = m_armed && !m_detectorHeld &&
+                                active.origin == policy::Origin::LEARNED &&
+                                std::isfinite(active.validationRms_nT) && !m_policy.relearning();
         m_detectorVersion = active.version;
-        m_inControl = 0;
         m_detectorHeld = false;
         m_detector.reset();
+        if (!refinement) {
+            m_armed = false;
+            m_inControl = 0;
+        }
     }
     if (m_detectorHeld) {
         return false;  // this set was reported as changed: once per active set
@@ -321,14 +333,25 @@ bool PolicyRunner::feedDetector(const calib::Observation& obs,
     const Eigen::Vector3d mty = active.params.matrix.transpose() * calibrated_S_nT / mag;
     const double sigma = std::sqrt(obs.refSigma_nT * obs.refSigma_nT +
                                    obs.sensorSigma_nT * obs.sensorSigma_nT * mty.squaredNorm());
+    if (!(sigma > 0.0)) {
+        return false;  // no noise model for this sample: it cannot be judged
+    }
     const calib::ChangeEvent ev = m_detector.update(mag - obs.refMagnitude_nT, sigma, t);
-    const bool armed = m_inControl >= m_opt.changeArmSamples;
-    ++m_inControl;
+    const bool armed = m_armed;
+    if (!m_armed) {
+        if (m_inControl == 0) {
+            m_armStart_s = t;
+        }
+        ++m_inControl;
+        m_armed = m_inControl >= m_opt.changeArmSamples &&
+                  t - m_armStart_s >= m_opt.changeArmOrbits * m_orbitPeriod_s;
+    }
     if (!ev) {
         return false;
     }
-    m_inControl = 0;  // the detector restarted itself; arming starts again
     if (!armed) {
+        m_armed = false;
+        m_inControl = 0;  // the detector restarted itself; the arm window starts again
         return false;
     }
     m_policy.onChangeDetected(ev);

@@ -66,6 +66,7 @@ public:
         /// [orbits] policy.change_false_alarm_interval_orbits (0 = no change detection)
         double changeFalseAlarmInterval_orbits{100.0};
         std::uint64_t changeArmSamples{300};  ///< policy.change_arm_samples
+        double changeArmOrbits{1.0};          ///< [orbit] policy.change_arm_orbits
     };
     /// Where the cold start is (no persisted and no ground set: a first set from the data).
     enum class ColdStart : std::uint8_t {
@@ -245,9 +246,11 @@ private:
     std::uint32_t m_dtCount{0};
     double m_dtStart_s{0.0};
     double m_orbitPeriod_s{0.0};
-    /// Samples fed since the last alarm or reset; the detector is armed (its alarms are
-    /// detections) from changeArmSamples on.
+    /// Samples of the current arm window (since the last alarm or a re-armed active set), and
+    /// the time of its first sample.
     std::uint64_t m_inControl{0};
+    double m_armStart_s{0.0};
+    bool m_armed{false};                 ///< the detector's alarms are detections
     bool m_detectorHeld{false};          ///< a detection on this active set: none until a new one
     std::uint64_t m_detectorVersion{0};  ///< the active version the detector's statistics are of
 };

@@ -146,6 +146,9 @@ Participant::~Participant() {
 
 Result<Participant> Participant::create(const ParticipantOptions& options) {
     const auto warn = options.onWarning ? options.onWarning : defaultWarning;
+    // The RTPS port mapping (base 7400, domain gain 250, unicast offset 11, participant gain 2)
+    // puts id 232's unicast ports at 65411 + 2·index (room for 62 participants on a host); 230
+    // leaves room for 312 and is the limit the configuration schema and `magcal doctor` share.
     if (options.domainId > 230) {
         return fail(ErrorCode::INVALID_ARGUMENT, "DDS domain id " +
                                                      std::to_string(options.domainId) +

@@ -97,8 +97,8 @@ TEST(DoctorRoudi, NeededOnlyWithSharedMemory) {
 
 TEST(DoctorDds, DomainRangeAndInterface) {
     EXPECT_EQ(checkDdsDomain(0).verdict, Verdict::OK);
-    EXPECT_EQ(checkDdsDomain(232).verdict, Verdict::OK);
-    EXPECT_EQ(checkDdsDomain(233).verdict, Verdict::FAIL);
+    EXPECT_EQ(checkDdsDomain(230).verdict, Verdict::OK);
+    EXPECT_EQ(checkDdsDomain(231).verdict, Verdict::FAIL);
     EXPECT_EQ(checkDdsDomain(-1).verdict, Verdict::FAIL);
 
     DdsFacts f;

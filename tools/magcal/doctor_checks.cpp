@@ -171,9 +171,9 @@ Check checkRoudi(const RoudiFacts& facts) {
 }
 
 Check checkDdsDomain(std::int64_t domain) {
-    if (domain < 0 || domain > 232) {
+    if (domain < 0 || domain > 230) {
         return make("dds domain", Verdict::FAIL,
-                    "dds.domain = " + std::to_string(domain) + " is outside 0..232",
+                    "dds.domain = " + std::to_string(domain) + " is outside 0..230",
                     "set dds.domain to the mission's domain id");
     }
     return make("dds domain", Verdict::OK, "domain " + std::to_string(domain));

@@ -98,7 +98,7 @@ struct DdsFacts {
     std::string pinnedInterface;  ///< NetworkInterface name/address; "" = autodetermine
     std::vector<InterfaceFacts> interfaces;
 };
-/// The domain id must be one Cyclone DDS can map to ports (0..232).
+/// The domain id must be one Cyclone DDS can map to ports (0..230).
 Check checkDdsDomain(std::int64_t domain);
 /// The interface DDS will use: a pinned one must exist and be up; autodetermined needs some
 /// non-loopback interface up (else warn: only local processes see the data).

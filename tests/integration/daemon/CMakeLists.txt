@@ -108,11 +108,12 @@ if(TARGET magcald AND TARGET magcal_dds)
   add_dependencies(daemon_magcald_coldstart_test magcald)
 endif()
 
-# Change detection at process level: step-change detected and re-learned; no false alarms on
-# 100 unchanged orbits (both at the simulator's fastest speed).
+# Change detection at process level: step-change (EKF and the default estimators) and gain-step
+# detected and re-learned; drift followed; no false alarms on 100 unchanged orbits (EKF and the
+# default estimators), all at the simulator's fastest speed.
 if(TARGET magcald)
   magcal_add_gtest(NAME daemon_magcald_change_test SOURCES magcald_change_test.cpp
-                   LIBS magcal_calib LABELS integration TIMEOUT 180)
+                   LIBS magcal_calib LABELS integration TIMEOUT 300)
   target_compile_definitions(daemon_magcald_change_test PRIVATE
                              MAGCALD_PATH="$<TARGET_FILE:magcald>")
   add_dependencies(daemon_magcald_change_test magcald)

@@ -5,9 +5,10 @@
 //    re-learned set active within 1.5 orbits, the last orbit's RMS of the EKF's set within
 //    10 % of the floor, its parameters within 4σ of the post-step truth; the summary reports
 //    the detection delay and the re-convergence time;
+//  - the same with the default estimators, and a gain step (+0.03 on x at orbit 8);
 //  - drift: the EKF follows it, the RLS (no process noise) does not;
-//  - tumbling-leo for 100 orbits, unchanged: no more detections than the configured rate
-//    (one per 100 orbits) allows (≤ 2).
+//  - tumbling-leo for 100 orbits, unchanged, with the EKF and with the default estimators: no
+//    more detections than the configured rate (one per 100 orbits) allows (≤ 2).
 #include <unistd.h>
 
 #include <array>
@@ -128,13 +129,11 @@ std::map<std::string, double> namedValues(const std::string& text) {
     return m;
 }
 
-TEST(MagcaldChange, StepChangeIsDetectedAndReLearned) {
-    const fs::path dir = tempDir("step");
-    std::ofstream(dir / "c.toml") << "[calibration]\nestimators = [\"ekf\", \"rls\"]\n";
-    const ProcessRun r =
-        magcald(dir, "--config " + (dir / "c.toml").string() + " --sim step-change --speed 100000");
-    ASSERT_EQ(r.status, 0) << r.out << stderrOf(dir);
-    std::printf("%s", r.out.c_str());
+/// The summary's change-detection figures after a step at orbit 8: detected within 0.25 orbit
+/// of the step, none before it, a re-learned set active within 1.5 orbits, and the last orbit
+/// of the learned set (row `learnedRow`) within 10 % of the floor.
+void expectStepDetectedAndReLearned(const ProcessRun& r, const fs::path& dir,
+                                    const std::string& learnedRow) {
     // Detection delay and re-convergence time, in orbits, from the summary's line
     // "...; detection delay 34 s (0.0060 orbit); re-convergence time 4100 s (0.722 orbit, ...".
     const std::string line = lineAfter(r.out, "change detection: ");
@@ -152,16 +151,16 @@ TEST(MagcaldChange, StepChangeIsDetectedAndReLearned) {
     EXPECT_LE(relearn, 1.5) << line;
     EXPECT_EQ(after(r.out, "orbits, "), 0.0) << "a detection before the step: " << line;
     EXPECT_NE(stderrOf(dir).find("change-detected"), std::string::npos);
-    // The last orbit: the learned (EKF) set at the floor (within 10 %), the active set near it.
     const double floor = rms_nT(r.out, "floor (|B_true| - |B_ref|)");
-    const double ekf = rms_nT(r.out, "shadow ekf set");
-    const double active = rms_nT(r.out, "active set at the end");
+    const double learned = rms_nT(r.out, learnedRow);
     ASSERT_GT(floor, 0.0) << r.out;
-    EXPECT_LE(ekf, 1.10 * floor) << r.out;  // measured 1.05
-    // The active set is the EKF's set of the last winning window (measured 1.25 × the floor;
-    // the truth set itself is 1.09 × with this reference error).
-    EXPECT_LE(active, 1.35 * floor) << r.out;
-    // The EKF's parameters within 4σ (its own P) of the truth after the step.
+    EXPECT_GT(learned, 0.0) << r.out;
+    EXPECT_LE(learned, 1.10 * floor) << r.out;
+}
+
+/// The EKF's parameters (the summary's `ekf:` line) within 4σ (its own P) of the truth at the
+/// end of the run.
+void expectEkfWithinFourSigmaOfTheTruthAtTheEnd(const ProcessRun& r) {
     auto ekfSet = magcal::calib::parseSet(lineAfter(r.out, "ekf:     "));
     auto truthEnd = magcal::calib::parseSet(lineAfter(r.out, "truth at the end: "));
     ASSERT_TRUE(ekfSet) << ekfSet.error().message;
@@ -177,6 +176,50 @@ TEST(MagcaldChange, StepChangeIsDetectedAndReLearned) {
         EXPECT_LE(std::abs(est(k) - tru(k)), 4.0 * sigma.at(names[i]))
             << names[i] << " = " << est(k) << " ± " << sigma.at(names[i]) << ", truth " << tru(k);
     }
+}
+
+TEST(MagcaldChange, StepChangeIsDetectedAndReLearned) {
+    const fs::path dir = tempDir("step");
+    std::ofstream(dir / "c.toml") << "[calibration]\nestimators = [\"ekf\", \"rls\"]\n";
+    const ProcessRun r =
+        magcald(dir, "--config " + (dir / "c.toml").string() + " --sim step-change --speed 100000");
+    ASSERT_EQ(r.status, 0) << r.out << stderrOf(dir);
+    std::printf("%s", r.out.c_str());
+    // The learned (EKF) set at the floor (within 10 %, measured 1.05).
+    expectStepDetectedAndReLearned(r, dir, "shadow ekf set");
+    // The active set is the EKF's set of the last winning window (measured 1.25 × the floor;
+    // the truth set itself is 1.09 × with this reference error).
+    const double floor = rms_nT(r.out, "floor (|B_true| - |B_ref|)");
+    EXPECT_LE(rms_nT(r.out, "active set at the end"), 1.35 * floor) << r.out;
+    expectEkfWithinFourSigmaOfTheTruthAtTheEnd(r);
+}
+
+// The default estimators (sgd-pre challenging, the RLS beside it): their learned sets are
+// activated as they improve, so the detector must stay armed across those refinements to see
+// the step.
+TEST(MagcaldChange, StepChangeIsDetectedWithTheDefaultEstimators) {
+    const fs::path dir = tempDir("step-default");
+    const ProcessRun r = magcald(dir, "--sim step-change --speed 100000");
+    ASSERT_EQ(r.status, 0) << r.out << stderrOf(dir);
+    std::printf("%s\n", lineAfter(r.out, "change detection: ").c_str());
+    expectStepDetectedAndReLearned(r, dir, "learned set (online sgd)");
+}
+
+// A gain step (+0.03 on x at orbit 8): its residual grows with the field strength along the
+// orbit instead of being a fixed offset. Detected and re-learned like the offset step; the EKF
+// ends within 4σ of the post-step gain.
+TEST(MagcaldChange, GainStepIsDetectedAndReLearned) {
+    const fs::path dir = tempDir("gain-step");
+    std::ofstream(dir / "c.toml") << "[calibration]\nestimators = [\"ekf\", \"rls\"]\n";
+    const ProcessRun r =
+        magcald(dir, "--config " + (dir / "c.toml").string() + " --sim gain-step --speed 100000");
+    ASSERT_EQ(r.status, 0) << r.out << stderrOf(dir);
+    std::printf("%s\n", lineAfter(r.out, "change detection: ").c_str());
+    expectStepDetectedAndReLearned(r, dir, "shadow ekf set");
+    const auto truthEnd = magcal::calib::parseSet(lineAfter(r.out, "truth at the end: "));
+    ASSERT_TRUE(truthEnd) << truthEnd.error().message;
+    EXPECT_NEAR(truthEnd->matrix(0, 0), 1.021 + 0.03, 1e-12) << "the scenario's gain step";
+    expectEkfWithinFourSigmaOfTheTruthAtTheEnd(r);
 }
 
 // Drift (50, −30, 20) nT per orbit for 15 orbits: the EKF with its default Q keeps the last
@@ -198,20 +241,57 @@ TEST(MagcaldChange, DriftIsFollowedByTheEkfAndNotByAnEstimatorWithoutProcessNois
     EXPECT_GT(rls, 1.2 * floor) << r.out;
 }
 
-TEST(MagcaldChange, NoFalseAlarmsOnAHundredUnchangedOrbits) {
-    const fs::path dir = tempDir("quiet");
-    std::ofstream(dir / "c.toml") << "[calibration]\nestimators = [\"ekf\", \"rls\"]\n";
+/// tumbling-leo for 100 orbits, unchanged, with `config` (empty: the defaults): no more
+/// detections than the configured rate (one per 100 orbits) allows.
+void expectNoFalseAlarmsOnAHundredUnchangedOrbits(const std::string& name,
+                                                  const std::string& config) {
+    const fs::path dir = tempDir(name);
+    std::ofstream(dir / "c.toml") << config;
     const ProcessRun r = magcald(dir, "--config " + (dir / "c.toml").string() +
                                           " --sim tumbling-leo --orbits 100 --speed 100000");
     ASSERT_EQ(r.status, 0) << r.out << stderrOf(dir);
     const std::string line = lineAfter(r.out, "change detection: ");
-    std::printf("change detection: %s\n", line.c_str());
+    std::printf("%s: change detection: %s\n", name.c_str(), line.c_str());
     ASSERT_FALSE(line.empty()) << r.out;
     const double detections = std::stod(line);
     const double orbits = after(r.out, "detection(s) in ");
     EXPECT_GE(orbits, 99.0) << line;
     // Designed for one false alarm per 100 orbits: ≤ 2 (P(≥ 3) = 8 % for a Poisson mean of 1).
     EXPECT_LE(detections, 2.0) << line;
+}
+
+TEST(MagcaldChange, NoFalseAlarmsOnAHundredUnchangedOrbits) {
+    expectNoFalseAlarmsOnAHundredUnchangedOrbits(
+        "quiet-ekf", "[calibration]\nestimators = [\"ekf\", \"rls\"]\n");
+}
+
+// The defaults: sgd-pre's sets, activated while still being learned, are where an arm window
+// shorter than an orbit raised false alarms.
+TEST(MagcaldChange, NoFalseAlarmsOnAHundredUnchangedOrbitsWithTheDefaultEstimators) {
+    expectNoFalseAlarmsOnAHundredUnchangedOrbits("quiet-default", "");
+}
+
+// The first 15 orbits, where the default estimators' sets are still being learned and
+// activated one after another: none is reported as a change (the design rate expects 0.15
+// here; an arm window of 300 samples alone, `change_arm_orbits = 0`, raised 2 with this seed,
+// both on partly learned sets).
+TEST(MagcaldChange, SetsStillBeingLearnedAreNotReportedAsChanges) {
+    const fs::path dir = tempDir("learning");
+    const ProcessRun r = magcald(dir, "--sim tumbling-leo --orbits 15 --speed 100000");
+    ASSERT_EQ(r.status, 0) << r.out << stderrOf(dir);
+    const std::string line = lineAfter(r.out, "change detection: ");
+    ASSERT_FALSE(line.empty()) << r.out;
+    EXPECT_EQ(std::stod(line), 0.0) << line;
+    EXPECT_EQ(stderrOf(dir).find("change-detected"), std::string::npos) << stderrOf(dir);
+    // More than one set was activated while learning (the refinements the detector must
+    // not take for changes).
+    const std::string log = stderrOf(dir);
+    std::size_t activations = 0;
+    for (auto at = log.find("activated: "); at != std::string::npos;
+         at = log.find("activated: ", at + 1)) {
+        ++activations;
+    }
+    EXPECT_GE(activations, 3U) << log;
 }
 
 }  // namespace

@@ -393,10 +393,10 @@ TEST(Magcald, DomainFlagSetsTheDdsDomain) {
     auto parsed = parseConfig(f.out, "dump");
     ASSERT_TRUE(parsed.has_value()) << parsed.error().message;
     EXPECT_EQ(parsed->dds.domain, 7);
-    const auto g = runMagcald({"--domain", "233", "--dump-config"});
+    const auto g = runMagcald({"--domain", "231", "--dump-config"});
     EXPECT_EQ(g.status, 78);
     EXPECT_NE(g.err.find("--domain"), std::string::npos) << g.err;
-    EXPECT_NE(g.err.find("dds.domain = 233"), std::string::npos) << g.err;
+    EXPECT_NE(g.err.find("dds.domain = 231"), std::string::npos) << g.err;
     // A run logs the domain it joined.
     const auto dir = tempDir("domain");
     const auto h =
