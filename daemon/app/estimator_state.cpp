@@ -10,9 +10,16 @@
 //   f64 scatter[d×d] (column-major) | f64 crossZ[d] | f64 scatterZ |
 //   u32 hkChannel[hkCount] (idl HkChannel numbering)
 // Schema 1 is the same without hkCount and the channel list (hkCount = 0, d = 3, 6 or 9).
+// "ekf" schema 1 payload (n = calib::paramCount(kind + hkCount)):
+//   u8 kind | u8 hkCount | u32 n | f64 theta[n] | f64 P[n×n] (column-major) |
+//   f64 baseMatrix[9] (column-major) | f64 lastT_unix_s | u64 count |
+//   u32 hkChannel[hkCount] (idl HkChannel numbering)
 #include "app/estimator_state.hpp"
 
+#include <cmath>
 #include <string>
+
+#include <Eigen/Cholesky>
 
 #include "app/bytes.hpp"
 
@@ -237,6 +244,88 @@ Result<RlsCheckpoint> decodeRlsBlob(const EstimatorBlob& blob, calib::ModelKind 
     return decodeRlsBlob(blob, calib::ModelSpec{expected, 0});
 }
 
+EstimatorBlob encodeEkfBlob(const EkfCheckpoint& c) {
+    ByteWriter w;
+    w.u8(static_cast<std::uint8_t>(c.state.spec.kind));
+    w.u8(c.state.spec.hkCount);
+    w.u32(static_cast<std::uint32_t>(c.state.theta.size()));
+    putAll(w, c.state.theta);
+    putAll(w, c.state.covariance);
+    putAll(w, c.state.baseMatrix);
+    w.f64(c.state.lastT_unix_s);
+    w.u64(c.state.count);
+    for (std::size_t k = 0; k < c.state.spec.hkCount; ++k) {
+        w.u32(k < c.hkChannels.size() ? c.hkChannels[k] : 0U);
+    }
+    return EstimatorBlob{"ekf", EKF_BLOB_SCHEMA, w.take()};
+}
+
+Result<EkfCheckpoint> decodeEkfBlob(const EstimatorBlob& blob, calib::ModelSpec expected,
+                                    std::span<const std::uint32_t> expectedChannels) {
+    if (auto h = checkHeader(blob, "ekf", EKF_BLOB_SCHEMA); !h) {
+        return tl::unexpected(h.error());
+    }
+    ByteReader r(blob.data);
+    EkfCheckpoint c;
+    c.state.spec.kind = static_cast<calib::ModelKind>(r.u8());
+    c.state.spec.hkCount = r.u8();
+    const std::uint32_t n = r.u32();
+    if (!r.ok()) {
+        return fail(ErrorCode::CORRUPT, "estimator blob 'ekf': truncated header");
+    }
+    if (c.state.spec.kind != expected.kind || c.state.spec.hkCount != expected.hkCount) {
+        return fail(ErrorCode::INVALID_ARGUMENT,
+                    std::string("estimator blob 'ekf' is for model ") +
+                        calib::toString(c.state.spec.kind) + "+" +
+                        std::to_string(c.state.spec.hkCount) + ", configured " +
+                        calib::toString(expected.kind) + "+" + std::to_string(expected.hkCount));
+    }
+    const int want = calib::paramCount(expected);
+    if (static_cast<int>(n) != want) {
+        return fail(ErrorCode::CORRUPT, "estimator blob 'ekf': " + std::to_string(n) +
+                                            " parameters, model has " + std::to_string(want));
+    }
+    const int ni = static_cast<int>(n);
+    c.state.theta.resize(ni);
+    getAll(r, c.state.theta);
+    c.state.covariance.resize(ni, ni);
+    getAll(r, c.state.covariance);
+    getAll(r, c.state.baseMatrix);
+    c.state.lastT_unix_s = r.f64();
+    c.state.count = r.u64();
+    for (std::size_t k = 0; k < c.state.spec.hkCount; ++k) {
+        c.hkChannels.push_back(r.u32());
+    }
+    if (!r.finished()) {
+        return fail(ErrorCode::CORRUPT,
+                    "estimator blob 'ekf': payload of " + std::to_string(blob.data.size()) +
+                        " bytes does not match " + std::to_string(n) + " parameters");
+    }
+    if (!c.state.theta.allFinite() || !c.state.covariance.allFinite() ||
+        !c.state.baseMatrix.allFinite() || !std::isfinite(c.state.lastT_unix_s)) {
+        return fail(ErrorCode::CORRUPT, "estimator blob 'ekf': a non-finite value");
+    }
+    // P must be a covariance: symmetric (as the filter keeps it, to rounding) and positive
+    // definite, or the next update's gain is meaningless.
+    const calib::ParamMat& p = c.state.covariance;
+    const double scale = p.cwiseAbs().maxCoeff();
+    if (!((p - p.transpose()).cwiseAbs().maxCoeff() <= 1e-9 * scale) ||
+        p.llt().info() != Eigen::Success) {
+        return fail(ErrorCode::CORRUPT,
+                    "estimator blob 'ekf': the covariance is not symmetric positive definite");
+    }
+    for (std::size_t k = 0; k < c.state.spec.hkCount; ++k) {
+        const std::uint32_t wantChannel = k < expectedChannels.size() ? expectedChannels[k] : 0U;
+        if (c.hkChannels[k] != wantChannel) {
+            return fail(ErrorCode::INVALID_ARGUMENT,
+                        "estimator blob 'ekf' has hk channels " +
+                            channelText(c.hkChannels, c.state.spec.hkCount) + ", configured " +
+                            channelText(expectedChannels, c.state.spec.hkCount));
+        }
+    }
+    return c;
+}
+
 const EstimatorBlob* findBlob(const std::vector<EstimatorBlob>& blobs, std::string_view name) {
     for (const auto& b : blobs) {
         if (b.name == name) {
@@ -256,6 +345,10 @@ std::vector<EstimatorBlob> estimatorBlobs(const SampleLoop& loop, calib::ModelSp
     if (loop.shadowRls().enabled()) {
         RlsCheckpoint r{loop.shadowRls().spec(), loop.shadowRls().state(), c.hkChannels};
         blobs.push_back(encodeRlsBlob(r));
+    }
+    if (loop.shadowEkf().enabled()) {
+        blobs.push_back(
+            encodeEkfBlob(EkfCheckpoint{loop.shadowEkf().filter().state(), c.hkChannels}));
     }
     return blobs;
 }
@@ -297,6 +390,24 @@ int restoreEstimators(SampleLoop& loop, const std::vector<EstimatorBlob>& blobs,
         } else {
             ++restored;
             log.notice("estimator state 'rls' restored (" + std::to_string(c->state.count) +
+                       " samples)");
+        }
+    }
+    if (const EstimatorBlob* b = findBlob(blobs, "ekf");
+        b != nullptr && loop.shadowEkf().enabled()) {
+        const HkChannelList& ch = loop.config().hkChannels;
+        auto c = decodeEkfBlob(*b, loop.shadowEkf().spec(),
+                               std::span<const std::uint32_t>(ch.channel.data(), ch.count));
+        if (!c) {
+            log.warning("estimator state: " + c.error().message +
+                        "; ekf starts again from the active set");
+        } else if (!loop.restoreEkf(c->state)) {
+            log.warning(
+                "estimator state 'ekf' does not fit the model; ekf starts again from "
+                "the active set");
+        } else {
+            ++restored;
+            log.notice("estimator state 'ekf' restored (" + std::to_string(c->state.count) +
                        " samples)");
         }
     }

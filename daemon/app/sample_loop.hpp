@@ -135,6 +135,9 @@ public:
     /// learned set follows it. False (nothing changed) when the state does not fit the model.
     bool restoreSgd(const calib::SgdStreamState& s) noexcept;
     bool restoreRls(const calib::RlsStatistics& s) noexcept { return m_rls.restore(s); }
+    /// Restore the shadow EKF exactly (false, nothing changed: another model or a non-finite
+    /// value).
+    bool restoreEkf(const calib::EkfState& s) noexcept { return m_ekf.restore(s); }
     /// The shadow EKF (its set: shadowEkf().params()).
     const ShadowEkf& shadowEkf() const noexcept { return m_ekf; }
     /// After a detected calibration change: the screening's robust outlier

@@ -73,8 +73,8 @@ policy::Estimator learnedEstimator(bool rlsFirst, bool sgdPre) noexcept;
 /// an EKF started far from the truth can settle on a wrong solution (lib/calib/README.md).
 /// Printed in the simulation summary and the policy's challenger when `ekf` is the first of
 /// calibration.estimators; a detected change inflates its covariance (`relearn`) so that it
-/// re-learns. Not persisted: after a restart it starts again from the active set with the
-/// prior covariance (it converges in a few hundred samples). update() is real-time safe.
+/// re-learns. Persisted with the other estimators ("ekf" blob, app/estimator_state.hpp) and
+/// restored exactly at a restart. update() is real-time safe.
 class ShadowEkf {
 public:
     /// @param[in] spec the calibration model, hk terms included
@@ -96,6 +96,8 @@ public:
     void relearn() noexcept;
     /// Back to `start` with the prior covariance (the policy's reset).
     void reset(const calib::CalibrationParams& start) noexcept;
+    /// Exact restore (false, nothing changed: disabled, another model or a non-finite value).
+    bool restore(const calib::EkfState& s) noexcept { return m_enabled && m_ekf.restore(s); }
 
 private:
     calib::EkfEstimator m_ekf;

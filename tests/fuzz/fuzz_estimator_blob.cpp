@@ -1,9 +1,9 @@
 /// @file fuzz_estimator_blob.cpp
-/// @brief The estimator blobs of estimators.bin (daemon/app/estimator_state.*): decodeSgdBlob and
-/// decodeRlsBlob over any payload, for every schema version this build knows (and the ones
-/// around them), every model kind and hk count, and the channels the daemon would configure.
-/// A blob that decodes must encode to bytes that decode again to the same state (compared as
-/// bytes, so NaN payloads compare too).
+/// @brief The estimator blobs of estimators.bin (daemon/app/estimator_state.*): decodeSgdBlob,
+/// decodeRlsBlob and decodeEkfBlob over any payload, for every schema version this build knows (and
+/// the ones around them), every model kind and hk count, and the channels the daemon would
+/// configure. A blob that decodes must encode to bytes that decode again to the same state
+/// (compared as bytes, so NaN payloads compare too).
 
 #include <array>
 #include <string>
@@ -31,11 +31,30 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const std::span<const std::uint32_t> expected(channels.data(), spec.hkCount);
 
     EstimatorBlob blob;
-    const bool rls = (which & 1U) != 0;
-    blob.name = (which & 2U) != 0 ? (rls ? "sgd" : "rls") : (rls ? "rls" : "sgd");  // mismatches
-    blob.schemaVersion = (which >> 2U) % 5U;  // 0..4: below, at and above every known schema
+    // which: bit 0 rls, bit 7 ekf (else sgd); bit 1 swaps the name (a mismatch); bits 2..6 the
+    // schema.
+    const bool ekf = (which & 0x80U) != 0;
+    const bool rls = !ekf && (which & 1U) != 0;
+    const bool swap = (which & 2U) != 0;
+    blob.name = ekf ? (swap ? "sgd" : "ekf") : swap ? (rls ? "sgd" : "rls") : (rls ? "rls" : "sgd");
+    blob.schemaVersion = ((which >> 2U) & 0x1FU) % 5U;  // 0..4: below, at and above every schema
     const std::string_view payload = in.rest();
     blob.data.assign(payload.begin(), payload.end());
+
+    if (ekf) {
+        auto c = decodeEkfBlob(blob, spec, expected);
+        if (!c) {
+            FUZZ_CHECK(fuzz::namesSource(c.error().message, "ekf"), c.error().message);
+            return 0;
+        }
+        FUZZ_CHECK(c->state.theta.allFinite() && c->state.covariance.allFinite(),
+                   "ekf: a non-finite state was accepted");
+        const EstimatorBlob again = encodeEkfBlob(*c);
+        auto d = decodeEkfBlob(again, spec, expected);
+        FUZZ_CHECK(d.has_value(), "an encoded ekf state does not decode: " + d.error().message);
+        FUZZ_CHECK(encodeEkfBlob(*d) == again, "ekf: encode -> decode -> encode differs");
+        return 0;
+    }
 
     if (!rls) {
         auto c = decodeSgdBlob(blob, spec, expected);

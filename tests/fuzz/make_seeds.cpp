@@ -81,6 +81,18 @@ SgdCheckpoint sgd(calib::ModelSpec spec, std::uint8_t channelSeed) {
     return c;
 }
 
+/// A filter that learned nothing yet: the start set's θ and the prior covariance.
+EkfCheckpoint ekf(calib::ModelSpec spec, std::uint8_t channelSeed) {
+    calib::EkfEstimator f(spec);
+    EkfCheckpoint c{f.state(), {}};
+    c.state.lastT_unix_s = 1.8e9;
+    c.state.count = 40;
+    for (std::size_t k = 0; k < spec.hkCount; ++k) {
+        c.hkChannels.push_back(static_cast<std::uint32_t>(1U + (k + channelSeed) % 12U));
+    }
+    return c;
+}
+
 RlsCheckpoint rls(calib::ModelSpec spec, std::uint8_t channelSeed) {
     RlsCheckpoint c;
     c.model = spec;
@@ -109,7 +121,8 @@ int main(int argc, char** argv) {
     fs::create_directories(root / "state_store");
     fs::create_directories(root / "estimator_blob");
 
-    // estimator_blob: prefix {which, model, channelSeed}; which = rls bit | schema << 2.
+    // estimator_blob: prefix {which, model, channelSeed}; which = rls bit | schema << 2 | ekf
+    // bit 7.
     const std::uint8_t seed = 2;
     int n = 0;
     for (const auto kind :
@@ -123,6 +136,9 @@ int main(int argc, char** argv) {
             const EstimatorBlob r = encodeRlsBlob(rls(spec, seed));
             write(root / "estimator_blob" / ("rls-" + std::to_string(n)),
                   {static_cast<std::uint8_t>(RLS_BLOB_SCHEMA << 2U | 1U), model, seed}, r.data);
+            const EstimatorBlob e = encodeEkfBlob(ekf(spec, seed));
+            write(root / "estimator_blob" / ("ekf-" + std::to_string(n)),
+                  {static_cast<std::uint8_t>(EKF_BLOB_SCHEMA << 2U | 0x80U), model, seed}, e.data);
             if (hk == 0) {
                 // The older schemas of the same bytes: sgd 2 has no channel list (none here);
                 // rls 1 has no hkCount byte.

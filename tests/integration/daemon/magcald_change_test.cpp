@@ -222,6 +222,25 @@ TEST(MagcaldChange, GainStepIsDetectedAndReLearned) {
     expectEkfWithinFourSigmaOfTheTruthAtTheEnd(r);
 }
 
+// The EKF's state (θ and its covariance P) is persisted with the other estimators: a restart
+// continues the filter with every sample it had learned, not from the active set's prior.
+TEST(MagcaldChange, TheEkfIsRestoredAfterARestart) {
+    const fs::path dir = tempDir("ekf-restart");
+    std::ofstream(dir / "c.toml") << "[calibration]\nestimators = [\"ekf\", \"rls\"]\n";
+    const std::string args = "--config " + (dir / "c.toml").string() +
+                             " --sim tumbling-leo --speed 100000 --no-summary --orbits ";
+    ProcessRun r = magcald(dir, args + "2");
+    ASSERT_EQ(r.status, 0) << stderrOf(dir);
+    r = magcald(dir, args + "1");
+    ASSERT_EQ(r.status, 0) << stderrOf(dir);
+    const std::string log = stderrOf(dir);
+    const std::string key = "estimator state 'ekf' restored (";
+    const auto at = log.find(key);
+    ASSERT_NE(at, std::string::npos) << log;
+    // Two orbits of 2 s samples, nearly all accepted and learned (about 5700).
+    EXPECT_GT(std::stod(log.substr(at + key.size())), 4000.0) << log;
+}
+
 // Drift (50, −30, 20) nT per orbit for 15 orbits: the EKF with its default Q keeps the last
 // orbit's RMS within 20 % of the floor (measured 1.08), the RLS without process noise does not
 // (measured 7.2: its estimate is the drift's average).

@@ -4,6 +4,7 @@
 // fresh loop → continue gives the uninterrupted run's SGD and RLS state; bad blobs are refused
 // naming the problem.
 #include <cmath>
+#include <cstring>
 #include <optional>
 #include <random>
 
@@ -32,6 +33,7 @@ SampleLoopConfig loopConfig() {
     lc.sgd.batchSize = 25;
     lc.screening.maxPositionAge_s = 10.0;
     lc.shadowRls = true;
+    lc.shadowEkf = true;
     return lc;
 }
 
@@ -138,13 +140,13 @@ TEST(EstimatorState, CheckpointRestoreContinueEqualsAnUninterruptedRun) {
     constexpr std::uint64_t VERSION = 7;
     const auto blobs =
         estimatorBlobs(*resumed.loop, loopConfig().model, VERSION);  // what the store persists
-    ASSERT_EQ(blobs.size(), 2U);
+    ASSERT_EQ(blobs.size(), 3U);
     // The restart: a new loop from the persisted learned set, then the blobs.
     const calib::CalibrationParams persisted = resumed.loop->learned();
     resumed.loop.emplace(*resumed.models, geo::FrameTransformer{}, resumed.orbit, loopConfig(),
                          persisted);
     Logger log(LogLevel::ERROR);
-    EXPECT_EQ(restoreEstimators(*resumed.loop, blobs, loopConfig().model, VERSION, log), 2);
+    EXPECT_EQ(restoreEstimators(*resumed.loop, blobs, loopConfig().model, VERSION, log), 3);
     (void)resumed.run(SECOND);
 
     const auto a = straight.loop->sgd().state();
@@ -164,6 +166,14 @@ TEST(EstimatorState, CheckpointRestoreContinueEqualsAnUninterruptedRun) {
     ASSERT_TRUE(resumed.loop->shadowRls().estimate(rb));
     EXPECT_EQ(straight.loop->shadowRls().samples(), resumed.loop->shadowRls().samples());
     EXPECT_LT(maxAbsDiff(ra, rb), TOL_NT) << "shadow RLS set after resume";
+    // The EKF: its set and its covariance P continue as if never interrupted.
+    const calib::EkfEstimator& ea = straight.loop->shadowEkf().filter();
+    const calib::EkfEstimator& eb = resumed.loop->shadowEkf().filter();
+    EXPECT_EQ(ea.count(), eb.count());
+    EXPECT_GT(ea.count(), static_cast<std::uint64_t>(FIRST) / 2) << "the EKF learned";
+    EXPECT_LT(maxAbsDiff(ea.params(), eb.params()), TOL_NT) << "shadow EKF set after resume";
+    EXPECT_LT((ea.covariance() - eb.covariance()).cwiseAbs().maxCoeff(),
+              1e-9 * ea.covariance().cwiseAbs().maxCoeff());
 }
 
 TEST(EstimatorState, WithoutTheBlobsTheResumeDiffers) {
@@ -181,6 +191,9 @@ TEST(EstimatorState, WithoutTheBlobsTheResumeDiffers) {
     (void)fresh.run(SECOND);
     EXPECT_GT(maxAbsDiff(straight.loop->learned(), fresh.loop->learned()), 1e-2);
     EXPECT_LT(fresh.loop->shadowRls().samples(), straight.loop->shadowRls().samples());
+    EXPECT_LT(fresh.loop->shadowEkf().samples(), straight.loop->shadowEkf().samples());
+    EXPECT_GT(maxAbsDiff(straight.loop->shadowEkf().params(), fresh.loop->shadowEkf().params()),
+              1e-2);
 }
 
 TEST(EstimatorState, BadBlobsAreRefusedNamingTheProblem) {
@@ -223,8 +236,65 @@ TEST(EstimatorState, BadBlobsAreRefusedNamingTheProblem) {
     SampleLoop fresh(*rig.models, geo::FrameTransformer{}, rig.orbit, loopConfig(),
                      calib::CalibrationParams{});
     Logger log(LogLevel::ERROR);
-    EXPECT_EQ(restoreEstimators(fresh, blobs, sym, 4, log), 1);
+    EXPECT_EQ(restoreEstimators(fresh, blobs, sym, 4, log), 2);
     EXPECT_EQ(fresh.sgd().samples(), 0U);
+    EXPECT_EQ(fresh.shadowRls().samples(), rig.loop->shadowRls().samples());
+    EXPECT_EQ(fresh.shadowEkf().samples(), rig.loop->shadowEkf().samples());
+}
+
+TEST(EstimatorState, BadEkfBlobsAreRefusedNamingTheProblem) {
+    Rig rig;
+    (void)rig.run(100);
+    const calib::ModelSpec sym = loopConfig().model;
+    const auto blobs = estimatorBlobs(*rig.loop, sym, 3);
+    const EstimatorBlob* ekf = findBlob(blobs, "ekf");
+    ASSERT_NE(ekf, nullptr);
+    auto ok = decodeEkfBlob(*ekf, sym);
+    ASSERT_TRUE(ok) << ok.error().message;
+    EXPECT_EQ(ok->state.count, rig.loop->shadowEkf().samples());
+    // decode → encode gives the same bytes.
+    EXPECT_EQ(encodeEkfBlob(*ok).data, ekf->data);
+
+    const auto refused = [&](const EstimatorBlob& b, calib::ModelSpec spec, const char* what) {
+        auto e = decodeEkfBlob(b, spec);
+        EXPECT_FALSE(e) << what;
+        if (!e) {
+            EXPECT_NE(e.error().message.find("'ekf'"), std::string::npos) << e.error().message;
+            EXPECT_NE(e.error().message.find(what), std::string::npos) << e.error().message;
+        }
+    };
+    EstimatorBlob other = *ekf;
+    other.schemaVersion = 2;
+    refused(other, sym, "schema 2");
+    refused(*ekf, calib::ModelSpec{calib::ModelKind::DIAG, 0}, "configured diag");
+    EstimatorBlob cut = *ekf;
+    cut.data.resize(cut.data.size() - 3);
+    refused(cut, sym, "does not match");
+    // A NaN in θ, and a covariance that is not positive definite (P₀₀ negated).
+    const std::size_t thetaAt = 1 + 1 + 4;
+    const std::size_t n = static_cast<std::size_t>(calib::paramCount(sym));
+    EstimatorBlob nan = *ekf;
+    const double qnan = std::nan("");
+    std::memcpy(nan.data.data() + thetaAt, &qnan, sizeof qnan);
+    refused(nan, sym, "non-finite");
+    EstimatorBlob indefinite = *ekf;
+    double p00 = 0.0;
+    std::memcpy(&p00, indefinite.data.data() + thetaAt + 8 * n, sizeof p00);
+    p00 = -p00;
+    std::memcpy(indefinite.data.data() + thetaAt + 8 * n, &p00, sizeof p00);
+    refused(indefinite, sym, "positive definite");
+    // A refused EKF blob leaves the filter at its start, and the others are still restored.
+    std::vector<EstimatorBlob> withBad = blobs;
+    for (auto& b : withBad) {
+        if (b.name == "ekf") {
+            b = indefinite;
+        }
+    }
+    SampleLoop fresh(*rig.models, geo::FrameTransformer{}, rig.orbit, loopConfig(),
+                     calib::CalibrationParams{});
+    Logger log(LogLevel::ERROR);
+    EXPECT_EQ(restoreEstimators(fresh, withBad, sym, 3, log), 2);
+    EXPECT_EQ(fresh.shadowEkf().samples(), 0U);
     EXPECT_EQ(fresh.shadowRls().samples(), rig.loop->shadowRls().samples());
 }
 
