@@ -15,12 +15,19 @@
 
 namespace magcal::calib {
 
+/// The integrated autocorrelation time τ = 1 + 2 Σ_k ρ_k of the series `r` (in time order),
+/// summed until ρ_k falls below 0.05, at most min(maxLag, n/4) lags; 1 for fewer than 20
+/// values or a constant or non-finite series. `r` is centred in place. Each lag's sum runs in
+/// increasing index, so the result has the bits of the plain one-lag-at-a-time loop (checked
+/// in tests/unit/replay/fit_test.cpp), computed 16 lags per sweep.
+double integratedCorrelationTime(std::span<double> r, std::size_t maxLag = 2000);
+
 /// The integrated autocorrelation time τ = 1 + 2 Σ_k ρ_k of the residuals r = |B_C| − |B_ref|
 /// of `timeOrdered` (in time order) at `params`, summed until ρ_k falls below 0.05, at most
 /// min(maxLag, n/4) lags; 1 for fewer than 20 samples or constant residuals. The reference
 /// error along an orbit is correlated (external and crustal fields), so n samples carry only
 /// n/τ independent ones (calibration-notes §4.2, N_eff) and the white-noise covariance
-/// understates the error by τ. The same definition as the replay's.
+/// understates the error by τ. The replay's correlationTime is the same over its rows.
 double correlationTime(std::span<const Observation> timeOrdered, const CalibrationParams& params,
                        std::size_t maxLag = 2000);
 

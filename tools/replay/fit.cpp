@@ -138,89 +138,13 @@ const std::vector<std::string>& knownMethods() {
 /// white-noise covariance is inflated by τ (see fit.hpp).
 double correlationTime(const ObservationRows& data, const calib::CalibrationParams& p) {
     const std::size_t n = data.size();
-    if (n < 20) {
-        return 1.0;
-    }
     std::vector<double> r(n);
-    double mean = 0.0;
     const ReplayResult& res = data.result();
     const std::span<const std::size_t> rows = data.rows();
     for (std::size_t i = 0; i < n; ++i) {
         r[i] = residualOf(res, rows[i], p);
-        mean += r[i];
     }
-    mean /= static_cast<double>(n);
-    double var = 0.0;
-    for (double& v : r) {
-        v -= mean;
-        var += v * v;
-    }
-    if (!(var > 0.0)) {
-        return 1.0;
-    }
-    double tau = 1.0;
-    const std::size_t maxLag = std::min<std::size_t>(2000, n / 4);
-    // c_k = Σ_{i=k}^{n-1} r_i r_{i-k}, LAGS lags per sweep: each lag keeps its own running sum
-    // in increasing i (so every c_k has the bits of the one-lag-at-a-time loop), but the LAGS
-    // independent sums hide the latency of the add, which bound the plain loop (1 Hz orbit
-    // data needs hundreds of lags over ~700k samples). The full sweep holds its 16 sums in 8
-    // two-lane registers (GCC vector extension; lane-wise mul and add are the scalar
-    // operations, no contraction in ISO C++ mode): an array of sums went through memory on
-    // every sample (store-to-load bound, ~2 % of a 1M-row replay).
-    constexpr std::size_t LAGS = 16;
-    using V2 = double __attribute__((vector_size(16)));
-    const auto load2 = [](const double* from) {
-        V2 v;
-        std::memcpy(&v, from, sizeof v);
-        return v;
-    };
-    for (std::size_t k0 = 1; k0 <= maxLag; k0 += LAGS) {
-        const std::size_t nk = std::min(LAGS, maxLag - k0 + 1);
-        std::array<double, LAGS> c{};
-        const std::size_t iStart = k0 + nk - 1;  // every lag of the sweep is defined from here
-        for (std::size_t j = 0; j < nk; ++j) {
-            for (std::size_t i = k0 + j; i < iStart && i < n; ++i) {
-                c[j] += r[i] * r[i - k0 - j];
-            }
-        }
-        if (nk == LAGS) {
-            // lane 0 of a_m is lag k0 + 2m + 1, lane 1 lag k0 + 2m: the pair r[i-k0-2m-1],
-            // r[i-k0-2m] is then one unaligned load, in memory order.
-            V2 a0{c[1], c[0]}, a1{c[3], c[2]}, a2{c[5], c[4]}, a3{c[7], c[6]};
-            V2 a4{c[9], c[8]}, a5{c[11], c[10]}, a6{c[13], c[12]}, a7{c[15], c[14]};
-            for (std::size_t i = iStart; i < n; ++i) {
-                const V2 ri{r[i], r[i]};
-                const double* b = &r[i - k0 - 1];
-                a0 += ri * load2(b);
-                a1 += ri * load2(b - 2);
-                a2 += ri * load2(b - 4);
-                a3 += ri * load2(b - 6);
-                a4 += ri * load2(b - 8);
-                a5 += ri * load2(b - 10);
-                a6 += ri * load2(b - 12);
-                a7 += ri * load2(b - 14);
-            }
-            const std::array<V2, 8> a{a0, a1, a2, a3, a4, a5, a6, a7};
-            for (std::size_t m = 0; m < 8; ++m) {
-                c[2 * m] = a[m][1];
-                c[2 * m + 1] = a[m][0];
-            }
-        } else {
-            for (std::size_t i = iStart; i < n; ++i) {
-                for (std::size_t j = 0; j < nk; ++j) {
-                    c[j] += r[i] * r[i - k0 - j];
-                }
-            }
-        }
-        for (std::size_t j = 0; j < nk; ++j) {
-            const double rho = c[j] / var;
-            if (rho < 0.05) {
-                return tau;
-            }
-            tau += 2.0 * rho;
-        }
-    }
-    return tau;
+    return calib::integratedCorrelationTime(r, 2000);
 }
 
 std::uint64_t residualScreen(ReplayResult& res, const calib::CalibrationParams& fitted, double k,
