@@ -292,9 +292,8 @@ void toIdl(const PublishedSample& p, std::uint32_t sensorId, magcal_MagCalibrate
     cal.ref_sigma_nT = p.refSigma_nT;
     cal.residual_nT = p.refMagnitude_nT > 0 ? p.residual_nT : std::nan("");
     cal.param_version = p.paramVersion;
-    cal.quality_flags = calibratedQualityFlags(p.compareB ? magcal_QUALITY_COMPARE_B : 0U,
-                                               p.outFlags, p.saturated) |
-                        (p.uncalibrated ? magcal_QUALITY_UNCALIBRATED : 0U);
+    cal.quality_flags =
+        calibratedQualityFlags(p.compareB ? magcal_QUALITY_COMPARE_B : 0U, p.outFlags, p.saturated);
     for (std::size_t i = 0; i < 9; ++i) {  // all zero = unknown (no σ for the set in use)
         cal.covariance_S_nT2[i] = p.covarianceKnown ? p.covariance_S_nT2[i] : 0.0;
     }

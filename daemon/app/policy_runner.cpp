@@ -225,10 +225,16 @@ PolicyRunner::Step PolicyRunner::onSample(const SampleInput& in, SampleOutput& o
     const policy::SampleOutcome o = m_policy.onSample(pin);
     const Eigen::Vector3d c = calib::apply(*o.inUse, pin.obs);  // with its hk terms
     out.calibrated_S_nT = {c.x(), c.y(), c.z()};
-    // No set calibrates the output while the factory set in use is the identity: say so
-    // (QUALITY_UNCALIBRATED) rather than publish the raw field as calibrated.
-    if (o.which == policy::InUse::ACTIVE && m_policy.active().origin == policy::Origin::FACTORY &&
-        isIdentity(*o.inUse)) {
+    // No set calibrates the output while the active set in use is the identity, whatever its
+    // origin: say so (QUALITY_UNCALIBRATED) rather than publish the raw field as calibrated.
+    // Versions change with every activation, so the check runs once per activated set.
+    const policy::VersionedSet& active = m_policy.active();
+    if (!m_identityKnown || active.version != m_identityVersion) {
+        m_identityKnown = true;
+        m_identityVersion = active.version;
+        m_activeIsIdentity = isIdentity(active.params);
+    }
+    if (o.which == policy::InUse::ACTIVE && m_activeIsIdentity) {
         out.flags |= out_flag::UNCALIBRATED;
     }
     if (m_coldStart == ColdStart::COLLECTING && !m_windowReady && passedPhysicalChecks(out) &&

@@ -116,7 +116,10 @@ public:
     /// its hk terms applied to `in.hk`: the one place a published sample is calibrated. A
     /// sample flagged out_flag::HK_STALE is not accepted for the policy (neither validation nor
     /// training). `out.orbit`/`out.orbitState` (the position the loop used) give the node
-    /// counting; `learned` is the online estimator's set.
+    /// counting; `learned` is the online estimator's set. It is the one owner of
+    /// out_flag::UNCALIBRATED (QUALITY_UNCALIBRATED): set while the active set is in use and is
+    /// the identity (M = I, o = 0, no hk term), whatever its origin (factory, an operator-loaded
+    /// identity): the published vector is then the raw field. Decided once per active version.
     Step onSample(const SampleInput& in, SampleOutput& out,
                   const calib::CalibrationParams& learned) noexcept;
 
@@ -216,6 +219,10 @@ private:
     std::uint64_t m_droppedLogged{0};
     bool m_weakLogged{false};
     bool m_hkStale{false};  ///< the latest sample's housekeeping was not fresh (+hk)
+    // Whether the active set is the identity, decided once per active version (onSample).
+    std::uint64_t m_identityVersion{0};
+    bool m_identityKnown{false};
+    bool m_activeIsIdentity{false};
     /// +hk: the trained samples' regressor moments, for the hk terms' part of the observability
     /// gate (the RLS above has no hk terms).
     policy::HkMoments m_hkMoments;

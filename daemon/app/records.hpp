@@ -41,7 +41,6 @@ struct PublishedSample {
     /// covariance through the model at this sample) + M σ_s² Mᵀ; valid when covarianceKnown.
     std::array<double, 9> covariance_S_nT2{};
     bool covarianceKnown{false};  ///< false: no σ for the set in use (published as all zero)
-    bool uncalibrated{false};     ///< the set in use is the identity: the output is the raw field
 };
 
 /// The policy's part of magcal/status (PolicyRunner::status()).

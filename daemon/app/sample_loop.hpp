@@ -48,9 +48,9 @@ inline constexpr std::uint8_t TIME_BACKWARDS = 0x04;    ///< sample older than t
 /// +hk model and the housekeeping regressors not fresh (SampleInput::hkFresh): calibrated with
 /// the held regressors, not learned from, not a validation sample. Not counted as accepted.
 inline constexpr std::uint8_t HK_STALE = 0x08;
-/// No set calibrates the output: the set in use is the identity factory set (no persisted, no
-/// ground set, nothing learned yet), so calibrated_S_nT is the raw field (QUALITY_UNCALIBRATED).
-/// Set by PolicyRunner::onSample.
+/// No set calibrates the output: the active set in use is the identity, whatever its origin (the
+/// factory set of a cold start, an operator-loaded identity), so calibrated_S_nT is the raw
+/// field (QUALITY_UNCALIBRATED). Set only by PolicyRunner::onSample, once per active version.
 inline constexpr std::uint8_t UNCALIBRATED = 0x10;
 }  // namespace out_flag
 

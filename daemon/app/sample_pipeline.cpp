@@ -33,9 +33,6 @@ void SamplePipeline::refreshActive(const policy::VersionedSet& active) noexcept 
         m_cov = q.covariance;                          // same size: no reallocation
         m_covModel.set(m_spec, active.params, m_cov);  // the per-sample work, done once
     }
-    const calib::CalibrationParams& s = active.params;
-    m_identity = s.matrix == Eigen::Matrix3d::Identity() && s.offset_nT.isZero(0.0) &&
-                 (s.hkCount == 0 || s.hk_nT_per_unit.leftCols(s.hkCount).isZero(0.0));
 }
 
 const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noexcept {
@@ -95,7 +92,7 @@ const PipelineStep& SamplePipeline::process(SampleInput& in, double mono_s) noex
     p.saturated = in.saturated;
     p.reason = out.reason;
     // The covariance of the set in use; a set under test in a comparison has none.
-    p.uncalibrated = activeInUse && m_identity;
+    // (QUALITY_UNCALIBRATED comes with out.flags: PolicyRunner::onSample owns it.)
     p.covarianceKnown = activeInUse && m_covKnown;
     if (p.covarianceKnown) {
         calib::Observation o;

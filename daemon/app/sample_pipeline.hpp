@@ -87,7 +87,7 @@ public:
 
 private:
     /// The active set changed (version, or its quality arrived): take its covariance into the
-    /// preallocated matrix and note whether it is the identity. No allocation.
+    /// preallocated matrix. No allocation.
     void refreshActive(const policy::VersionedSet& active) noexcept;
 
     PipelineParts m_p;
@@ -107,7 +107,6 @@ private:
     std::uint64_t m_covVersion{0};
     bool m_covSeen{false};   ///< refreshActive ran at least once
     bool m_covKnown{false};  ///< the active set's quality is known (m_cov valid)
-    bool m_identity{false};  ///< the active set is the identity (uncalibrated output)
 };
 
 }  // namespace magcal::daemon

@@ -29,6 +29,120 @@ std::size_t idx(RecordId id) noexcept {
     return static_cast<std::size_t>(id);
 }
 
+void putDoubles(ByteWriter& w, const std::vector<double>& v) {
+    w.u32(static_cast<std::uint32_t>(v.size()));
+    for (double x : v) {
+        w.f64(x);
+    }
+}
+
+std::vector<double> getDoubles(ByteReader& r) {
+    std::vector<double> v;
+    const std::uint32_t n = r.count(8);
+    for (std::uint32_t i = 0; i < n && r.ok(); ++i) {
+        v.push_back(r.f64());
+    }
+    return v;
+}
+
+void putStats(ByteWriter& w, const StoredResidualStats& s) {
+    w.u64(s.n);
+    w.f64(s.mean_nT);
+    w.f64(s.meanAbs_nT);
+    w.f64(s.rms_nT);
+    w.f64(s.max_nT);
+}
+
+StoredResidualStats getStats(ByteReader& r) {
+    StoredResidualStats s;
+    s.n = r.u64();
+    s.mean_nT = r.f64();
+    s.meanAbs_nT = r.f64();
+    s.rms_nT = r.f64();
+    s.max_nT = r.f64();
+    return s;
+}
+
+void putQuality(ByteWriter& w, const std::optional<StoredQuality>& q) {
+    w.boolean(q.has_value());
+    if (!q) {
+        return;
+    }
+    w.boolean(q->known);
+    w.u8(q->estimator);
+    w.u8(q->modelKind);
+    w.u8(q->hkCount);
+    putDoubles(w, q->sigma);
+    putDoubles(w, q->covariance);
+    w.u64(q->undetermined);
+    w.f64(q->conditionNumber);
+    putDoubles(w, q->weakestDirection);
+    w.f64(q->sigmaInflation);
+    putStats(w, q->train);
+    putStats(w, q->val);
+    w.f64(q->trainStart_unix_s);
+    w.f64(q->trainEnd_unix_s);
+    w.u64(q->steps);
+    w.u32(q->epochs);
+    w.u32(q->heldOutSamples);
+}
+
+std::optional<StoredQuality> getQuality(ByteReader& r) {
+    if (!r.boolean()) {
+        return std::nullopt;
+    }
+    StoredQuality q;
+    q.known = r.boolean();
+    q.estimator = r.u8();
+    q.modelKind = r.u8();
+    q.hkCount = r.u8();
+    q.sigma = getDoubles(r);
+    q.covariance = getDoubles(r);
+    q.undetermined = r.u64();
+    q.conditionNumber = r.f64();
+    q.weakestDirection = getDoubles(r);
+    q.sigmaInflation = r.f64();
+    q.train = getStats(r);
+    q.val = getStats(r);
+    q.trainStart_unix_s = r.f64();
+    q.trainEnd_unix_s = r.f64();
+    q.steps = r.u64();
+    q.epochs = r.u32();
+    q.heldOutSamples = r.u32();
+    return q;
+}
+
+/// Cholesky of the rows/columns `keep` of the n × n row-major `a`: true when that block is
+/// positive definite. n is at most 33 (sym + 8 hk channels): plain loops, no library.
+bool positiveDefinite(const std::vector<double>& a, std::size_t n, const std::vector<bool>& keep) {
+    std::vector<std::size_t> idx;
+    for (std::size_t i = 0; i < n; ++i) {
+        if (keep[i]) {
+            idx.push_back(i);
+        }
+    }
+    const std::size_t m = idx.size();
+    std::vector<double> l(m * m, 0.0);
+    for (std::size_t j = 0; j < m; ++j) {
+        double d = a[idx[j] * n + idx[j]];
+        for (std::size_t k = 0; k < j; ++k) {
+            d -= l[j * m + k] * l[j * m + k];
+        }
+        if (!(d > 0.0) || !std::isfinite(d)) {
+            return false;
+        }
+        l[j * m + j] = std::sqrt(d);
+        for (std::size_t i = j + 1; i < m; ++i) {
+            double v = a[idx[i] * n + idx[j]];
+            for (std::size_t k = 0; k < j; ++k) {
+                v -= l[i * m + k] * l[j * m + k];
+            }
+            l[i * m + j] = v / l[j * m + j];
+        }
+    }
+    return true;
+}
+
 void putSet(ByteWriter& w, const StoredParameterSet& s) {  // always the current format
     w.u64(s.version);
     w.u32(s.sensorId);
@@ -56,6 +170,7 @@ void putSet(ByteWriter& w, const StoredParameterSet& s) {  // always the current
     w.f64(s.validationRms_nT);
     w.u64(s.parentVersion);
     w.f64(s.created_unix_s);
+    putQuality(w, s.quality);  // format 3
 }
 
 void putOptionalSet(ByteWriter& w, const std::optional<StoredParameterSet>& s) {
@@ -99,6 +214,9 @@ StoredParameterSet getSet(ByteReader& r, std::uint16_t formatVersion) {
     if (formatVersion >= 2) {
         s.parentVersion = r.u64();
         s.created_unix_s = r.f64();
+    }
+    if (formatVersion >= 3) {
+        s.quality = getQuality(r);  // older formats: quality unknown
     }
     return s;
 }
@@ -170,6 +288,111 @@ Result<void> validateStoredSet(const StoredParameterSet& set,
                        m[2] * (m[3] * m[7] - m[4] * m[6]);
     if (!(std::abs(det) >= 1e-6)) {
         return bad("M is singular (det " + std::to_string(det) + ")");
+    }
+    return {};
+}
+
+Result<void> validateStoredQuality(const StoredQuality& q, std::string_view setModel) {
+    const auto bad = [](const std::string& what) -> Result<void> {
+        return fail(ErrorCode::INVALID_ARGUMENT, "quality " + what);
+    };
+    // The numbers mirror calib::ModelKind, calib::MAX_HK and policy::Estimator (the store does
+    // not link them): bias 3, diag 6, sym 9 parameters, 3 per hk channel.
+    static constexpr const char* KINDS[] = {"bias", "diag", "sym"};
+    if (q.modelKind > 2) {
+        return bad("model kind " + std::to_string(q.modelKind) + " is not bias, diag or sym");
+    }
+    if (q.hkCount > 8) {
+        return bad(std::to_string(q.hkCount) + " hk channels (at most 8)");
+    }
+    if (q.estimator > 6) {
+        return bad("estimator " + std::to_string(q.estimator) + " unknown");
+    }
+    std::string_view base = setModel;
+    const bool setHk = base.size() > 3 && base.substr(base.size() - 3) == "+hk";
+    if (setHk) {
+        base.remove_suffix(3);
+    }
+    const int setRank = base == "bias" ? 0 : base == "diag" ? 1 : 2;
+    if (static_cast<int>(q.modelKind) > setRank || (q.hkCount > 0 && !setHk)) {
+        return bad(std::string("model ") + KINDS[q.modelKind] +
+                   (q.hkCount > 0 ? "+hk" + std::to_string(q.hkCount) : "") +
+                   " is richer than the set's '" + std::string(setModel) + "'");
+    }
+    const auto finite = [](double v) { return std::isfinite(v); };
+    const auto stats = [&](const StoredResidualStats& s, const char* name) -> Result<void> {
+        if (!finite(s.mean_nT) || !finite(s.meanAbs_nT) || !finite(s.rms_nT) || !finite(s.max_nT) ||
+            s.meanAbs_nT < 0.0 || s.rms_nT < 0.0 || s.max_nT < 0.0) {
+            return bad(std::string(name) + " statistics not finite or negative (rms " +
+                       std::to_string(s.rms_nT) + " nT)");
+        }
+        return {};
+    };
+    if (auto ok = stats(q.train, "train"); !ok) {
+        return ok;
+    }
+    if (auto ok = stats(q.val, "validation"); !ok) {
+        return ok;
+    }
+    if (!finite(q.trainStart_unix_s) || !finite(q.trainEnd_unix_s)) {
+        return bad("training window times not finite");
+    }
+    if (!q.known) {
+        if (!q.sigma.empty() || !q.covariance.empty() || !q.weakestDirection.empty()) {
+            return bad("not known but carries sigma, covariance or weakest direction");
+        }
+        return {};
+    }
+    const std::size_t p = static_cast<std::size_t>(3 * (q.modelKind + 1) + 3 * q.hkCount);
+    if (q.sigma.size() != p || q.covariance.size() != p * p || q.weakestDirection.size() != p) {
+        return bad("sizes sigma " + std::to_string(q.sigma.size()) + ", covariance " +
+                   std::to_string(q.covariance.size()) + ", weakest direction " +
+                   std::to_string(q.weakestDirection.size()) + " are not " + std::to_string(p) +
+                   ", " + std::to_string(p * p) + ", " + std::to_string(p) + " for " +
+                   KINDS[q.modelKind] + (q.hkCount > 0 ? "+hk" : ""));
+    }
+    for (std::size_t i = 0; i < p; ++i) {
+        if (!finite(q.sigma[i]) || q.sigma[i] < 0.0) {
+            return bad("sigma[" + std::to_string(i) + "]=" + std::to_string(q.sigma[i]) +
+                       " not finite or negative");
+        }
+        if (!finite(q.weakestDirection[i])) {
+            return bad("weakest direction[" + std::to_string(i) + "] not finite");
+        }
+    }
+    for (std::size_t i = 0; i < p * p; ++i) {
+        if (!finite(q.covariance[i])) {
+            return bad("covariance[" + std::to_string(i / p) + "][" + std::to_string(i % p) +
+                       "] not finite");
+        }
+    }
+    for (std::size_t i = 0; i < p; ++i) {
+        for (std::size_t j = 0; j < i; ++j) {
+            const double a = q.covariance[i * p + j], b = q.covariance[j * p + i];
+            if (std::abs(a - b) > 1e-9 * std::max(std::abs(a), std::abs(b))) {
+                return bad("covariance not symmetric at [" + std::to_string(i) + "][" +
+                           std::to_string(j) + "]");
+            }
+        }
+    }
+    // An undetermined parameter's variance is a placeholder (1e30 from calib::safeInverse): it
+    // must be positive, and positive definiteness is checked on the determined block, whose
+    // numbers rounding against the placeholder would otherwise swamp.
+    std::vector<bool> determined(p, true);
+    for (std::size_t i = 0; i < p && i < 64; ++i) {
+        determined[i] = ((q.undetermined >> i) & 1U) == 0;
+        if (!determined[i] && !(q.covariance[i * p + i] > 0.0)) {
+            return bad("covariance[" + std::to_string(i) + "][" + std::to_string(i) +
+                       "] of an undetermined parameter not positive");
+        }
+    }
+    if (!positiveDefinite(q.covariance, p, determined)) {
+        return bad("covariance not positive definite");
+    }
+    if (std::isnan(q.conditionNumber) || q.conditionNumber < 0.0 || !finite(q.sigmaInflation) ||
+        q.sigmaInflation <= 0.0) {
+        return bad("condition number " + std::to_string(q.conditionNumber) +
+                   " or sigma inflation " + std::to_string(q.sigmaInflation) + " invalid");
     }
     return {};
 }
@@ -359,6 +582,27 @@ void StateStore::validateRestored() {
     check(m_candidate, "candidate");
     check(m_ground, "ground");
     check(m_learned, "learned");
+    // A quality block that fails its checks is dropped, the set kept (quality unknown): σ that
+    // cannot be trusted is worse than none, a good set is still good.
+    const auto checkQuality = [&](std::optional<StoredParameterSet>& slot, const char* name) {
+        if (slot && slot->quality) {
+            if (auto ok = validateStoredQuality(*slot->quality, slot->model); !ok) {
+                m_refused.push_back(std::string(name) + " set v" + std::to_string(slot->version) +
+                                    " " + ok.error().message +
+                                    ": dropped (the set is kept, quality unknown)");
+                slot->quality.reset();
+            }
+        }
+    };
+    checkQuality(m_active, "active");
+    checkQuality(m_candidate, "candidate");
+    checkQuality(m_ground, "ground");
+    checkQuality(m_learned, "learned");
+    for (auto& h : m_history) {
+        std::optional<StoredParameterSet> slot = std::move(h);
+        checkQuality(slot, "previous");
+        h = std::move(*slot);
+    }
     for (auto it = m_commands.begin(); it != m_commands.end();) {
         if (it->paramVersion >= MAX_RESTORED_VERSION) {
             m_refused.push_back("command " + std::to_string(it->commandId) +

@@ -54,6 +54,39 @@ struct HkTerm {
     bool operator==(const HkTerm&) const = default;
 };
 
+/// Residual statistics of a set's training or validation window (calib::ResidualStats).
+struct StoredResidualStats {
+    std::uint64_t n{0};
+    double mean_nT{0.0};     ///< [nT] signed mean
+    double meanAbs_nT{0.0};  ///< [nT] mean |r|
+    double rms_nT{0.0};      ///< [nT]
+    double max_nT{0.0};      ///< [nT] max |r|
+    bool operator==(const StoredResidualStats&) const = default;
+};
+
+/// What a learned set carries about its own quality (policy::SetQuality as plain values; format
+/// >= 3). The vectors are in the order of calib::paramNames({modelKind, hkCount}): p entries,
+/// the covariance p × p row-major. Without `known` the σ, covariance and weakest direction are
+/// empty (the estimator and the counts may still be known).
+struct StoredQuality {
+    bool known{false};               ///< σ, covariance, condition number and statistics are filled
+    std::uint8_t estimator{0};       ///< policy::Estimator value (0 = none)
+    std::uint8_t modelKind{0};       ///< calib::ModelKind value of the vectors' layout
+    std::uint8_t hkCount{0};         ///< hk channels in that layout
+    std::vector<double> sigma;       ///< 1σ per parameter (√τ inflated)
+    std::vector<double> covariance;  ///< p × p, row-major
+    std::uint64_t undetermined{0};   ///< bit i: parameter i is undetermined
+    double conditionNumber{0.0};
+    std::vector<double> weakestDirection;  ///< unit vector (field-effect units)
+    double sigmaInflation{1.0};            ///< the √τ factor already in sigma
+    StoredResidualStats train{}, val{};
+    double trainStart_unix_s{0.0}, trainEnd_unix_s{0.0};  ///< [s] the window judged
+    std::uint64_t steps{0};
+    std::uint32_t epochs{0};
+    std::uint32_t heldOutSamples{0};
+    bool operator==(const StoredQuality&) const = default;
+};
+
 /// A parameter set as persisted: B_C = M·(B_M − o − Σ c_k·h_k), sensor frame.
 struct StoredParameterSet {
     std::uint64_t version{0};   ///< monotonically increasing per sensor
@@ -69,6 +102,9 @@ struct StoredParameterSet {
     double validationRms_nT{0.0};    ///< [nT] held-out RMS residual when stored; NaN if none
     std::uint64_t parentVersion{0};  ///< the set it came from (0 = none); format >= 2
     double created_unix_s{0.0};      ///< [s] UTC when the set was made; format >= 2 (v1: 0)
+    /// Its quality (format >= 3); none: unknown (an older file, a factory or ground set, or a
+    /// block refused by validateStoredQuality on restore).
+    std::optional<StoredQuality> quality{};
     bool operator==(const StoredParameterSet&) const = default;
 };
 
@@ -102,6 +138,14 @@ inline constexpr std::uint64_t MAX_RESTORED_VERSION = std::uint64_t{1} << 62;
 /// unit, at most 4 hk terms), and M not singular (|det M| >= 1e-6). The error names the field.
 Result<void> validateStoredSet(const StoredParameterSet& set,
                                std::optional<std::uint32_t> sensorId = std::nullopt);
+
+/// Check a restored quality block as strictly as the set: a known model layout (bias, diag or
+/// sym, at most 8 hk channels; no richer than the set's model string), an estimator this build
+/// knows; when `known`, σ, covariance and weakest direction of exactly p, p × p and p entries,
+/// every number finite and σ ≥ 0 (the condition number may be +inf: a singular Fisher matrix),
+/// the covariance symmetric and positive definite; statistics finite, counts and magnitudes
+/// non-negative. Without `known` the vectors must be empty. The error names the field.
+Result<void> validateStoredQuality(const StoredQuality& q, std::string_view setModel);
 
 /// The three records.
 enum class RecordId : std::uint8_t { PARAMS = 0, ESTIMATORS = 1, COMMANDS = 2 };
@@ -250,7 +294,8 @@ public:
     /// Storage failing: a record is dirty, or the directory could not be created at open()
     /// (cleared by the next successful write).
     bool storageFailing() const;
-    /// Restored sets refused by validateStoredSet at open(), one line each (what replaced it).
+    /// Restored sets refused by validateStoredSet at open(), one line each (what replaced it),
+    /// and quality blocks refused by validateStoredQuality (the set is kept, quality unknown).
     const std::vector<std::string>& refusedSets() const noexcept { return m_refused; }
     /// The largest version among the refused sets (below MAX_RESTORED_VERSION; 0: none): new
     /// versions continue above it too, so a refused set's number is never handed out again.
@@ -263,8 +308,10 @@ public:
     /// File name of a record ("params.bin", ...).
     static std::string_view fileName(RecordId id) noexcept;
     /// The current file format version (written). 2 added parentVersion/created time of every
-    /// set, the ground and learned slots and the policy mode to params.bin.
-    static constexpr std::uint16_t FORMAT_VERSION = 2;
+    /// set, the ground and learned slots and the policy mode to params.bin; 3 added each set's
+    /// quality block (StoredQuality) to params.bin. estimators.bin and commands.bin are the same
+    /// in every version.
+    static constexpr std::uint16_t FORMAT_VERSION = 3;
     /// The oldest format version this build still reads (migrated on the next write).
     static constexpr std::uint16_t MIN_FORMAT_VERSION = 1;
 
@@ -302,7 +349,8 @@ private:
     std::vector<std::string> m_refused;                             ///< see refusedSets()
     std::uint64_t m_refusedMaxVersion{0};
     /// Drop restored sets that fail validateStoredSet (the active one: the newest valid previous
-    /// set takes its place, else none, i.e. the factory set); commands with a wrapping version.
+    /// set takes its place, else none, i.e. the factory set), quality blocks that fail
+    /// validateStoredQuality (the set kept); commands with a wrapping version.
     void validateRestored();
     std::array<bool, RECORD_COUNT> m_promoteTmp{};          ///< load(): the .tmp is the newest copy
     std::array<std::uint64_t, RECORD_COUNT> m_changeSeq{};  ///< mutations so far

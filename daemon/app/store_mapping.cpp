@@ -35,6 +35,17 @@ policy::VersionedSet withConfiguredHk(const StoredParameterSet& s,
     for (std::size_t k = 0; sameOrder && k < s.hk.size(); ++k) {
         sameOrder = s.hk[k].channel == channels[k];
     }
+    if (!sameOrder && v.quality.known && v.quality.spec.hkCount > 0) {
+        // σ and covariance are in the stored term order: on other channels they describe other
+        // parameters. The set stays; its quality is unknown until it is judged again.
+        v.quality.known = false;
+        v.quality.sigma.resize(0);
+        v.quality.covariance.resize(0, 0);
+        v.quality.weakestDirection.resize(0);
+        if (note != nullptr) {
+            *note += " v" + std::to_string(s.version) + ": quality dropped with the hk re-mapping;";
+        }
+    }
     if (!sameOrder && note != nullptr) {
         *note += " v" + std::to_string(s.version) + ": " + std::to_string(s.hk.size()) +
                  " stored hk term(s) mapped onto the " + std::to_string(channels.size()) +

@@ -7,11 +7,14 @@
 /// dependency); withConfiguredHk is in store_mapping.cpp. Control path only (allocates).
 ///
 /// Every VersionedSet field is persisted (a state-format-1 set has no parentVersion and
-/// created_unix_s: it reads back with parentVersion 0 and created = activated). The hk channel of
+/// created_unix_s: it reads back with parentVersion 0 and created = activated; a format-1 or -2
+/// set has no quality: it reads back with quality unknown). The hk channel of
 /// each term is the daemon's choice, passed in.
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 
@@ -19,6 +22,95 @@
 #include "policy/policy.hpp"
 
 namespace magcal::daemon {
+
+/// policy::SetQuality -> the store's plain quality block; none when nothing is known about it
+/// (no estimator, no σ, no counts: a factory or ground set).
+inline std::optional<StoredQuality> toStoredQuality(const policy::SetQuality& q) {
+    if (!q.known && q.estimator == policy::Estimator::NONE && q.steps == 0 && q.epochs == 0 &&
+        q.heldOutSamples == 0) {
+        return std::nullopt;
+    }
+    const auto stats = [](const calib::ResidualStats& r) {
+        return StoredResidualStats{r.n, r.mean_nT, r.mean_abs_nT, r.rms_nT, r.max_nT};
+    };
+    StoredQuality s;
+    s.known = q.known;
+    s.estimator = static_cast<std::uint8_t>(q.estimator);
+    s.modelKind = static_cast<std::uint8_t>(q.spec.kind);
+    s.hkCount = q.spec.hkCount;
+    if (q.known) {
+        const auto p = static_cast<Eigen::Index>(calib::paramCount(q.spec));
+        for (Eigen::Index i = 0; i < p; ++i) {
+            s.sigma.push_back(i < q.sigma.size() ? q.sigma(i) : std::nan(""));
+            s.weakestDirection.push_back(i < q.weakestDirection.size() ? q.weakestDirection(i)
+                                                                       : 0.0);
+            for (Eigen::Index j = 0; j < p; ++j) {
+                s.covariance.push_back(i < q.covariance.rows() && j < q.covariance.cols()
+                                           ? q.covariance(i, j)
+                                           : std::nan(""));
+            }
+        }
+    }
+    s.undetermined = q.undetermined;
+    s.conditionNumber = q.conditionNumber;
+    s.sigmaInflation = q.sigmaInflation;
+    s.train = stats(q.train);
+    s.val = stats(q.val);
+    s.trainStart_unix_s = q.trainStart_unix_s;
+    s.trainEnd_unix_s = q.trainEnd_unix_s;
+    s.steps = q.steps;
+    s.epochs = q.epochs;
+    s.heldOutSamples = q.heldOutSamples;
+    return s;
+}
+
+/// The store's quality block -> policy::SetQuality (validated on restore by
+/// validateStoredQuality; a block whose vectors do not fit its model stays unknown here too).
+inline policy::SetQuality fromStoredQuality(const std::optional<StoredQuality>& stored) {
+    policy::SetQuality q;
+    if (!stored) {
+        return q;
+    }
+    const StoredQuality& s = *stored;
+    const auto stats = [](const StoredResidualStats& r) {
+        calib::ResidualStats out;
+        out.n = static_cast<std::size_t>(r.n);
+        out.mean_nT = r.mean_nT;
+        out.mean_abs_nT = r.meanAbs_nT;
+        out.rms_nT = r.rms_nT;
+        out.max_nT = r.max_nT;
+        return out;
+    };
+    q.estimator = s.estimator <= static_cast<std::uint8_t>(policy::Estimator::EKF)
+                      ? static_cast<policy::Estimator>(s.estimator)
+                      : policy::Estimator::NONE;
+    q.spec.kind = s.modelKind <= static_cast<std::uint8_t>(calib::ModelKind::SYM)
+                      ? static_cast<calib::ModelKind>(s.modelKind)
+                      : calib::ModelKind::DIAG;
+    q.spec.hkCount = static_cast<std::uint8_t>(std::min<std::size_t>(s.hkCount, calib::MAX_HK));
+    const auto p = static_cast<std::size_t>(calib::paramCount(q.spec));
+    q.known = s.known && s.sigma.size() == p && s.weakestDirection.size() == p &&
+              s.covariance.size() == p * p;
+    if (q.known) {
+        const auto n = static_cast<Eigen::Index>(p);
+        q.sigma = Eigen::Map<const Eigen::VectorXd>(s.sigma.data(), n);
+        q.weakestDirection = Eigen::Map<const Eigen::VectorXd>(s.weakestDirection.data(), n);
+        q.covariance = Eigen::Map<
+            const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+            s.covariance.data(), n, n);
+    }
+    q.undetermined = s.undetermined;
+    q.conditionNumber = s.conditionNumber;
+    q.sigmaInflation = s.sigmaInflation;
+    q.train = stats(s.train);
+    q.val = stats(s.val);
+    q.trainStart_unix_s = s.trainStart_unix_s;
+    q.trainEnd_unix_s = s.trainEnd_unix_s;
+    q.steps = s.steps;
+    q.epochs = s.epochs;
+    q.heldOutSamples = s.heldOutSamples;
+    return q;
+}
 
 /// VersionedSet -> the state store's set. `model` is "bias" | "diag" | "sym" (+hk); hkChannels[k]
 /// is the idl HkChannel of hk column k (missing entries: 0 = HK_CHANNEL_NONE).
@@ -51,6 +143,7 @@ inline StoredParameterSet toStored(const policy::VersionedSet& v, std::uint32_t 
     s.validationRms_nT = v.validationRms_nT;
     s.parentVersion = v.parentVersion;
     s.created_unix_s = v.created_unix_s;
+    s.quality = toStoredQuality(v.quality);
     return s;
 }
 
@@ -77,6 +170,7 @@ inline policy::VersionedSet fromStored(const StoredParameterSet& s) {
     v.created_unix_s = s.created_unix_s != 0.0 ? s.created_unix_s : s.activated_unix_s;
     v.validationRms_nT = s.validationRms_nT;
     v.parentVersion = s.parentVersion;
+    v.quality = fromStoredQuality(s.quality);
     return v;
 }
 

@@ -48,6 +48,31 @@ StoredParameterSet set(std::uint64_t version, ParamOrigin origin, std::size_t hk
     s.validationRms_nT = 301.2;
     s.parentVersion = version > 1 ? version - 1 : 0;
     s.created_unix_s = 1.8e9;
+    if (origin == ParamOrigin::LEARNED) {
+        // Format 3: a learned set's quality block (diag layout: 6 parameters; sym+hk: 12).
+        StoredQuality q;
+        q.known = true;
+        q.estimator = 2;  // sgd-pre
+        q.modelKind = hk > 0 ? 2 : 1;
+        q.hkCount = static_cast<std::uint8_t>(hk);
+        const std::size_t p = (hk > 0 ? 9 : 6) + 3 * hk;
+        for (std::size_t i = 0; i < p; ++i) {
+            q.sigma.push_back(i < p - 3 ? 2e-4 : 3.0);
+            q.weakestDirection.push_back(i == 0 ? 1.0 : 0.0);
+        }
+        q.covariance.assign(p * p, 0.0);
+        for (std::size_t i = 0; i < p; ++i) {
+            q.covariance[i * p + i] = q.sigma[i] * q.sigma[i];
+        }
+        q.conditionNumber = 640.0;
+        q.sigmaInflation = 1.6;
+        q.train = {1500, 0.1, 30.0, 37.5, 150.0};
+        q.trainStart_unix_s = 1.8e9 - 6000.0;
+        q.trainEnd_unix_s = 1.8e9;
+        q.steps = 1500;
+        q.heldOutSamples = 300;
+        s.quality = q;
+    }
     return s;
 }
 

@@ -1,6 +1,8 @@
 // The paper's SGD settings on the BRMM-like synthetic case (truth = Table 3 NLLS column).
+#include <algorithm>
 #include <cmath>
 #include <random>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -10,6 +12,13 @@
 
 namespace magcal::calib {
 namespace {
+
+// The accuracy table's B25S0 figures (mean held-out RMS over the floor, 50 runs: bias 1.002,
+// diag 14.41) and the band the median of its first 9 runs must fall in (measured spread of
+// those runs, see the test).
+constexpr double TABLE_B25S0_BIAS_MAX = 1.05;
+constexpr double TABLE_B25S0_DIAG_MIN = 10.0;
+constexpr double TABLE_B25S0_DIAG_MAX = 20.0;
 
 struct Brmm {
     std::vector<Observation> data;
@@ -28,20 +37,83 @@ Brmm makeBrmm(std::uint64_t seed) {
     return b;
 }
 
-TEST(SgdPaper, B25S0HalvesHeldOutErrorAgainstDefault) {
-    const Brmm b = makeBrmm(1);
-    std::mt19937_64 rng(7);
-    const ModelSpec spec{ModelKind::DIAG, 0};
-    auto rep = fitSgd(b.split, spec, sgdPresetB25S0(), rng);
-    ASSERT_TRUE(rep) << rep.error().message;
-    const double before = magnitudeError(b.split.test, CalibrationParams{}).mean_abs_nT;
-    const double after = rep->test.mean_abs_nT;
-    RecordProperty("default_mean_abs_nT", std::to_string(before));
-    RecordProperty("b25s0_mean_abs_nT", std::to_string(after));
-    EXPECT_LT(after, 0.5 * before)
-        << "default " << before << " B25S0 " << after << " " << rep->reason;
-    EXPECT_TRUE(rep->converged) << rep->reason;
-    EXPECT_EQ(rep->iterations, 100);
+/// The accuracy table's case (tests/bench/calib/accuracy_table.cpp): the standard truth, 2000
+/// train + 500 validation + 500 test rows per run, the table's data stream (seed 1234) and fit
+/// stream (seed 99), so run k here is the table's run k. Returns each run's held-out RMS over
+/// the floor (the RMS the truth's linearised noise gives on the test rows), as the table does.
+template <typename Fit>
+std::vector<double> tableFloorRatios(ModelKind kind, int runs, Fit fit) {
+    const ModelSpec spec{kind, 0};
+    const CalibrationParams truth = test::standardTruth(spec);
+    std::mt19937_64 rng(1234);
+    std::mt19937_64 fitRng(99);
+    test::SynthConfig cfg;
+    cfg.n = 3000;
+    std::vector<double> ratios;
+    for (int run = 0; run < runs; ++run) {
+        const auto data = test::synthesize(truth, cfg, rng);
+        const std::span<const Observation> all(data);
+        const DataSplit split{all.subspan(0, 2000), all.subspan(2000, 500), all.subspan(2500)};
+        auto rep = fit(split, spec, fitRng);
+        EXPECT_TRUE(rep) << rep.error().message;
+        if (!rep) {
+            return ratios;
+        }
+        double f2 = 0.0;
+        Linearisation lin;
+        for (const Observation& o : split.test) {
+            linearise(spec, truth, o, lin);
+            f2 += lin.variance_nT2;
+        }
+        ratios.push_back(rep->test.rms_nT / std::sqrt(f2 / 500.0));
+    }
+    return ratios;
+}
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    const std::size_t n = v.size();
+    return n == 0 ? std::nan("") : (n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]));
+}
+
+std::string joined(const std::vector<double>& v) {
+    std::string out;
+    for (double x : v) {
+        out += (out.empty() ? "" : " ") + std::to_string(x);
+    }
+    return out;
+}
+
+/// Plain paper SGD with rates from a grid search on the table's case, decay and averaging
+/// (the table's "sgd (tuned, decay+avg)" row).
+SgdConfig tunedPaperSgd() {
+    SgdConfig c = sgdPresetB25S0();
+    c.stream.gainLearningRate = 1e-10;
+    c.stream.biasLearningRate = 0.1;
+    c.stream.batchSize = 10;
+    c.epochs = 60;
+    c.lrDecay = 0.1;
+    c.averageEpochs = 30;
+    return c;
+}
+
+// What lib/calib/README.md says of B25S0 on the table's case: the bias-only fit reaches the
+// floor; with gains (diag) the paper's gain rate barely moves them from the identity start in
+// 100 epochs, so the held-out RMS stays at the table's factor of the floor (14.4 for diag).
+// Asserted on the median of the table's first 9 runs, with the margins measured on them.
+TEST(SgdPaper, B25S0IsWithinTheAccuracyTablesFactorOfTheFloor) {
+    const auto b25s0 = [](const DataSplit& s, ModelSpec m, std::mt19937_64& r) {
+        return fitSgd(s, m, sgdPresetB25S0(), r);
+    };
+    const std::vector<double> bias = tableFloorRatios(ModelKind::BIAS, 9, b25s0);
+    const std::vector<double> diag = tableFloorRatios(ModelKind::DIAG, 9, b25s0);
+    ASSERT_EQ(bias.size(), 9U);
+    ASSERT_EQ(diag.size(), 9U);
+    RecordProperty("bias_floor_ratios", joined(bias));
+    RecordProperty("diag_floor_ratios", joined(diag));
+    EXPECT_LE(median(bias), TABLE_B25S0_BIAS_MAX) << joined(bias);
+    EXPECT_GE(median(diag), TABLE_B25S0_DIAG_MIN) << joined(diag);
+    EXPECT_LE(median(diag), TABLE_B25S0_DIAG_MAX) << joined(diag);
 }
 
 TEST(SgdPaper, B1SBHalvesHeldOutErrorAgainstDefault) {
@@ -61,27 +133,49 @@ TEST(SgdPaper, B1SBHalvesHeldOutErrorAgainstDefault) {
     EXPECT_LT(after, existingErr) << "B1SB must also improve on its warm start";
 }
 
-TEST(SgdPaper, CheckpointNeverWorseThanStartOnValidation) {
-    // Includes a deliberately too-large gain rate that makes plain SGD diverge: the checkpoint
-    // must still return a set no worse than the start.
+// The checkpoint starts from the start set, so "no worse than the start on validation" holds by
+// construction. What can fail: on a case where the start set is known bad (the identity, 1.5 µT
+// of offset away from the truth; a warm start 600 nT off), the returned set beats it on the
+// held-out test rows, which the checkpoint never saw, and reaches the floor the truth gives on
+// them. A rate that makes SGD diverge must be reported as diverged, with finite parameters.
+TEST(SgdPaper, CheckpointBeatsAKnownBadStartOnHeldOutRows) {
     const ModelSpec spec{ModelKind::DIAG, 0};
-    const CalibrationParams existing = test::brmmExisting();
-    for (std::uint64_t seed = 10; seed < 14; ++seed) {
-        const Brmm b = makeBrmm(seed);
-        for (double gainLr : {1e-12, 1e-11, 1e-8}) {
-            for (SgdConfig cfg : {sgdPresetB25S0(), sgdPresetB1SB()}) {
-                cfg.stream.gainLearningRate = gainLr;
-                cfg.epochs = 20;
-                std::mt19937_64 rng(seed);
-                auto rep = fitSgd(b.split, spec, cfg, rng, &existing);
-                ASSERT_TRUE(rep) << rep.error().message;
-                const CalibrationParams start =
-                    cfg.start == SgdStart::WARM ? existing : CalibrationParams{};
-                EXPECT_LE(sgdLoss(b.split.val, rep->params), sgdLoss(b.split.val, start))
-                    << cfg.name << " gainLr " << gainLr << " seed " << seed << " " << rep->reason;
-                EXPECT_TRUE(rep->params.matrix.allFinite() && rep->params.offset_nT.allFinite());
-            }
+    const CalibrationParams truth = test::standardTruth(spec);
+    CalibrationParams warm = truth;
+    warm.offset_nT += Eigen::Vector3d(600.0, -400.0, 300.0);
+    warm.matrix(1, 1) = 1.0;
+    test::SynthConfig cfg;
+    cfg.n = 3000;
+    for (std::uint64_t seed = 10; seed < 13; ++seed) {
+        std::mt19937_64 data(seed);
+        const auto rows = test::synthesize(truth, cfg, data);
+        const std::span<const Observation> all(rows);
+        const DataSplit split{all.subspan(0, 2000), all.subspan(2000, 500), all.subspan(2500)};
+        const double truthRms = magnitudeError(split.test, truth).rms_nT;
+        for (const bool fromWarm : {false, true}) {
+            SgdConfig c = tunedPaperSgd();
+            c.start = fromWarm ? SgdStart::WARM : SgdStart::DEFAULT;
+            const CalibrationParams start = fromWarm ? warm : CalibrationParams{};
+            std::mt19937_64 rng(seed);
+            auto rep = fitSgd(split, spec, c, rng, &warm);
+            ASSERT_TRUE(rep) << rep.error().message;
+            const double startRms = magnitudeError(split.test, start).rms_nT;
+            ASSERT_GT(startRms, 10.0 * truthRms) << "the start set must be known bad";
+            EXPECT_LE(rep->test.rms_nT, 1.1 * truthRms)
+                << "seed " << seed << (fromWarm ? " warm" : " default") << ": test RMS "
+                << rep->test.rms_nT << " nT, truth " << truthRms << " nT, start " << startRms
+                << " nT; " << rep->reason;
+            EXPECT_TRUE(rep->converged) << rep->reason;
         }
+        // A gain rate a million times the tuned one: the stream blows up.
+        SgdConfig wild = tunedPaperSgd();
+        wild.stream.gainLearningRate = 1e-4;
+        std::mt19937_64 rng(seed);
+        auto rep = fitSgd(split, spec, wild, rng);
+        ASSERT_TRUE(rep) << rep.error().message;
+        EXPECT_FALSE(rep->converged) << rep->reason;
+        EXPECT_EQ(rep->reason.rfind("diverged", 0), 0U) << rep->reason;
+        EXPECT_TRUE(rep->params.matrix.allFinite() && rep->params.offset_nT.allFinite());
     }
 }
 
@@ -123,30 +217,37 @@ TEST(SgdPaper, WarmStartWithoutStartSetIsAnError) {
     EXPECT_NE(rep.error().message.find("warm start"), std::string::npos);
 }
 
-TEST(SgdPaper, GridSearchPicksLowestValidationLoss) {
-    const Brmm b = makeBrmm(6);
-    std::mt19937_64 rng(3);
-    SgdConfig base = sgdPresetB25S0();
-    base.epochs = 10;
+// Re-running each combination with the same seed and comparing it with the grid's choice
+// compares the grid with itself. Here the optimum is known independently: of four
+// combinations, three have a rate too small to move their parameters from the identity start
+// in 60 epochs (gains or offsets stay where they start, 1.5 µT or 5 % off), one is the tuned
+// pair. The grid must choose the tuned pair, and its set must reach the truth's RMS on the
+// held-out test rows.
+TEST(SgdPaper, GridSearchFindsTheKnownOptimum) {
+    const ModelSpec spec{ModelKind::DIAG, 0};
+    const CalibrationParams truth = test::standardTruth(spec);
+    test::SynthConfig cfg;
+    cfg.n = 3000;
+    std::mt19937_64 data(6);
+    const auto rows = test::synthesize(truth, cfg, data);
+    const std::span<const Observation> all(rows);
+    const DataSplit split{all.subspan(0, 2000), all.subspan(2000, 500), all.subspan(2500)};
     SgdGrid grid;
-    grid.gainLearningRates = {1e-13, 1e-12};
-    grid.biasLearningRates = {1e-3, 1e-2};
-    grid.batchSizes = {25};
-    auto res = gridSearchSgd(b.split, ModelSpec{}, base, grid, rng);
+    grid.gainLearningRates = {1e-20, 1e-10};
+    grid.biasLearningRates = {1e-9, 0.1};
+    grid.batchSizes = {10};
+    std::mt19937_64 rng(3);
+    auto res = gridSearchSgd(split, spec, tunedPaperSgd(), grid, rng);
     ASSERT_TRUE(res) << res.error().message;
     EXPECT_EQ(res->combinations, 4U);
-    // Re-run every combination: none beats the chosen one on validation.
-    std::mt19937_64 rng2(3);
-    for (double g : grid.gainLearningRates) {
-        for (double bl : grid.biasLearningRates) {
-            SgdConfig c = base;
-            c.stream.gainLearningRate = g;
-            c.stream.biasLearningRate = bl;
-            auto r = fitSgd(b.split, ModelSpec{}, c, rng2);
-            ASSERT_TRUE(r);
-            EXPECT_GE(sgdLoss(b.split.val, r->params), res->bestValidationLoss);
-        }
-    }
+    EXPECT_EQ(res->best.stream.gainLearningRate, 1e-10);
+    EXPECT_EQ(res->best.stream.biasLearningRate, 0.1);
+    const double truthRms = magnitudeError(split.test, truth).rms_nT;
+    EXPECT_LE(res->report.test.rms_nT, 1.1 * truthRms)
+        << "test RMS " << res->report.test.rms_nT << " nT, truth " << truthRms << " nT";
+    // The reported best loss is the chosen set's, and close to the truth's own.
+    EXPECT_DOUBLE_EQ(res->bestValidationLoss, sgdLoss(split.val, res->report.params));
+    EXPECT_LE(res->bestValidationLoss, 1.2 * sgdLoss(split.val, truth));
 }
 
 }  // namespace

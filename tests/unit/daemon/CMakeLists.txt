@@ -9,9 +9,9 @@ magcal_add_gtest(NAME daemon_config_input_test SOURCES config_input_test.cpp
 magcal_add_gtest(NAME daemon_log_hygiene_test SOURCES log_hygiene_test.cpp
                  LIBS magcal_daemon_core LABELS unit)
 magcal_add_gtest(NAME daemon_state_store_test SOURCES state_store_test.cpp
-                 LIBS magcal_daemon_io LABELS unit)
+                 LIBS magcal_daemon_io magcal_test_support LABELS unit)
 magcal_add_gtest(NAME daemon_state_durability_test SOURCES state_durability_test.cpp
-                 LIBS magcal_daemon_io LABELS unit)
+                 LIBS magcal_daemon_io magcal_test_support LABELS unit)
 magcal_add_gtest(NAME daemon_health_test SOURCES health_test.cpp
                  LIBS magcal_daemon_io LABELS unit)
 magcal_add_gtest(NAME daemon_orbit_buffer_test SOURCES orbit_buffer_test.cpp

@@ -14,30 +14,16 @@
 #include <gtest/gtest.h>
 
 #include "app/state_store.hpp"
+#include "state_fixtures.hpp"
+#include "temp_dir.hpp"
 
 namespace magcal::daemon {
 namespace {
 
 namespace fs = std::filesystem;
 
-class TempDir {
-public:
-    TempDir() {
-        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-        m_path = fs::path(MAGCAL_BINARY_DIR) / "test-tmp" / "state_durability" /
-                 (std::string(info->test_suite_name()) + "." + info->name());
-        fs::remove_all(m_path);
-        fs::create_directories(m_path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(m_path, ec);
-    }
-    std::string str() const { return m_path.string(); }
-    fs::path path() const { return m_path; }
-
-private:
-    fs::path m_path;
+struct TempDir : magcal::test::TempDir {  // tests/support
+    TempDir() : magcal::test::TempDir("state_durability") {}
 };
 
 /// The real file system with two seams: a gate that holds writes of one file until released,
@@ -116,15 +102,7 @@ CommandRecord command(std::uint64_t id, std::uint64_t paramVersion) {
 }
 
 StoredParameterSet goodSet(std::uint64_t version, double gain = 1.0) {
-    StoredParameterSet s;
-    s.version = version;
-    s.sensorId = 7;
-    s.model = "sym";
-    s.matrix = {gain, 0.01, 0, 0.01, gain, 0, 0, 0, gain};
-    s.offset_S_nT = {100.0, -200.0, 50.0};
-    s.origin = ParamOrigin::GROUND;
-    s.reason = "test";
-    return s;
+    return test::storedSet(version, gain);
 }
 
 TEST(StateDurability, ATicketIsDurableOnlyAfterItsWriteIsOnDisk) {

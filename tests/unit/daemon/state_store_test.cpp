@@ -2,6 +2,7 @@
 #include "app/state_store.hpp"
 
 #include <atomic>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -9,6 +10,7 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <ostream>
 #include <random>
 #include <thread>
 
@@ -16,31 +18,16 @@
 
 #include "app/bytes.hpp"
 #include "app/crc32.hpp"
+#include "state_fixtures.hpp"
+#include "temp_dir.hpp"
 
 namespace magcal::daemon {
 namespace {
 
 namespace fs = std::filesystem;
 
-/// A fresh directory under the build tree per test (removed at the end).
-class TempDir {
-public:
-    TempDir() {
-        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-        m_path = fs::path(MAGCAL_BINARY_DIR) / "test-tmp" / "state_store" /
-                 (std::string(info->test_suite_name()) + "." + info->name());
-        fs::remove_all(m_path);
-        fs::create_directories(m_path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(m_path, ec);
-    }
-    std::string str() const { return m_path.string(); }
-    fs::path path() const { return m_path; }
-
-private:
-    fs::path m_path;
+struct TempDir : magcal::test::TempDir {  // tests/support
+    TempDir() : magcal::test::TempDir("state_store") {}
 };
 
 /// Wraps the real file system and injects failures into chosen operations.
@@ -122,30 +109,10 @@ private:
 };
 
 StoredParameterSet makeSet(std::uint64_t version, double gain, double offset_nT) {
-    StoredParameterSet s;
-    s.version = version;
-    s.sensorId = 7;
-    s.model = "diag";
-    s.matrix = {gain, 0, 0, 0, gain * 0.9, 0, 0, 0, gain * 1.1};
-    s.offset_S_nT = {offset_nT, -offset_nT, 0.5 * offset_nT};
-    s.hk = {HkTerm{1, {1.5, -2.5, 3.25}}};
-    s.sigma = {0.01, 0.02, 0.03, 1.0, 2.0, 3.0};
-    s.origin = ParamOrigin::LEARNED;
-    s.reason = "validation improved by 12%";
-    s.activated_unix_s = 1797206400.25;
-    s.validationRms_nT = std::nan("");  // NaN must survive bit-exactly (compared via bits)
-    return s;
+    return test::storedSet(version, gain, offset_nT);
 }
 
-bool sameSet(const StoredParameterSet& a, const StoredParameterSet& b) {
-    // NaN != NaN, so compare the validation RMS by its bits and the rest with ==.
-    StoredParameterSet a2 = a;
-    StoredParameterSet b2 = b;
-    const bool rmsSame = std::bit_cast<std::uint64_t>(a.validationRms_nT) ==
-                         std::bit_cast<std::uint64_t>(b.validationRms_nT);
-    a2.validationRms_nT = b2.validationRms_nT = 0;
-    return rmsSame && a2 == b2;
-}
+using test::sameSet;
 
 std::vector<std::uint8_t> readAll(const fs::path& p) {
     std::ifstream in(p, std::ios::binary);
@@ -657,7 +624,7 @@ std::vector<std::uint8_t> formatOneParams(const StoredParameterSet& active,
     return encodeStateFile(1, 1, 4, payload);
 }
 
-TEST(StateStoreFormat2, ReadsAFormatOneFileMovesItsCandidateToLearnedAndRewritesAsTwo) {
+TEST(StateStoreFormat2, ReadsAFormatOneFileMovesItsCandidateToLearnedAndRewritesCurrent) {
     TempDir dir;
     StoredParameterSet a = makeSet(3, 1.0, 10.0);
     a.hk.clear();
@@ -685,12 +652,239 @@ TEST(StateStoreFormat2, ReadsAFormatOneFileMovesItsCandidateToLearnedAndRewrites
     std::uint16_t version = 0;
     EXPECT_EQ(checkStateFile(readAll(dir.path() / "params.bin"), 1, payload, gen, version),
               FileFault::NONE);
-    EXPECT_EQ(version, 2U);
+    EXPECT_EQ(version, StateStore::FORMAT_VERSION);
     EXPECT_EQ(gen, 5U);
     StateStore again(posix, {.dir = dir.str()});
     ASSERT_TRUE(again.open());
     EXPECT_EQ(again.learned()->version, 4U);
     EXPECT_EQ(again.active()->version, 3U);
+}
+
+// --- format 3: each set's quality block
+
+/// A params.bin exactly as format 2 wrote it: format 1's sets plus parent and created time,
+/// then the ground and learned slots and the policy mode; no quality.
+std::vector<std::uint8_t> formatTwoParams(const StoredParameterSet& active,
+                                          const StoredParameterSet& learned) {
+    const auto put = [](ByteWriter& w, const StoredParameterSet& s) {
+        w.u64(s.version);
+        w.u32(s.sensorId);
+        w.str(s.model);
+        for (double v : s.matrix) {
+            w.f64(v);
+        }
+        for (double v : s.offset_S_nT) {
+            w.f64(v);
+        }
+        w.u32(static_cast<std::uint32_t>(s.hk.size()));
+        for (const auto& t : s.hk) {
+            w.u32(t.channel);
+            for (double v : t.coeff_S_nT_per_unit) {
+                w.f64(v);
+            }
+        }
+        w.u32(static_cast<std::uint32_t>(s.sigma.size()));
+        for (double v : s.sigma) {
+            w.f64(v);
+        }
+        w.u8(static_cast<std::uint8_t>(s.origin));
+        w.str(s.reason);
+        w.f64(s.activated_unix_s);
+        w.f64(s.validationRms_nT);
+        w.u64(s.parentVersion);
+        w.f64(s.created_unix_s);
+    };
+    ByteWriter w;
+    w.boolean(true);
+    put(w, active);
+    w.boolean(false);  // no candidate
+    w.u32(0);          // history
+    w.boolean(false);  // no ground
+    w.boolean(true);
+    put(w, learned);
+    w.boolean(true);  // mode: manual
+    w.u8(1);
+    const auto payload = w.take();
+    return encodeStateFile(2, 1, 7, payload);
+}
+
+StoredParameterSet withQuality(StoredParameterSet s, double scale = 1.0) {
+    s.quality = test::storedQuality(scale);
+    return s;
+}
+
+TEST(StateStoreFormat3, EverySetsQualitySurvivesARestartBitForBit) {
+    TempDir dir;
+    PosixFileSystem posix;
+    StateStore::PolicySnapshot snap;
+    snap.active = withQuality(makeSet(9, 1.1, 30.0), 1.0);
+    snap.history = {withQuality(makeSet(8, 1.0, 20.0), 2.0), makeSet(5, 0.9, 10.0)};
+    snap.candidate = withQuality(makeSet(10, 1.2, 40.0), 0.5);
+    snap.ground = makeSet(4, 1.05, 15.0);  // a ground upload has no quality
+    snap.ground->origin = ParamOrigin::GROUND;
+    snap.mode = 0;
+    // Values a round trip through text would not keep: the bits must come back.
+    snap.active->quality->covariance[1] = std::nextafter(snap.active->quality->covariance[1], 1.0);
+    snap.active->quality->sigma[3] = 0.1 + 0.2;
+    {
+        StateStore store(posix, {.dir = dir.str()});
+        ASSERT_TRUE(store.open());
+        ASSERT_TRUE(store.replacePolicyState(snap, 1.0).has_value());
+        ASSERT_TRUE(store.setLearned(withQuality(makeSet(11, 1.15, 35.0), 3.0), 1.0).has_value());
+        ASSERT_TRUE(store.waitForWrites(10.0));
+    }
+    StateStore again(posix, {.dir = dir.str()});
+    ASSERT_TRUE(again.open()) << again.summary();
+    EXPECT_TRUE(again.refusedSets().empty());
+    ASSERT_TRUE(again.active() && again.active()->quality);
+    EXPECT_TRUE(sameSet(*again.active(), *snap.active));
+    EXPECT_EQ(again.active()->quality->covariance, snap.active->quality->covariance);
+    EXPECT_EQ(std::bit_cast<std::uint64_t>(again.active()->quality->sigma[3]),
+              std::bit_cast<std::uint64_t>(0.1 + 0.2));
+    ASSERT_EQ(again.history().size(), 2U);
+    EXPECT_TRUE(sameSet(again.history()[0], snap.history[0]));
+    EXPECT_FALSE(again.history()[1].quality.has_value()) << "no quality stays none";
+    ASSERT_TRUE(again.candidate());
+    EXPECT_TRUE(sameSet(*again.candidate(), *snap.candidate));
+    ASSERT_TRUE(again.ground());
+    EXPECT_FALSE(again.ground()->quality.has_value());
+    ASSERT_TRUE(again.learned() && again.learned()->quality);
+    EXPECT_EQ(again.learned()->quality->sigma, test::storedQuality(3.0).sigma);
+    std::span<const std::uint8_t> payload;
+    std::uint64_t gen = 0;
+    std::uint16_t version = 0;
+    EXPECT_EQ(checkStateFile(readAll(dir.path() / "params.bin"), 1, payload, gen, version),
+              FileFault::NONE);
+    EXPECT_EQ(version, 3U);
+}
+
+TEST(StateStoreFormat3, AFormatTwoFileRestoresWithQualityUnknownAndMigrates) {
+    TempDir dir;
+    StoredParameterSet a = makeSet(6, 1.0, 10.0);
+    a.parentVersion = 5;
+    a.created_unix_s = 1797206000.0;
+    const StoredParameterSet l = makeSet(7, 1.1, 12.0);
+    writeAll(dir.path() / "params.bin", formatTwoParams(a, l));
+    PosixFileSystem posix;
+    {
+        StateStore store(posix, {.dir = dir.str()});
+        EXPECT_TRUE(store.open()) << store.summary();
+        EXPECT_EQ(store.status(RecordId::PARAMS).outcome, LoadOutcome::PRIMARY);
+        ASSERT_TRUE(store.active().has_value());
+        EXPECT_TRUE(sameSet(*store.active(), a)) << "every format-2 field read back";
+        EXPECT_FALSE(store.active()->quality.has_value()) << "quality unknown";
+        ASSERT_TRUE(store.learned().has_value());
+        EXPECT_TRUE(sameSet(*store.learned(), l));
+        ASSERT_TRUE(store.policyMode().has_value());
+        EXPECT_EQ(*store.policyMode(), 1U);
+        // The next write is format 3 and carries a quality from then on.
+        StateStore::PolicySnapshot snap;
+        snap.active = withQuality(*store.active());
+        snap.mode = store.policyMode();
+        ASSERT_TRUE(store.replacePolicyState(snap, 1.0).has_value());
+        ASSERT_TRUE(store.waitForWrites(10.0));
+    }
+    std::span<const std::uint8_t> payload;
+    std::uint64_t gen = 0;
+    std::uint16_t version = 0;
+    EXPECT_EQ(checkStateFile(readAll(dir.path() / "params.bin"), 1, payload, gen, version),
+              FileFault::NONE);
+    EXPECT_EQ(version, StateStore::FORMAT_VERSION);
+    StateStore again(posix, {.dir = dir.str()});
+    ASSERT_TRUE(again.open());
+    ASSERT_TRUE(again.active() && again.active()->quality);
+    EXPECT_EQ(*again.active()->quality, test::storedQuality());
+    EXPECT_EQ(again.learned()->version, 7U);
+}
+
+struct BadQuality {
+    const char* name;
+    void (*spoil)(StoredQuality&);
+    const char* expect;  ///< in the refusal
+};
+
+const BadQuality BAD_QUALITIES[] = {
+    {"nan_sigma", [](StoredQuality& q) { q.sigma[2] = std::nan(""); }, "sigma[2]"},
+    {"negative_sigma", [](StoredQuality& q) { q.sigma[0] = -1e-4; }, "sigma[0]"},
+    {"inf_covariance", [](StoredQuality& q) { q.covariance[7] = INFINITY; },
+     "covariance[1][1] not finite"},
+    {"not_positive_definite",
+     [](StoredQuality& q) {
+         // o_x and M11 correlated beyond 1: an indefinite matrix with a positive diagonal.
+         q.covariance[0 * 6 + 3] = q.covariance[3 * 6 + 0] = 1.5 * q.sigma[0] * q.sigma[3];
+     },
+     "not positive definite"},
+    {"asymmetric", [](StoredQuality& q) { q.covariance[1] *= 2.0; }, "not symmetric"},
+    {"wrong_size", [](StoredQuality& q) { q.covariance.pop_back(); }, "covariance 35"},
+    {"richer_model", [](StoredQuality& q) { q.modelKind = 2; }, "richer than the set's 'diag'"},
+    {"unknown_model", [](StoredQuality& q) { q.modelKind = 7; }, "model kind 7"},
+    {"unknown_estimator", [](StoredQuality& q) { q.estimator = 42; }, "estimator 42"},
+    {"nan_statistics", [](StoredQuality& q) { q.train.rms_nT = std::nan(""); }, "train"},
+    {"unknown_with_vectors", [](StoredQuality& q) { q.known = false; }, "not known but"},
+    {"nan_condition", [](StoredQuality& q) { q.conditionNumber = std::nan(""); }, "condition"},
+};
+
+void PrintTo(const BadQuality& b, std::ostream* os) {
+    *os << b.name;
+}
+
+class RestoredQualityValidation : public ::testing::TestWithParam<BadQuality> {};
+
+TEST_P(RestoredQualityValidation, ABadQualityBlockIsDroppedLoudlyAndTheSetKept) {
+    TempDir dir;
+    PosixFileSystem posix;
+    StoredParameterSet bad = withQuality(makeSet(5, 1.2, 50.0));
+    GetParam().spoil(*bad.quality);
+    const StoredParameterSet previous = withQuality(makeSet(4, 1.0, 40.0), 2.0);
+    {
+        StateStore store(posix, {.dir = dir.str()});
+        ASSERT_TRUE(store.open());
+        ASSERT_TRUE(store.activate(previous, 0.0).has_value());
+        ASSERT_TRUE(store.activate(bad, 0.0).has_value());  // the CRC is right, the block is not
+        ASSERT_TRUE(store.waitForWrites(10.0));
+    }
+    StateStore store(posix, {.dir = dir.str(), .sensorId = 7});
+    EXPECT_FALSE(store.open()) << "a refused block is not a clean start";
+    EXPECT_TRUE(store.corruptionDetected());
+    ASSERT_TRUE(store.active().has_value());
+    EXPECT_EQ(store.active()->version, 5U) << "the set itself is kept";
+    EXPECT_FALSE(store.active()->quality.has_value()) << "its quality is unknown";
+    StoredParameterSet expected = bad;
+    expected.quality.reset();
+    EXPECT_TRUE(sameSet(*store.active(), expected));
+    ASSERT_EQ(store.history().size(), 1U);
+    EXPECT_TRUE(sameSet(store.history()[0], previous)) << "a good block next to it stays";
+    ASSERT_EQ(store.refusedSets().size(), 1U);
+    const std::string& line = store.refusedSets()[0];
+    EXPECT_NE(line.find("active set v5 quality"), std::string::npos) << line;
+    EXPECT_NE(line.find(GetParam().expect), std::string::npos) << line;
+    EXPECT_NE(line.find("the set is kept"), std::string::npos) << line;
+    EXPECT_NE(store.summary().find(GetParam().expect), std::string::npos) << store.summary();
+    EXPECT_EQ(store.refusedMaxVersion(), 0U) << "no set was refused: no version to skip";
+}
+
+INSTANTIATE_TEST_SUITE_P(Faults, RestoredQualityValidation, ::testing::ValuesIn(BAD_QUALITIES),
+                         [](const auto& tp) { return std::string(tp.param.name); });
+
+TEST(RestoredQualityValidation, GoodBlocksPassIncludingAnUndeterminedPlaceholder) {
+    EXPECT_TRUE(validateStoredQuality(test::storedQuality(), "diag").has_value());
+    EXPECT_TRUE(validateStoredQuality(test::storedQuality(), "sym+hk").has_value())
+        << "a poorer layout than the set's model is fine";
+    // calib::safeInverse gives an undetermined direction the variance 1e30; rounding against it
+    // leaves off-diagonal terms far beyond the determined block's: still a valid block.
+    StoredQuality u = test::storedQuality();
+    u.undetermined = std::uint64_t{1} << 2;  // M33
+    u.covariance[2 * 6 + 2] = 1e30;
+    u.covariance[2 * 6 + 5] = u.covariance[5 * 6 + 2] = 3e14;
+    u.sigma[2] = 1e15;
+    u.conditionNumber = INFINITY;
+    EXPECT_TRUE(validateStoredQuality(u, "diag").has_value())
+        << validateStoredQuality(u, "diag").error().message;
+    // Unknown quality with only the estimator and counts.
+    StoredQuality k;
+    k.estimator = 5;
+    k.steps = 100;
+    EXPECT_TRUE(validateStoredQuality(k, "diag").has_value());
 }
 
 TEST(StateStoreFormat2, AFutureFormatIsRefusedNotMisread) {

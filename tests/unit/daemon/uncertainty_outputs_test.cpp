@@ -185,7 +185,7 @@ TEST(UncertaintyOutputs, CalibratedSampleCarriesItsCovarianceAndTheUncalibratedF
     EXPECT_EQ(ros.magnetic_field_covariance[0], -1.0);
     // Uncalibrated (identity in use): flagged, and −1 in ROS even with a covariance.
     p.covarianceKnown = true;
-    p.uncalibrated = true;
+    p.outFlags = out_flag::UNCALIBRATED;  // PolicyRunner::onSample's flag
     toIdl(p, 0, c);
     EXPECT_NE(c.quality_flags & magcal_QUALITY_UNCALIBRATED, 0U);
     dds::toRosMagneticField(c, "magnetometer", ros);
@@ -194,7 +194,6 @@ TEST(UncertaintyOutputs, CalibratedSampleCarriesItsCovarianceAndTheUncalibratedF
         EXPECT_EQ(ros.magnetic_field_covariance[i], 0.0);
     }
     // Rejected: flagged, −1 in ROS.
-    p.uncalibrated = false;
     p.outFlags = out_flag::REJECTED;
     toIdl(p, 0, c);
     EXPECT_NE(c.quality_flags & magcal_QUALITY_REJECTED, 0U);

@@ -12,13 +12,13 @@ magcal_add_gtest(NAME policy_no_alloc_test SOURCES no_alloc_test.cpp
 # with acks and
 # the command history, persistence across a restart, bounds, status, compare result.
 magcal_add_gtest(NAME policy_runner_test SOURCES policy_runner_test.cpp
-                 LIBS magcal_daemon_runtime LABELS unit)
+                 LIBS magcal_daemon_runtime magcal_test_support LABELS unit)
 magcal_add_gtest(NAME policy_runner_no_alloc_test SOURCES policy_runner_no_alloc_test.cpp
                  LIBS magcal_daemon_runtime magcal_test_counting_allocator LABELS unit)
 # The daemon's cold start: first-set bounds, Policy::offerFirstSet, PolicyRunner's bootstrap
 # window on a synthetic stream (uncalibrated flag, events, retries, restart).
 magcal_add_gtest(NAME policy_cold_start_test SOURCES cold_start_test.cpp
-                 LIBS magcal_daemon_runtime LABELS unit TIMEOUT 120)
+                 LIBS magcal_daemon_runtime magcal_test_support LABELS unit TIMEOUT 120)
 # A detected calibration change: what each mode does (Policy::onChangeDetected).
 magcal_add_gtest(NAME policy_change_test SOURCES policy_change_test.cpp
                  LIBS magcal_policy magcal_calib LABELS unit)

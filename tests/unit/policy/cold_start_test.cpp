@@ -6,8 +6,10 @@
 // QUALITY_UNCALIBRATED on every sample until the first set is active, the bootstrap as a policy
 // event, the estimators restarted from the first set, a degenerate window retried, no window
 // when the factory set explains the data or a prior set is persisted.
+#include <bit>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -18,8 +20,11 @@
 #include "app/dds_convert.hpp"
 #include "app/file_system.hpp"
 #include "app/policy_runner.hpp"
+#include "calib/covariance_model.hpp"
 #include "calib/screening.hpp"
+#include "state_fixtures.hpp"
 #include "synthetic.hpp"
+#include "temp_dir.hpp"
 
 namespace {
 
@@ -182,31 +187,12 @@ TEST(FirstSetOffer, FrozenWeakGateAndBoundsBlockWithAReason) {
 
 // --- PolicyRunner
 
-class TempDir {
-public:
-    TempDir() {
-        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-        m_path = fs::path(MAGCAL_BINARY_DIR) / "test-tmp" / "cold_start" /
-                 (std::string(info->test_suite_name()) + "." + info->name());
-        fs::remove_all(m_path);
-        fs::create_directories(m_path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(m_path, ec);
-    }
-    std::string str() const { return m_path.string(); }
-
-private:
-    fs::path m_path;
+struct TempDir : magcal::test::TempDir {  // tests/support
+    TempDir() : magcal::test::TempDir("cold_start") {}
 };
 
 magcal::geo::FrameTransformer frames() {
-    magcal::geo::FrameConfig fc;
-    fc.time.allowLeapTableExtrapolation = true;  // the synthetic stream is in 2027
-    auto f = magcal::geo::FrameTransformer::create(fc);
-    EXPECT_TRUE(f.has_value());
-    return *f;
+    return magcal::test::testFrames();
 }
 
 /// The runner configured from the daemon's defaults (cold start on), a diag model, a window
@@ -334,6 +320,82 @@ TEST(ColdStartRunner, BootstrapsAFirstSetWithinTheWindowAndFlagsEverySampleBefor
     Harness again(dir.str(), pol::Mode::AUTO, identity());
     EXPECT_EQ(again.runner.coldStart(), d::PolicyRunner::ColdStart::OFF);
     EXPECT_EQ(again.runner.coldStartCapacity(), 0U);
+}
+
+/// magcal/params of the policy's active set, as magcald publishes it.
+magcal_CalibrationParams paramsTopic(const d::PolicyRunner& r) {
+    magcal_CalibrationParams m{};
+    d::toIdl(r.policy().active(), 3, magcal_MODEL_DIAG, magcal_ORIGIN_LEARNED, m);
+    return m;
+}
+
+/// The calibrated covariance the sample pipeline publishes for `obs` with the active set.
+Eigen::Matrix3d calibratedCovariance(const d::PolicyRunner& r, const calib::Observation& obs) {
+    const pol::VersionedSet& a = r.policy().active();
+    calib::CalibratedCovarianceModel m;
+    m.set(a.quality.spec, a.params, Eigen::MatrixXd(a.quality.covariance));
+    EXPECT_TRUE(m.hasParameterTerm());
+    return m.at(obs);
+}
+
+TEST(ColdStartRunner, ARestartKeepsTheFirstSetsSigmaAndCovarianceBitForBit) {
+    TempDir dir;
+    magcal_CalibrationParams before{};
+    pol::SetQuality qBefore;
+    std::vector<Eigen::Matrix3d> covBefore;
+    std::vector<calib::Observation> probes;
+    {
+        Harness h(dir.str(), pol::Mode::AUTO, identity());
+        h.run(400);
+        ASSERT_EQ(h.published.size(), 1U) << "the first set is active after one window";
+        qBefore = h.runner.policy().active().quality;
+        ASSERT_TRUE(qBefore.known) << "the learned set carries its quality";
+        before = paramsTopic(h.runner);
+        ASSERT_TRUE(before.sigma_valid);
+        for (int i = 0; i < 5; ++i) {
+            calib::Observation o = h.gen.next().obs;
+            o.sensorSigma_nT = h.runner.options().sensorSigma_nT;
+            probes.push_back(o);
+            covBefore.push_back(calibratedCovariance(h.runner, o));
+        }
+        EXPECT_TRUE(h.store.flush(0.0));
+    }
+    for (int restart = 0; restart < 2; ++restart) {  // restored, then written back and restored
+        Harness again(dir.str(), pol::Mode::AUTO, identity());
+        EXPECT_TRUE(again.store.refusedSets().empty());
+        const pol::VersionedSet& a = again.runner.policy().active();
+        ASSERT_TRUE(a.quality.known) << "restart " << restart << ": quality lost";
+        EXPECT_EQ(a.quality.estimator, qBefore.estimator);
+        EXPECT_EQ(a.quality.covariance, qBefore.covariance);
+        EXPECT_EQ(a.quality.steps, qBefore.steps);
+        EXPECT_EQ(a.quality.train.n, qBefore.train.n);
+        EXPECT_EQ(a.quality.heldOutSamples, qBefore.heldOutSamples);
+        const magcal_CalibrationParams after = paramsTopic(again.runner);
+        EXPECT_EQ(std::memcmp(&after.sigma, &before.sigma, sizeof before.sigma), 0)
+            << "sigma on magcal/params changed across the restart";
+        EXPECT_EQ(after.sigma_valid, before.sigma_valid);
+        EXPECT_EQ(std::bit_cast<std::uint64_t>(after.condition_number),
+                  std::bit_cast<std::uint64_t>(before.condition_number));
+        EXPECT_EQ(std::memcmp(&after.weakest_direction, &before.weakest_direction,
+                              sizeof before.weakest_direction),
+                  0);
+        EXPECT_EQ(std::memcmp(&after.train, &before.train, sizeof before.train), 0);
+        EXPECT_EQ(after.estimator, before.estimator);
+        EXPECT_EQ(after.epochs, before.epochs);
+        EXPECT_EQ(after.train_start_unix_ns, before.train_start_unix_ns);
+        for (std::size_t i = 0; i < probes.size(); ++i) {
+            EXPECT_EQ(calibratedCovariance(again.runner, probes[i]), covBefore[i])
+                << "calibrated covariance of probe " << i << " changed across the restart";
+        }
+        // A write (here a mode change) persists the restored quality again.
+        pol::Command c;
+        c.commandId = static_cast<std::uint64_t>(40 + restart);
+        c.kind = pol::CommandKind::SET_MODE;
+        c.mode = restart == 0 ? pol::Mode::MANUAL : pol::Mode::AUTO;
+        EXPECT_TRUE(again.runner.onCommand(c, 0.0).accepted);
+        again.runner.drainEvents(again.sinks, 1, 0.0);
+        EXPECT_TRUE(again.store.flush(0.0));
+    }
 }
 
 TEST(ColdStartRunner, ManualModeWaitsForTheOperator) {

@@ -13,7 +13,9 @@
 
 #include "app/dds_convert.hpp"
 #include "app/file_system.hpp"
+#include "state_fixtures.hpp"
 #include "synthetic.hpp"
+#include "temp_dir.hpp"
 
 namespace {
 
@@ -21,31 +23,12 @@ namespace fs = std::filesystem;
 namespace d = magcal::daemon;
 using namespace policy_test;
 
-class TempDir {
-public:
-    TempDir() {
-        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-        m_path = fs::path(MAGCAL_BINARY_DIR) / "test-tmp" / "policy_runner" /
-                 (std::string(info->test_suite_name()) + "." + info->name());
-        fs::remove_all(m_path);
-        fs::create_directories(m_path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(m_path, ec);
-    }
-    std::string str() const { return m_path.string(); }
-
-private:
-    fs::path m_path;
+struct TempDir : magcal::test::TempDir {  // tests/support
+    TempDir() : magcal::test::TempDir("policy_runner") {}
 };
 
 magcal::geo::FrameTransformer frames() {
-    magcal::geo::FrameConfig fc;
-    fc.time.allowLeapTableExtrapolation = true;  // the synthetic stream is in 2027
-    auto f = magcal::geo::FrameTransformer::create(fc);
-    EXPECT_TRUE(f.has_value());
-    return *f;
+    return magcal::test::testFrames();
 }
 
 d::PolicyRunner::Options options(pol::Mode mode) {
