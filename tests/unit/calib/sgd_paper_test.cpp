@@ -13,12 +13,10 @@
 namespace magcal::calib {
 namespace {
 
-// The accuracy table's B25S0 figures (mean held-out RMS over the floor, 50 runs: bias 1.002,
-// diag 14.41) and the band the median of its first 9 runs must fall in (measured spread of
-// those runs, see the test).
-constexpr double TABLE_B25S0_BIAS_MAX = 1.05;
-constexpr double TABLE_B25S0_DIAG_MIN = 10.0;
-constexpr double TABLE_B25S0_DIAG_MAX = 20.0;
+// The accuracy table's B25S0 figures: mean held-out RMS over the floor of its 50 runs
+// (tests/bench/RESULTS.md; lib/calib/README.md states them).
+constexpr double TABLE_B25S0_BIAS = 1.002;
+constexpr double TABLE_B25S0_DIAG = 14.41;
 
 struct Brmm {
     std::vector<Observation> data;
@@ -111,9 +109,11 @@ TEST(SgdPaper, B25S0IsWithinTheAccuracyTablesFactorOfTheFloor) {
     ASSERT_EQ(diag.size(), 9U);
     RecordProperty("bias_floor_ratios", joined(bias));
     RecordProperty("diag_floor_ratios", joined(diag));
-    EXPECT_LE(median(bias), TABLE_B25S0_BIAS_MAX) << joined(bias);
-    EXPECT_GE(median(diag), TABLE_B25S0_DIAG_MIN) << joined(diag);
-    EXPECT_LE(median(diag), TABLE_B25S0_DIAG_MAX) << joined(diag);
+    // Measured on these 9 runs: bias 0.918–1.042 (median 0.999), diag 13.73–15.25 (median
+    // 13.92). The median of 9 has a sampling error of about 2 % (bias) and 1.5 % (diag): the
+    // bands are ±5 % and ±10 % around the table's figures.
+    EXPECT_NEAR(median(bias), TABLE_B25S0_BIAS, 0.05 * TABLE_B25S0_BIAS) << joined(bias);
+    EXPECT_NEAR(median(diag), TABLE_B25S0_DIAG, 0.10 * TABLE_B25S0_DIAG) << joined(diag);
 }
 
 TEST(SgdPaper, B1SBHalvesHeldOutErrorAgainstDefault) {
@@ -137,7 +137,7 @@ TEST(SgdPaper, B1SBHalvesHeldOutErrorAgainstDefault) {
 // construction. What can fail: on a case where the start set is known bad (the identity, 1.5 µT
 // of offset away from the truth; a warm start 600 nT off), the returned set beats it on the
 // held-out test rows, which the checkpoint never saw, and reaches the floor the truth gives on
-// them. A rate that makes SGD diverge must be reported as diverged, with finite parameters.
+// them. With a rate far too large, the returned set is the best epoch, not the last.
 TEST(SgdPaper, CheckpointBeatsAKnownBadStartOnHeldOutRows) {
     const ModelSpec spec{ModelKind::DIAG, 0};
     const CalibrationParams truth = test::standardTruth(spec);
@@ -167,14 +167,22 @@ TEST(SgdPaper, CheckpointBeatsAKnownBadStartOnHeldOutRows) {
                 << " nT; " << rep->reason;
             EXPECT_TRUE(rep->converged) << rep->reason;
         }
-        // A gain rate a million times the tuned one: the stream blows up.
-        SgdConfig wild = tunedPaperSgd();
-        wild.stream.gainLearningRate = 1e-4;
+        // The paper's B25S0 with a gain rate 10^4 times its own: the iterates oscillate far
+        // from the truth and the last epoch is much worse than the best. The returned set must
+        // be the best epoch of the recorded validation curve (not the last), and still beat
+        // the start on the test rows.
+        SgdConfig wild = sgdPresetB25S0();
+        wild.stream.gainLearningRate = 1e-8;
+        wild.epochs = 20;
+        wild.recordLoss = true;
         std::mt19937_64 rng(seed);
         auto rep = fitSgd(split, spec, wild, rng);
         ASSERT_TRUE(rep) << rep.error().message;
-        EXPECT_FALSE(rep->converged) << rep->reason;
-        EXPECT_EQ(rep->reason.rfind("diverged", 0), 0U) << rep->reason;
+        ASSERT_EQ(rep->lossVal.size(), 21U);
+        const double best = *std::min_element(rep->lossVal.begin(), rep->lossVal.end());
+        EXPECT_GT(rep->lossVal.back(), 1.1 * best) << "the case must need the checkpoint";
+        EXPECT_DOUBLE_EQ(sgdLoss(split.val, rep->params), best) << rep->reason;
+        EXPECT_LT(rep->test.rms_nT, magnitudeError(split.test, CalibrationParams{}).rms_nT);
         EXPECT_TRUE(rep->params.matrix.allFinite() && rep->params.offset_nT.allFinite());
     }
 }
