@@ -320,7 +320,9 @@ void DdsAdapter::publishStartupParams(const policy::VersionedSet& v, bool restor
           restored ? magcal_ORIGIN_RESTORED : magcal_ORIGIN_FACTORY, m, m_opt.hkChannels);
     m.parent_version = 0;
     m.created_time_unix_ns = m.activated_time_unix_ns = toNs(t0_unix_s);
-    m.estimator = magcal_ESTIMATOR_NONE;
+    if (!restored) {
+        m.estimator = magcal_ESTIMATOR_NONE;  // a restored set keeps its persisted quality
+    }
     count(m_e->params->write(m).ok());
 }
 

@@ -16,9 +16,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -346,6 +348,59 @@ TEST(MagcaldUncertaintyE2E, CovarianceSigmaEstimatorAndSummaryJson) {
               std::string::npos)
         << out;
     EXPECT_NE(out.find("| o_x [nT] |"), std::string::npos) << out;
+
+    // A restart on the same state directory: the restored active set is published with the
+    // σ, condition number, statistics and estimator it had (params.bin keeps each set's
+    // quality), bit for bit, and magcal/calibrated carries its covariance from the first sample.
+    Proc d2 = spawn(MAGCALD_PATH,
+                    {"--config", cfg.string(), "--sim", "tumbling-leo", "--speed", "4000",
+                     "--orbits", "0.3", "--state-dir", (dir / "s").string()},
+                    dir, "daemon2");
+    Reaper reaper2{d2};
+    std::optional<magcal_CalibrationParams> restored;
+    std::uint64_t restoredN = 0, restoredPd = 0;
+    const auto end2 = Clock::now() + 60s;
+    while (Clock::now() < end2 && running(d2)) {
+        (void)params->take(
+            [&](const magcal_CalibrationParams& p, const dds_sample_info_t& i) {
+                if (i.valid_data && p.origin == magcal_ORIGIN_RESTORED && !restored) {
+                    restored = p;
+                }
+            },
+            16);
+        (void)cal->take(
+            [&](const magcal_MagCalibrated& m, const dds_sample_info_t& i) {
+                if (i.valid_data && restored && m.param_version == restored->version) {
+                    ++restoredN;
+                    restoredPd += positiveDefinite(m.covariance_S_nT2) ? 1 : 0;
+                }
+            },
+            256);
+        std::this_thread::sleep_for(2ms);
+    }
+    ASSERT_EQ(waitFor(d2, 30s), 0) << slurp(d2.err);
+    ASSERT_TRUE(restored) << "no restored set on magcal/params: " << slurp(d2.err);
+    const magcal_CalibrationParams* was = nullptr;
+    for (const auto& p : learned) {
+        if (p.version == restored->version) {
+            was = &p;
+        }
+    }
+    ASSERT_NE(was, nullptr) << "restored v" << restored->version << " was never published";
+    EXPECT_EQ(restored->estimator, was->estimator);
+    EXPECT_TRUE(restored->sigma_valid);
+    EXPECT_EQ(std::memcmp(&restored->sigma, &was->sigma, sizeof was->sigma), 0)
+        << "σ changed across the restart";
+    EXPECT_EQ(std::memcmp(&restored->condition_number, &was->condition_number,
+                          sizeof was->condition_number),
+              0);
+    EXPECT_EQ(std::memcmp(&restored->weakest_direction, &was->weakest_direction,
+                          sizeof was->weakest_direction),
+              0);
+    EXPECT_EQ(std::memcmp(&restored->train, &was->train, sizeof was->train), 0);
+    EXPECT_EQ(restored->epochs, was->epochs);
+    EXPECT_GT(restoredN, 0U) << "no sample calibrated with the restored set";
+    EXPECT_EQ(restoredPd, restoredN) << "the restored set's covariance is unknown on some samples";
 }
 
 TEST(MagcaldUncertaintyE2E, SummaryJsonToAnUnwritablePathFailsNamingIt) {
