@@ -10,12 +10,15 @@
 // MAGCAL_KILL_ITERATIONS (default 200) sets the number of kills; tools/bench/kill_torture.sh
 // runs 1000 and prints the figures. MAGCAL_KILL_SEED fixes the random moments.
 #include <fcntl.h>
+#include <sched.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/mount.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -556,6 +559,257 @@ TEST(MagcaldFaults, ARestoredNanSetFallsBackLoudlyAndCalibrationGoesOn) {
     EXPECT_NE(err.find("active parameter set v3"), std::string::npos) << err;
     // Calibration is alive: samples are accepted and the estimator learns.
     EXPECT_NE(err.find("activated: validation"), std::string::npos) << err;
+}
+
+/// magcal/status as an operator's console sees it (its own participant, loopback).
+class StatusWatch {
+public:
+    static std::optional<StatusWatch> connect(const std::string& xml) {
+        dds::ParticipantOptions po;
+        po.domainId = domain();
+        po.config = xml;
+        po.shm = dds::ShmMode::OFF;
+        auto p = dds::Participant::create(po);
+        if (!p) {
+            ADD_FAILURE() << p.error().message;
+            return std::nullopt;
+        }
+        StatusWatch w(std::move(*p));
+        auto r = dds::Reader<magcal_Status>::create(*w.m_p);
+        if (!r) {
+            ADD_FAILURE() << "status reader: " << r.error().message;
+            return std::nullopt;
+        }
+        w.m_r.emplace(std::move(*r));
+        return w;
+    }
+    /// The first status sample for which `pred` holds, waiting at most `bound`.
+    template <typename P>
+    std::optional<magcal_Status> until(std::chrono::milliseconds bound, P&& pred) {
+        const auto end = Clock::now() + bound;
+        std::optional<magcal_Status> got;
+        while (!got && Clock::now() < end) {
+            (void)m_r->waitForData(20ms);
+            m_r->take([&](const magcal_Status& s, const dds_sample_info_t&) {
+                if (!got && pred(s)) {
+                    got = s;
+                }
+            });
+        }
+        return got;
+    }
+
+private:
+    explicit StatusWatch(dds::Participant p)
+        : m_p(std::make_unique<dds::Participant>(std::move(p))) {}
+    std::unique_ptr<dds::Participant> m_p;
+    std::optional<dds::Reader<magcal_Status>> m_r;
+};
+
+/// The reason this process cannot have a mount namespace of its own, or nothing once it has
+/// one. Mounts made after it are private: they vanish with the process (and the daemons it
+/// spawns, which inherit it) and no other process on the machine sees them.
+std::optional<std::string> privateMountNamespace() {
+    if (::geteuid() != 0) {
+        return "needs root (CAP_SYS_ADMIN) for a private mount namespace";
+    }
+    if (::unshare(CLONE_NEWNS) != 0) {
+        return std::string("unshare(CLONE_NEWNS) failed: ") + std::strerror(errno);
+    }
+    // Without this a mount under a shared "/" would propagate back to the machine's namespace.
+    if (::mount(nullptr, "/", nullptr, MS_REC | MS_PRIVATE, nullptr) != 0) {
+        return std::string("mount --make-rprivate / failed: ") + std::strerror(errno);
+    }
+    return std::nullopt;
+}
+
+/// The daemon of one test: manual mode, checkpoints every second, status at 5 Hz, loopback DDS.
+struct CommandDaemon {
+    fs::path dir;
+    std::string xml;
+    fs::path cfg;
+    fs::path err;
+};
+
+CommandDaemon commandDaemonFiles(const std::string& name) {
+    CommandDaemon d;
+    d.dir = fs::path(MAGCAL_BINARY_DIR) / "test-tmp" / "magcald-faults" / name;
+    fs::remove_all(d.dir);
+    fs::create_directories(d.dir);
+    std::ofstream(d.dir / "cyclonedds.xml") << loopbackXml();
+    d.xml = "file://" + (d.dir / "cyclonedds.xml").string();
+    d.cfg = d.dir / "magcald.toml";
+    std::ofstream(d.cfg) << "[dds]\ndomain = " << domain() << "\nconfig_file = \"" << d.xml
+                         << "\"\nstatus_rate_hz = 5.0\n[policy]\nmode = \"manual\"\n"
+                            "[state]\ncheckpoint_s = 1.0\n";
+    d.err = d.dir / "magcald.err";
+    return d;
+}
+
+// daemon/app/README.md, "Faults" (unusable state dir) and "Durability": the daemon runs on its
+// in-memory state, says it cannot persist (a warning naming the error, `storage failing` on
+// magcal/status), acks with " [NOT PERSISTED: storage failing]", retries with backoff, and
+// once the directory is writable again the retry persists everything it holds. As root, chmod
+// does not stop a write: the directory is a read-only bind mount in a private mount namespace.
+TEST(MagcaldFaults, AReadOnlyStateDirRunsOnMemoryAcksNotPersistedAndLosesNothingOnceWritable) {
+    if (const auto why = privateMountNamespace()) {
+        GTEST_SKIP() << *why;
+    }
+    const CommandDaemon d = commandDaemonFiles("read-only");
+    const fs::path state = d.dir / "s";
+    fs::create_directories(state);
+    if (::mount(state.c_str(), state.c_str(), nullptr, MS_BIND, nullptr) != 0) {
+        GTEST_SKIP() << "bind mount of " << state << " failed: " << std::strerror(errno);
+    }
+    struct Unmount {
+        fs::path p;
+        ~Unmount() { ::umount2(p.c_str(), MNT_DETACH); }
+    } unmount{state};
+    if (::mount(nullptr, state.c_str(), nullptr, MS_REMOUNT | MS_BIND | MS_RDONLY, nullptr) != 0) {
+        GTEST_SKIP() << "read-only remount of " << state << " failed: " << std::strerror(errno);
+    }
+    {
+        const int fd = ::open((state / "probe").c_str(), O_WRONLY | O_CREAT, 0644);
+        const int e = errno;
+        ASSERT_LT(fd, 0) << "root could still write to the read-only mount";
+        ASSERT_EQ(e, EROFS) << std::strerror(e);
+    }
+
+    const pid_t pid = spawnDaemon({"--config", d.cfg.string(), "--sim", "tumbling-leo", "--speed",
+                                   "50", "--state-dir", state.string(), "--no-summary"},
+                                  d.err);
+    ASSERT_GT(pid, 0);
+    struct Killer {
+        pid_t pid;
+        ~Killer() {
+            if (pid > 0) {
+                killNow(pid);
+            }
+        }
+    } killer{pid};
+    auto op = Operator::connect(d.xml);
+    auto watch = StatusWatch::connect(d.xml);
+    ASSERT_TRUE(op && watch);
+    ASSERT_TRUE(op->waitForDaemon(20s)) << slurp(d.err);
+    const auto failing = watch->until(20s, [](const magcal_Status& s) {
+        return (s.flags & magcal_STATUS_STATE_STORE_FAULT) != 0U;
+    });
+    ASSERT_TRUE(failing.has_value()) << "magcal/status never reported the store fault\n"
+                                     << slurp(d.err);
+    EXPECT_NE(std::string(failing->summary).find("storage failing"), std::string::npos)
+        << failing->summary;
+
+    // An operator's load and activate: executed in memory, acked, the ack says it is not on disk.
+    const std::uint64_t loadId = 7001;
+    ASSERT_TRUE(op->send(loadCommand(loadId, 1.0123, 45.0)));
+    const auto la = op->ack(loadId, 10s);
+    ASSERT_TRUE(la.has_value()) << "no ack of load\n" << slurp(d.err);
+    ASSERT_TRUE(la->accepted) << la->message;
+    EXPECT_NE(std::string(la->message).find("[NOT PERSISTED: storage failing]"), std::string::npos)
+        << la->message;
+    const std::uint64_t actId = 7002;
+    ASSERT_TRUE(op->send(activateCommand(actId, la->param_version)));
+    const auto aa = op->ack(actId, 10s);
+    ASSERT_TRUE(aa.has_value()) << "no ack of activate\n" << slurp(d.err);
+    ASSERT_TRUE(aa->accepted) << aa->message;
+    EXPECT_NE(std::string(aa->message).find("[NOT PERSISTED: storage failing]"), std::string::npos)
+        << aa->message;
+    const std::uint64_t version = aa->param_version;
+
+    // It runs on: samples keep coming, calibrated with the set it holds only in memory.
+    const auto running = watch->until(10s, [&](const magcal_Status& s) {
+        return s.active_param_version == version && s.samples_total > failing->samples_total;
+    });
+    ASSERT_TRUE(running.has_value())
+        << "no status with the activated v" << version << " and samples after the fault\n"
+        << slurp(d.err);
+    EXPECT_NE((running->flags & magcal_STATUS_STATE_STORE_FAULT), 0U);
+    EXPECT_EQ(::waitpid(pid, nullptr, WNOHANG), 0) << "magcald ended\n" << slurp(d.err);
+    {
+        const std::string log = slurp(d.err);
+        EXPECT_NE(log.find("Read-only file system"), std::string::npos) << log;
+        EXPECT_NE(log.find("<4>command " + std::to_string(actId) +
+                           " acked before its state was persisted"),
+                  std::string::npos)
+            << log;
+        EXPECT_FALSE(fs::exists(state / "params.bin"));
+    }
+
+    // Writable again: the store's retry (not a shutdown flush: the kill below gives none)
+    // persists the set, the policy state and the command record.
+    ASSERT_EQ(::mount(nullptr, state.c_str(), nullptr, MS_REMOUNT | MS_BIND, nullptr), 0)
+        << std::strerror(errno);
+    const auto ok = watch->until(90s, [](const magcal_Status& s) {
+        return (s.flags & magcal_STATUS_STATE_STORE_FAULT) == 0U;
+    });
+    ASSERT_TRUE(ok.has_value()) << "the store never recovered once the directory was writable\n"
+                                << slurp(d.err);
+    EXPECT_NE(std::string(ok->summary).find("storage ok"), std::string::npos) << ok->summary;
+    killNow(pid);
+    killer.pid = -1;
+
+    PosixFileSystem posix;
+    StateStore store(posix, {.dir = state.string(), .sensorId = 0});
+    ASSERT_TRUE(store.open()) << store.summary();
+    ASSERT_TRUE(store.active().has_value()) << "the activated set was lost";
+    EXPECT_EQ(store.active()->version, version);
+    EXPECT_DOUBLE_EQ(store.active()->matrix[0], 1.0123);
+    EXPECT_DOUBLE_EQ(store.active()->offset_S_nT[0], 45.0);
+    bool loadRecorded = false, activateRecorded = false;
+    for (const auto& c : store.commands()) {
+        loadRecorded = loadRecorded || c.commandId == loadId;
+        activateRecorded = activateRecorded || c.commandId == actId;
+    }
+    EXPECT_TRUE(loadRecorded && activateRecorded)
+        << "the command record lost the load or the activate";
+}
+
+// daemon/app/README.md, "Faults" (text from outside in the log): an issuer carrying ESC and
+// other control bytes, sent over DDS like any operator's command, is logged with every control
+// byte as \xNN and the newline as a space.
+TEST(MagcaldCommands, AnIssuerWithEscapeAndControlBytesIsLoggedEscaped) {
+    const CommandDaemon d = commandDaemonFiles("issuer-escape");
+    const pid_t pid = spawnDaemon({"--config", d.cfg.string(), "--sim", "tumbling-leo", "--speed",
+                                   "50", "--state-dir", (d.dir / "s").string(), "--no-summary"},
+                                  d.err);
+    ASSERT_GT(pid, 0);
+    struct Killer {
+        pid_t pid;
+        ~Killer() {
+            if (pid > 0) {
+                killNow(pid);
+            }
+        }
+    } killer{pid};
+    auto op = Operator::connect(d.xml);
+    ASSERT_TRUE(op.has_value());
+    ASSERT_TRUE(op->waitForDaemon(20s)) << slurp(d.err);
+    magcal_Command c{};
+    c.command_id = 9001;
+    c.kind = magcal_COMMAND_SAVE;
+    const char issuer[] = "op\x1b[2J\x1b]0;pwned\x07\x08\x7f\tend\nx";
+    static_assert(sizeof issuer <= sizeof c.issuer);
+    std::memcpy(c.issuer, issuer, sizeof issuer);
+    ASSERT_TRUE(op->send(c));
+    const auto a = op->ack(9001, 10s);
+    ASSERT_TRUE(a.has_value()) << "no ack of save\n" << slurp(d.err);
+    EXPECT_TRUE(a->accepted) << a->message;
+    ::kill(pid, SIGTERM);
+    int st = 0;
+    ASSERT_EQ(::waitpid(pid, &st, 0), pid);
+    killer.pid = -1;
+    EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0) << slurp(d.err);
+    const std::string log = slurp(d.err);
+    EXPECT_NE(log.find("command 9001 save from "
+                       "'op\\x1b[2J\\x1b]0;pwned\\x07\\x08\\x7f\\x09end x'"),
+              std::string::npos)
+        << log;
+    for (const char ch : log) {
+        const auto u = static_cast<unsigned char>(ch);
+        ASSERT_FALSE((u < 0x20 && ch != '\n') || u == 0x7f)
+            << "raw control byte " << static_cast<int>(u) << " in the log:\n"
+            << log;
+    }
 }
 
 }  // namespace
