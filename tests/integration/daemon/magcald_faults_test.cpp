@@ -416,10 +416,20 @@ TEST(MagcaldCommands, AFloodIsRefusedBusyBoundedAndAnOperatorCommandIsStillAnswe
         return true;
     });
     std::printf("flood answers: %d executed, %d BUSY, %d other\n", accepted, busy, other);
-    // Every written command is answered once. An ack the daemon could not write (the ack topic
-    // is reliable keep-all: on a loaded machine this subscriber can fall behind 5000 acks and
-    // the daemon's write time out) must be counted and logged as a failed DDS write, never lost
-    // silently; `magcal command` then writes the command again and gets the first result.
+    // Every written command is answered once, or its ack's write failed and was counted. Why an
+    // ack can fail: the daemon answers up to 256 commands per 20 ms slot, and its ack writer
+    // (reliable, keep-all, max_blocking_time 100 ms) is throttled by Cyclone once its unacked
+    // history reaches the high-water mark (Internal/Watermarks: WhcHighInit 30 kB, adaptive up
+    // to WhcHigh 500 kB; 46-127 kB in these runs). It waits for this process's DDS receive
+    // thread to acknowledge; starved of CPU for 100 ms (a loaded -j2 machine), the write times
+    // out and that ack is dropped. With Cyclone's "throttle" trace: four waits of 1-5 ms in a plain
+    // run on this shared machine; with this process and the daemon at nice 19 beside a busy loop
+    // on one core, waits of 155-620 ms, some ending with the history still full, and 1-2 acks
+    // missing, each counted. Not a reader-side loss: the ack readers (this one, `magcal command`'s)
+    // are keep-all without limits, and a reader's overflow would not be counted by the daemon. The
+    // loss is bounded and loud by design (the sample thread must not block on a slow ground
+    // subscriber); `magcal command` writes a command again every 2 s until answered, and the
+    // daemon answers a repeated id with its first result.
     const int answered = accepted + busy + other;
     int failedWrites = 0;
     if (answered < written) {
