@@ -1,19 +1,36 @@
 #!/usr/bin/env bash
 # The whole test suite from a fresh Debian 12 machine: install packages, configure, build, test
-# (preset dev); with MAGCAL_SANITIZERS=1 also the sanitizer runs (asan-ubsan, tsan) on the subsets below.
+# (preset dev), the sanitizer stages (presets asan-ubsan and tsan, on the subsets below), then
+# the deployment test.
 #
 #   tools/test.sh [CTEST_ARGS...]   arguments go to the dev suite's ctest only
 #
-# Environment: MAGCAL_SANITIZERS=1 adds the sanitizer runs (default: the dev suite alone);
-# MAGCAL_JOBS (default: the number of CPUs) is the build parallelism.
+# Environment: MAGCAL_SANITIZERS=0 skips the sanitizer stages (it says so; default 1: they run);
+# MAGCAL_STAGES (default "dev asan-ubsan tsan deploy") picks stages, e.g. MAGCAL_STAGES=tsan to
+# re-run that one alone; MAGCAL_JOBS (default: the number of CPUs) is the build parallelism.
 #
-# Sanitizer subsets, chosen by their measured cost (tests/fuzz/README.md, "Sanitizers in CI"):
-# - asan-ubsan: the unit tests of lib/ (core, geo, field, calib, sim, telemetry), the fuzz
-#   regression corpus (every harness: the parsers of files, commands and state) and the
-#   state store; ASan aborts on the first report, UBSan too (-fno-sanitize-recover).
-# - tsan: the daemon's threaded tests: the state store and its writer thread, the SPSC queue
-#   between the DDS listener threads and the sample thread, the real-time helpers, and the
-#   RM3100 source's spinning sample thread.
+# Sanitizer subsets (the lists ASAN_TARGETS and TSAN_TARGETS below; the ctest regex is built
+# from them, and a listed target without tests fails the stage):
+# - asan-ubsan: the unit tests of lib/ (core, geo, field, calib, sim, telemetry, bus, rm3100)
+#   and of the daemon (config and its bounded input, log hygiene, state store and restored-set
+#   validation, estimator blobs, sample loop, DDS conversion, policy, policy runner with the
+#   command intake) and the fuzz regression corpus of every harness (the parsers of files,
+#   commands and state, as libFuzzer ran them). Left out: fuzz_findings_test (it needs the
+#   magcal CLI and tools/replay built with ASan, 26 more translation units, for parsers the
+#   harnesses already cover), the allocation-counting tests (*_no_alloc_test,
+#   field_alloc_test, calib_training_window_test: ASan's allocator is not theirs), the Monte
+#   Carlo acceptance (calib_sim_acceptance_test: a 300 s budget in the dev suite, slower under
+#   ASan, and no code of its own beyond what calib_test runs),
+#   the threaded and timing tests (tsan's), tools/replay and the integration tests (processes
+#   and DDS; the dev suite runs them).
+# - tsan: the daemon's threaded tests: the state store and its writer thread (state_store,
+#   state_durability), the SPSC queue, the real-time helpers, the signal handling, the sample
+#   loop, and the RM3100 source's spinning sample thread.
+# The sanitizer presets compile with -O1 -g1 (line tables are all a report's stack needs; less
+# compile time than the dev tree's -O2 -g).
+# A stage fails on a failed test and on any sanitizer report: every process of the stage (also
+# a child a test spawns and whose output it keeps) writes its reports to
+# build/PRESET/sanitizer-reports/, printed and counted after the tests.
 # ccache is used when installed (the sanitizer trees are rebuilt from cache on a repeated run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,48 +46,125 @@ stage() {
   echo "test.sh: $1 ($(date -u +%H:%M:%S))"
 }
 
-stage "dev: configure, build, test"
-cmake --preset dev
-cmake --build --preset dev -j "$jobs"
-ctest --preset dev -LE deploy "$@"
+# sanitize PRESET REPORTS ENV... -- TARGETS...: build TARGETS in PRESET and run their tests
+# (a gtest target's ctest names are "<target>.<Suite>.<Case>", fuzz_NAME_replay's is
+# fuzz_regression_NAME) with the environment ENV; fail on a listed target without tests, on a
+# failed test, and on any report file in REPORTS (the sanitizers' log_path).
+sanitize() {
+  local preset=$1 reports=$2
+  shift 2
+  local envs=()
+  while [ "$1" != "--" ]; do
+    envs+=("$1")
+    shift
+  done
+  shift
+  local targets=("$@") names=() t
+  for t in "${targets[@]}"; do
+    case $t in
+      fuzz_*_replay) t=${t#fuzz_}; names+=("fuzz_regression_${t%_replay}") ;;
+      *) names+=("$t\\..*") ;;
+    esac
+  done
+  local regex
+  regex="^($(IFS='|'; echo "${names[*]}"))\$"
+  stage "$preset: configure, build ${#targets[@]} targets"
+  cmake --preset "$preset"
+  cmake --build --preset "$preset" -j "$jobs" --target "${targets[@]}"
+  local listed missing=()
+  listed=$(ctest --preset "$preset" -N -R "$regex")
+  for t in "${names[@]}"; do
+    grep -Eq "Test +#[0-9]+: ${t}\$" <<<"$listed" || missing+=("${t%\\..*}")
+  done
+  if [ ${#missing[@]} -gt 0 ]; then
+    echo "test.sh: $preset: FAILED: no tests found for ${missing[*]}" >&2
+    exit 1
+  fi
+  stage "$preset: test ($(grep -Ec 'Test +#' <<<"$listed") tests)"
+  rm -rf "$reports"
+  mkdir -p "$reports"
+  local rc=0
+  env "${envs[@]}" ctest --preset "$preset" -R "$regex" || rc=$?
+  local found
+  found=$(find "$reports" -type f | sort)
+  if [ -n "$found" ]; then
+    echo "test.sh: $preset: FAILED: $(wc -l <<<"$found") sanitizer report file(s):" >&2
+    while read -r t; do
+      echo "==== $t" >&2
+      cat "$t" >&2
+    done <<<"$found"
+    exit 1
+  fi
+  if [ "$rc" != 0 ]; then
+    echo "test.sh: $preset: FAILED: tests failed (ctest exit $rc)" >&2
+    exit "$rc"
+  fi
+  echo "test.sh: $preset: all tests passed, no sanitizer report"
+}
+
+stages=" ${MAGCAL_STAGES:-dev asan-ubsan tsan deploy} "
+wanted() { [[ "$stages" == *" $1 "* ]]; }
+skipped() { echo "test.sh: $1 stage SKIPPED: not in MAGCAL_STAGES ($stages)"; }
+
+if wanted dev; then
+  stage "dev: configure, build, test"
+  cmake --preset dev
+  cmake --build --preset dev -j "$jobs"
+  ctest --preset dev -LE deploy "$@"
+else
+  skipped dev
+fi
+
+# The sanitizer stages (a subset each: see the head of this file). They run before the
+# deployment test so that a memory or threading error is reported early.
+ASAN_TARGETS=(core_result_test core_time_test core_text_test geo_test field_reference_test
+  field_magnitude_test field_catalogue_test field_import_test field_one_pass_test calib_test
+  calib_sgd_loss_test calib_rls_hk_test calib_coldstart_test calib_ekf_test sim_test
+  sim_field_test sim_events_test telemetry_csv_test bus_test rm3100_test daemon_config_test
+  daemon_config_input_test daemon_log_hygiene_test daemon_state_store_test
+  daemon_state_durability_test daemon_health_test daemon_orbit_buffer_test
+  daemon_estimator_state_test daemon_sample_loop_test daemon_dds_convert_test
+  daemon_hk_regressors_test daemon_orbit_frames_test daemon_uncertainty_outputs_test
+  daemon_estimator_choice_test policy_test policy_load_validation_test policy_runner_test
+  policy_cold_start_test policy_change_test fuzz_telemetry_csv_replay
+  fuzz_iso8601_replay fuzz_daemon_config_replay fuzz_coefficient_import_replay
+  fuzz_wmm_reader_replay fuzz_param_set_file_replay fuzz_state_store_replay
+  fuzz_estimator_blob_replay fuzz_policy_command_replay)
+TSAN_TARGETS=(daemon_state_store_test daemon_state_durability_test daemon_spsc_queue_test
+  daemon_realtime_test daemon_signals_test daemon_sample_loop_test daemon_rm3100_source_test)
+if [ "${MAGCAL_SANITIZERS:-1}" = "0" ]; then
+  echo "test.sh: sanitizer stages (asan-ubsan, tsan) SKIPPED: MAGCAL_SANITIZERS=0 was set"
+else
+  if wanted asan-ubsan; then
+    reports=$PWD/build/asan-ubsan/sanitizer-reports
+    # ASan and UBSan stop at the first report (UBSan is also built -fno-sanitize-recover).
+    sanitize asan-ubsan "$reports" \
+      "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:log_path=$reports/asan" \
+      "UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1:log_path=$reports/ubsan" \
+      -- "${ASAN_TARGETS[@]}"
+  else
+    skipped asan-ubsan
+  fi
+  if wanted tsan; then
+    reports=$PWD/build/tsan/sanitizer-reports
+    sanitize tsan "$reports" \
+      "TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:log_path=$reports/tsan" \
+      -- "${TSAN_TARGETS[@]}"
+  else
+    skipped tsan
+  fi
+fi
 
 # The deployment test (label deploy) runs alone after the rest: it builds the Debian packages
 # (tools/package.sh; ccache serves most of it from the dev build), installs them on a
 # debootstrapped Debian 12 root (cached in /var/cache/magcal-deploy) booted with
 # systemd-nspawn, and checks the service as a payload computer runs it (tests/deploy/README.md).
 # Verbose, so every PASS/FAIL line, or the reason for a skip (no root, no debootstrap), shows.
-stage "deploy: packages on a booted Debian 12 root"
-ctest --preset dev -L deploy -V
-
-# The sanitizer stages are opt-in until their build time and results are measured on the CI
-# machine (tests/fuzz/README.md, "Sanitizers in CI").
-if [ "${MAGCAL_SANITIZERS:-0}" != "1" ]; then
-  echo "test.sh: sanitizer runs (asan-ubsan, tsan) not requested; MAGCAL_SANITIZERS=1 runs them"
-  exit 0
+if wanted deploy; then
+  stage "deploy: packages on a booted Debian 12 root"
+  ctest --preset dev -L deploy -V
+else
+  skipped deploy
 fi
 
-ASAN_TARGETS=(core_result_test core_time_test geo_test field_reference_test
-  field_magnitude_test field_catalogue_test field_import_test field_one_pass_test calib_test
-  calib_sgd_loss_test calib_rls_hk_test sim_test sim_field_test telemetry_csv_test
-  daemon_state_store_test fuzz_telemetry_csv_replay fuzz_iso8601_replay
-  fuzz_daemon_config_replay fuzz_coefficient_import_replay fuzz_wmm_reader_replay
-  fuzz_param_set_file_replay fuzz_state_store_replay fuzz_estimator_blob_replay
-  fuzz_policy_command_replay)
-# ctest names: gtest cases are "<target>.<Suite>.<Case>", the corpus replays fuzz_regression_*.
-# The allocation-counting tests (*_alloc_test) are left out: ASan's allocator is not theirs.
-ASAN_TESTS='^(core_result_test|core_time_test|geo_test|field_reference_test|field_magnitude_test|field_catalogue_test|field_import_test|field_one_pass_test|calib_test|calib_sgd_loss_test|calib_rls_hk_test|sim_test|sim_field_test|telemetry_csv_test|daemon_state_store_test)\.|^fuzz_regression_'
-TSAN_TARGETS=(daemon_state_store_test daemon_spsc_queue_test daemon_realtime_test
-  daemon_rm3100_source_test)
-TSAN_TESTS='^(daemon_state_store_test|daemon_spsc_queue_test|daemon_realtime_test|daemon_rm3100_source_test)\.'
-
-stage "asan-ubsan: configure, build ${#ASAN_TARGETS[@]} targets, test"
-cmake --preset asan-ubsan
-cmake --build --preset asan-ubsan -j "$jobs" --target "${ASAN_TARGETS[@]}"
-ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-  ctest --preset asan-ubsan -R "$ASAN_TESTS"
-
-stage "tsan: configure, build ${#TSAN_TARGETS[@]} targets, test"
-cmake --preset tsan
-cmake --build --preset tsan -j "$jobs" --target "${TSAN_TARGETS[@]}"
-TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 ctest --preset tsan -R "$TSAN_TESTS"
 stage "done"
