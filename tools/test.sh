@@ -27,7 +27,9 @@
 #   state_durability), the SPSC queue, the real-time helpers, the signal handling, the sample
 #   loop, and the RM3100 source's spinning sample thread.
 # The sanitizer presets compile with -O1 -g1 (line tables are all a report's stack needs; less
-# compile time than the dev tree's -O2 -g).
+# compile time than the dev tree's -O2 -g), warnings not as errors: at -O1 with the sanitizers'
+# instrumentation GCC 12 reports -Wformat-truncation where -O2's range analysis proves none
+# (policy.cpp's "c%d_%c"); the dev build is the warnings gate.
 # A stage fails on a failed test and on any sanitizer report: every process of the stage (also
 # a child a test spawns and whose output it keeps) writes its reports to
 # build/PRESET/sanitizer-reports/, printed and counted after the tests.
