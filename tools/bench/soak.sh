@@ -46,7 +46,9 @@ case "$sim_hours$speed" in
 esac
 
 work=$(mktemp -d /tmp/magcal-soak.XXXXXX)
-domain=$((150 + $$ % 50))
+# Domains 1..19: no test uses them (the suite runs on 20..230), so a soak beside a suite run
+# meets no test daemon or operator.
+domain=$((1 + $$ % 19))
 # One orbit of tumbling-leo is about 94.6 min; --orbits so that the run covers SIM_HOURS.
 orbits=$(awk -v h="$sim_hours" 'BEGIN { printf "%.2f", h * 60.0 / 94.6 + 0.05 }')
 cat >"$work/dds.xml" <<'EOF'
