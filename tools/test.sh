@@ -11,18 +11,17 @@
 #
 # Sanitizer subsets (the lists ASAN_TARGETS and TSAN_TARGETS below; the ctest regex is built
 # from them, and a listed target without tests fails the stage):
-# - asan-ubsan: the unit tests of lib/ (core, geo, field, calib, sim, telemetry, bus, rm3100)
-#   and of the daemon (config and its bounded input, log hygiene, state store and restored-set
-#   validation, estimator blobs, sample loop, DDS conversion, policy, policy runner with the
-#   command intake) and the fuzz regression corpus of every harness (the parsers of files,
-#   commands and state, as libFuzzer ran them). Left out: fuzz_findings_test (it needs the
-#   magcal CLI and tools/replay built with ASan, 26 more translation units, for parsers the
-#   harnesses already cover), the allocation-counting tests (*_no_alloc_test,
-#   field_alloc_test, calib_training_window_test: ASan's allocator is not theirs), the Monte
-#   Carlo acceptance (calib_sim_acceptance_test: a 300 s budget in the dev suite, slower under
-#   ASan, and no code of its own beyond what calib_test runs),
-#   the threaded and timing tests (tsan's), tools/replay and the integration tests (processes
-#   and DDS; the dev suite runs them).
+# - asan-ubsan: everything that takes input from outside or restores state: the fuzz regression
+#   corpus of every harness (telemetry CSV, ISO-8601, TOML config, COF/SHC and .wmm, parameter
+#   set files, state files, estimator blobs, policy commands), the unit tests of the daemon's
+#   config and its bounded input, log hygiene, the state store with restored-set validation,
+#   the estimator blobs, the policy's load validation and the policy runner (command intake,
+#   BUSY), and lib/core's and lib/telemetry's unit tests. Left out, by build cost (a cold
+#   ASan+UBSan build of the whole unit suite is about 130 more build steps, most of them
+#   Eigen-heavy): the numeric unit tests of lib/geo, field, calib and sim and the remaining
+#   daemon unit tests, the next to add. Never here: the allocation-counting tests
+#   (ASan's allocator is not theirs), the threaded and timing tests (tsan's), the integration
+#   tests (processes and DDS; the dev suite runs them).
 # - tsan: the daemon's threaded tests: the state store and its writer thread (state_store,
 #   state_durability), the SPSC queue, the real-time helpers, the signal handling, the sample
 #   loop, and the RM3100 source's spinning sample thread.
@@ -119,19 +118,12 @@ fi
 
 # The sanitizer stages (a subset each: see the head of this file). They run before the
 # deployment test so that a memory or threading error is reported early.
-ASAN_TARGETS=(core_result_test core_time_test core_text_test geo_test field_reference_test
-  field_magnitude_test field_catalogue_test field_import_test field_one_pass_test calib_test
-  calib_sgd_loss_test calib_rls_hk_test calib_coldstart_test calib_ekf_test sim_test
-  sim_field_test sim_events_test telemetry_csv_test bus_test rm3100_test daemon_config_test
-  daemon_config_input_test daemon_log_hygiene_test daemon_state_store_test
-  daemon_state_durability_test daemon_health_test daemon_orbit_buffer_test
-  daemon_estimator_state_test daemon_sample_loop_test daemon_dds_convert_test
-  daemon_hk_regressors_test daemon_orbit_frames_test daemon_uncertainty_outputs_test
-  daemon_estimator_choice_test policy_test policy_load_validation_test policy_runner_test
-  policy_cold_start_test policy_change_test fuzz_telemetry_csv_replay
-  fuzz_iso8601_replay fuzz_daemon_config_replay fuzz_coefficient_import_replay
-  fuzz_wmm_reader_replay fuzz_param_set_file_replay fuzz_state_store_replay
-  fuzz_estimator_blob_replay fuzz_policy_command_replay)
+ASAN_TARGETS=(core_result_test core_time_test core_text_test telemetry_csv_test
+  daemon_config_test daemon_config_input_test daemon_log_hygiene_test daemon_state_store_test
+  daemon_state_durability_test daemon_estimator_state_test policy_load_validation_test
+  policy_runner_test fuzz_telemetry_csv_replay fuzz_iso8601_replay fuzz_daemon_config_replay
+  fuzz_coefficient_import_replay fuzz_wmm_reader_replay fuzz_param_set_file_replay
+  fuzz_state_store_replay fuzz_estimator_blob_replay fuzz_policy_command_replay)
 TSAN_TARGETS=(daemon_state_store_test daemon_state_durability_test daemon_spsc_queue_test
   daemon_realtime_test daemon_signals_test daemon_sample_loop_test daemon_rm3100_source_test)
 if [ "${MAGCAL_SANITIZERS:-1}" = "0" ]; then

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Soak of magcald: the simulation (tumbling-leo, auto mode, checkpoints every wall second) for
 # SIM_HOURS simulated hours at SPEED x, sampled every INTERVAL_S wall seconds from /proc/PID
-# (RSS, CPU time, threads, open fds), magcal/status (samples, DDS write failures, bus errors,
-# device faults) and the state files' headers (generation = completed writes of each record).
+# (RSS, CPU time, threads, open fds), magcal/status (one `magcal echo` for the whole run:
+# samples, DDS write failures, bus errors, device faults) and the state files' headers
+# (generation = completed writes of each record).
 # Prints one row per sample, then the verdict. Fails (exit 1) when, after the warm-up (the first
 # WARMUP_PCT % of the samples):
 #   - RSS grows by more than RSS_BOUND_KIB (default 2048 KiB);
@@ -70,7 +71,12 @@ echo "soak: $sim_hours simulated hours ($orbits orbits of tumbling-leo) at ${spe
   --state-dir "$work/state" --summary-json "$work/summary.json" >"$work/summary.txt" \
   2>"$work/magcald.log" &
 pid=$!
-trap 'kill "$pid" 2>/dev/null || true' EXIT
+# One observer for the whole run (a participant joining per row would itself grow the daemon's
+# discovery state: about 5-7 KiB per join measured): magcal/status at 1 Hz into a file.
+"$magcal" echo magcal/status --json --domain "$domain" --dds-config "file://$work/dds.xml" \
+  >"$work/status.jsonl" 2>"$work/echo.err" &
+echo_pid=$!
+trap 'kill "$pid" "$echo_pid" 2>/dev/null || true' EXIT
 tick=$(getconf CLK_TCK)
 
 generation() {  # the u64 after "MAGCALST | u16 | u16 | u32" in a state file's header
@@ -91,11 +97,9 @@ while kill -0 "$pid" 2>/dev/null; do
   cpu=$(sed 's/.*) //' "/proc/$pid/stat" | awk -v t="$tick" '{ printf "%.1f", ($12 + $13) / t }')
   thr=$(awk '/^Threads:/ { print $2 }' "/proc/$pid/status")
   fds=$(find "/proc/$pid/fd" -mindepth 1 -maxdepth 1 2>/dev/null | wc -l)
-  status=$("$magcal" echo magcal/status --json --count 1 --timeout 5 --domain "$domain" \
-    --dds-config "file://$work/dds.xml" 2>/dev/null | tail -n 1 || true)
+  status=$(tail -n 1 "$work/status.jsonl" 2>/dev/null || true)
   if [ -z "$status" ]; then
-    kill -0 "$pid" 2>/dev/null || break
-    echo "soak: no magcal/status sample within 5 s" >&2
+    echo "soak: no magcal/status sample yet ($work/echo.err)" >&2
     status='{}'
   fi
   read -r uptime samples lost bus dev <<<"$(jq -r '[.uptime_s // -1, .samples_total // -1,
@@ -114,6 +118,8 @@ done
 set +e
 wait "$pid"
 code=$?
+kill "$echo_pid" 2>/dev/null
+wait "$echo_pid" 2>/dev/null
 set -e
 trap - EXIT
 
