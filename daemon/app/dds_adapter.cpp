@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <optional>
+#include <thread>
 
 #include "app/dds_convert.hpp"
 #include "app/policy_runner.hpp"
@@ -108,9 +109,22 @@ Result<std::unique_ptr<DdsAdapter>> DdsAdapter::create(const Options& options, L
     }
     if (cycloneFifo > 0) {
         // With multiple receive threads Cyclone names them recvMC/recvUC, names its
-        // configuration refuses: they get SCHED_FIFO by thread id.
+        // configuration refuses: they get SCHED_FIFO by thread id. Each thread names itself
+        // once it runs, so right after create() one may still carry the process's name: look
+        // again for up to RECV_NAME_WAIT (start-up only; a single-receive-thread configuration
+        // has neither and waits it out).
+        constexpr auto RECV_NAME_WAIT = std::chrono::milliseconds(500);
+        constexpr auto RECV_NAME_POLL = std::chrono::milliseconds(10);
         std::string err;
-        const int n = fifoThreadsNamed({"recvMC", "recvUC"}, cycloneFifo, err);
+        int n = 0;
+        for (auto waited = std::chrono::milliseconds(0);; waited += RECV_NAME_POLL) {
+            err.clear();
+            n = fifoThreadsNamed({"recvMC", "recvUC"}, cycloneFifo, err);
+            if (n >= 2 || !err.empty() || waited >= RECV_NAME_WAIT) {
+                break;
+            }
+            std::this_thread::sleep_for(RECV_NAME_POLL);
+        }
         log.info(
             "realtime.sched_fifo: Cyclone DDS threads recv, tev, dq.builtins, dq.user "
             "(configuration) and " +

@@ -459,7 +459,13 @@ TEST(MagcaldCommands, AFloodIsRefusedBusyBoundedAndAnOperatorCommandIsStillAnswe
     // by 367 MB). 64 MiB is far above the queue's 1024 commands.
     EXPECT_LT(rssAfter - rssBefore, 64L * 1024)
         << "RSS grew from " << rssBefore << " to " << rssAfter << " KiB";
-    const std::string log = slurp(err);
+    // The refusals are logged in one line at the next status publication (dds.status_rate_hz,
+    // 1 Hz by default) after them: wait for it rather than assume it came already.
+    std::string log = slurp(err);
+    for (const auto end = Clock::now() + 20s;
+         log.find("refused BUSY") == std::string::npos && Clock::now() < end; log = slurp(err)) {
+        std::this_thread::sleep_for(50ms);
+    }
     EXPECT_NE(log.find("refused BUSY"), std::string::npos) << log.substr(0, 4000);
 }
 
