@@ -17,6 +17,7 @@
 #
 # Environment: FUZZ_JOBS (parallel builds, default 2), FUZZ_FLAGS (extra libFuzzer flags),
 # FUZZ_NO_BUILD=1 (run what is built, e.g. while another build runs in build/fuzz),
+# TMPDIR (the harnesses' scratch files; default /dev/shm when writable),
 # CC/CXX (default clang-14/clang++-14). Needs clang-14 and libclang-rt-14-dev (the libFuzzer
 # runtime; Debian also ships it as libfuzzer-14-dev).
 set -euo pipefail
@@ -78,6 +79,11 @@ fi
 
 bin=build/fuzz/fuzz
 status=0
+# The file-based harnesses (wmm_reader, coefficient_import) write each input to a scratch
+# directory under TMPDIR; on tmpfs that costs a third of what it costs on a disk.
+if [ -z "${TMPDIR:-}" ] && [ -d /dev/shm ] && [ -w /dev/shm ]; then
+  export TMPDIR=/dev/shm
+fi
 for h in "${selected[@]}"; do
   work=build/fuzz/corpus/$h
   findings=build/fuzz/findings/$h

@@ -120,6 +120,9 @@ d::PolicyRunner::Options options(pol::Mode mode) {
     o.sensorId = 3;
     o.model = "sym";  // the stored sets' model text
     o.spec.kind = calib::ModelKind::SYM;
+    // No sample reaches these windows here; a small one keeps the per-input construction
+    // (the default 8192 observations, zeroed) from costing most of each execution.
+    o.qualityWindowSamples = 16;
     return o;
 }
 
