@@ -6,7 +6,8 @@
 add_library(magcal_test_counting_allocator OBJECT counting_allocator.cpp)
 target_include_directories(magcal_test_counting_allocator PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 magcal_warnings(magcal_test_counting_allocator)
-# Header-only fixtures (temp_dir.hpp, state_fixtures.hpp): the include path only.
+# Header-only fixtures (temp_dir.hpp, state_fixtures.hpp, correlated_mc_scenario.hpp): the
+# include path only.
 #   magcal_add_gtest(NAME ... LIBS magcal_test_support ...)
 add_library(magcal_test_support INTERFACE)
 target_include_directories(magcal_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})

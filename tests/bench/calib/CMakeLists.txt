@@ -9,7 +9,8 @@ magcal_warnings(calib_accuracy_table)
 # plain measuring program (lib/calib/README.md "Uncertainty"), not a test.
 if(TARGET magcal_sim AND TARGET magcal_field)
   add_executable(calib_rls_nees rls_nees.cpp)
-  target_link_libraries(calib_rls_nees PRIVATE magcal_calib magcal_sim magcal_field magcal_geo)
+  target_link_libraries(calib_rls_nees PRIVATE magcal_calib magcal_sim magcal_field magcal_geo
+                                               magcal_test_support)
   target_compile_definitions(calib_rls_nees PRIVATE MAGCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   magcal_warnings(calib_rls_nees)
 endif()

@@ -21,6 +21,7 @@
 #include <Eigen/Cholesky>
 
 #include "calib/calib.hpp"
+#include "correlated_mc_scenario.hpp"
 #include "sim/scenario.hpp"
 #include "sim/simulator.hpp"
 #include "sim/truth_field.hpp"
@@ -33,31 +34,7 @@ namespace {
 
 /// correlated_mc_test's scenario, with `orbits` orbits at 1 s.
 sim::Scenario mcScenario(std::mt19937_64& rng, double orbits) {
-    std::uniform_real_distribution<double> deg(0.0, 360.0);
-    std::normal_distribution<double> n01(0.0, 1.0);
-    sim::Scenario sc;
-    sc.name = "rls-nees";
-    sc.epoch_unix_s = 1772323200.0;  // 2026-03-01T00:00:00Z
-    sc.orbits = orbits;
-    sc.sampleInterval_s = 1.0;
-    sc.orbit.altitude_km = 500.0;
-    sc.orbit.inclination_deg = 97.4;
-    sc.orbit.raan_deg = deg(rng);
-    sc.orbit.meanAnomaly_deg = deg(rng);
-    sc.attitude.mode = sim::AttitudeMode::TUMBLING;
-    sc.attitude.rate_deg_s = {1.5 * n01(rng), 1.5 * n01(rng), 1.5 * n01(rng)};
-    sc.attitude.initialEuler_deg = {deg(rng), deg(rng), deg(rng)};
-    sc.field.truthModel = "dipole";
-    sc.field.crustal = true;
-    sc.field.ringCurrent = false;
-    sc.field.auroral = true;
-    sc.field.auroralSigma_nT = 60.0;
-    sc.field.auroralCorrelation_s = 120.0;
-    sc.spacecraft.matrix = {1.05, 0, 0, 0, 0.97, 0, 0, 0, 1.02};
-    sc.spacecraft.offset_nT = {2400.0, -1800.0, 900.0};
-    sc.housekeeping.arrayCurrent_A = 0.0;
-    sc.seed = rng();
-    return sc;
+    return test::correlatedMcScenario(rng, "rls-nees", orbits, 1.0);
 }
 
 struct Tally {
@@ -97,6 +74,7 @@ int main(int argc, char** argv) {
     constexpr std::size_t DAEMON_WINDOW = 8192;  // PolicyRunner::Options::qualityWindowSamples
     std::mt19937_64 rng(20261221);
     Tally daemonWin{"rls, sigma on the newest 8192 samples (magcald)", 0.0, {}, 0};
+    Tally scaledWin{"rls, the same x 8192/N (the window taken as all N samples)", 0.0, {}, 0};
     Tally allWin{"rls, sigma on every sample of the run", 0.0, {}, 0};
     Tally nlls{"nlls on every sample, sqrt(tau) inflated (the replay)", 0.0, {}, 0};
     std::size_t rowsSum = 0;
@@ -141,6 +119,10 @@ int main(int argc, char** argv) {
             return 1;
         }
         const FitReport d = window.report(spec, set, "rls", 0, rls.count());
+        FitReport scaled = d;
+        const double factor = static_cast<double>(window.size()) / static_cast<double>(rows.size());
+        scaled.covariance *= factor;
+        scaled.sigma *= std::sqrt(factor);
         const FitReport a = every.report(spec, set, "rls", 0, rls.count());
         auto n = fitNlls(DataSplit{rows, {}, {}}, spec);
         if (d.covariance.rows() != p || a.covariance.rows() != p || !n) {
@@ -150,6 +132,7 @@ int main(int argc, char** argv) {
         (void)inflateForCorrelation(*n, rows);
         const Eigen::VectorXd e = Eigen::VectorXd(pack(set, spec)) - t;
         add(daemonWin, e, d);
+        add(scaledWin, e, scaled);
         add(allWin, e, a);
         add(nlls, Eigen::VectorXd(n->values) - t, *n);
         tauDaemon += d.sigmaInflation * d.sigmaInflation;
@@ -164,7 +147,7 @@ int main(int argc, char** argv) {
         p);
     std::printf("| sigma | mean NEES | NEES / p | most runs of one parameter beyond 3 sigma |\n");
     std::printf("|---|---|---|---|\n");
-    for (const Tally* tl : {&daemonWin, &allWin, &nlls}) {
+    for (const Tally* tl : {&daemonWin, &scaledWin, &allWin, &nlls}) {
         const double nees = tl->neesSum / tl->runs;
         const int worst = *std::max_element(tl->beyond3.begin(), tl->beyond3.end());
         std::printf("| %s | %.2f | %.2f | %d of %d |\n", tl->name, nees, nees / p, worst, tl->runs);

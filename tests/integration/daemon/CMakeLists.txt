@@ -57,7 +57,8 @@ endif()
 # persistence, kill -9 + resume, orbit input stopping, unusable state directory.
 if(TARGET magcald AND TARGET magcal_dds)
   magcal_add_gtest(NAME daemon_magcald_e2e_test SOURCES magcald_e2e_test.cpp
-                   LIBS magcal_dds LABELS integration TIMEOUT 120 RESOURCE_LOCK roudi)
+                   LIBS magcal_dds magcal_test_support LABELS integration TIMEOUT 120
+                   RESOURCE_LOCK roudi)
   target_compile_definitions(daemon_magcald_e2e_test PRIVATE
                              MAGCALD_PATH="$<TARGET_FILE:magcald>")
   add_dependencies(daemon_magcald_e2e_test magcald)
@@ -68,7 +69,7 @@ endif()
 if(TARGET magcald AND TARGET magcal AND TARGET magcal_dds)
   magcal_add_gtest(NAME daemon_magcald_uncertainty_e2e_test
                    SOURCES magcald_uncertainty_e2e_test.cpp
-                   LIBS magcal_dds nlohmann_json::nlohmann_json Eigen3::Eigen
+                   LIBS magcal_dds nlohmann_json::nlohmann_json Eigen3::Eigen magcal_test_support
                    LABELS integration TIMEOUT 150 RESOURCE_LOCK roudi)
   target_compile_definitions(daemon_magcald_uncertainty_e2e_test PRIVATE
                              MAGCALD_PATH="$<TARGET_FILE:magcald>"
@@ -91,7 +92,8 @@ endif()
 # (tools/bench/kill_torture.sh runs it with 1000 kills).
 if(TARGET magcald AND TARGET magcal_dds)
   magcal_add_gtest(NAME daemon_magcald_faults_test SOURCES magcald_faults_test.cpp
-                   LIBS magcal_daemon_io magcal_dds LABELS integration TIMEOUT 180
+                   LIBS magcal_daemon_io magcal_dds magcal_test_support LABELS integration
+                   TIMEOUT 180
                    RESOURCE_LOCK roudi)
   target_compile_definitions(daemon_magcald_faults_test PRIVATE
                              MAGCALD_PATH="$<TARGET_FILE:magcald>")
@@ -102,7 +104,8 @@ endif()
 # first set active within 2 orbits, the floor, QUALITY_UNCALIBRATED until then.
 if(TARGET magcald AND TARGET magcal_dds)
   magcal_add_gtest(NAME daemon_magcald_coldstart_test SOURCES magcald_coldstart_test.cpp
-                   LIBS magcal_dds LABELS integration TIMEOUT 120 RESOURCE_LOCK roudi)
+                   LIBS magcal_dds magcal_test_support LABELS integration TIMEOUT 120
+                   RESOURCE_LOCK roudi)
   target_compile_definitions(daemon_magcald_coldstart_test PRIVATE
                              MAGCALD_PATH="$<TARGET_FILE:magcald>")
   add_dependencies(daemon_magcald_coldstart_test magcald)

@@ -23,6 +23,7 @@
 
 #include <gtest/gtest.h>
 
+#include "child_process.hpp"
 #include "dds/participant.hpp"
 #include "dds/reader.hpp"
 #include "dds/topics.hpp"
@@ -45,32 +46,8 @@ std::uint32_t domainFor(int k) {
     return 20U + static_cast<std::uint32_t>((::getpid() * 7 + k + 50) % 100);
 }
 
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
-
-/// The rms column of a summary row ("| name | mean | rms | max |").
-double rmsOf(const std::string& out, const std::string& row) {
-    const auto pos = out.find("| " + row);
-    if (pos == std::string::npos) {
-        return std::nan("");
-    }
-    const std::string line = out.substr(pos, out.find('\n', pos) - pos);
-    std::vector<double> nums;
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, '|')) {
-        try {
-            std::size_t used = 0;
-            nums.push_back(std::stod(cell, &used));
-        } catch (...) {
-        }
-    }
-    return nums.size() >= 2 ? nums[1] : std::nan("");
-}
+using magcal::test::rmsOf;
+using magcal::test::slurp;
 
 TEST(MagcaldColdStart, BoomColdBootstrapsWithinTwoOrbitsAndNeverPublishesUncalibratedSilently) {
     const auto dir = tempDir("boom-cold");
@@ -87,24 +64,13 @@ TEST(MagcaldColdStart, BoomColdBootstrapsWithinTwoOrbitsAndNeverPublishesUncalib
 
     const fs::path cfg = dir / "magcald.toml";
     std::ofstream(cfg) << "[dds]\ndomain = " << domain << "\n[state]\ncheckpoint_s = 1.0\n";
-    const fs::path outFile = dir / "run.out";
-    const fs::path errFile = dir / "run.err";
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, outFile.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_addopen(&fa, 2, errFile.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     // 15 orbits of 2 s samples at 20000x: ~5 s of wall time, so this subscriber sees the run.
-    std::vector<std::string> args = {
-        MAGCALD_PATH, "--config", cfg.string(), "--sim",       "boom-cold",         "--speed",
-        "20000",      "--orbits", "15",         "--state-dir", (dir / "s").string()};
-    std::vector<char*> argv;
-    for (auto& a : args) {
-        argv.push_back(a.data());
-    }
-    argv.push_back(nullptr);
-    pid_t pid = -1;
-    ASSERT_EQ(posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ), 0);
-    posix_spawn_file_actions_destroy(&fa);
+    magcal::test::Proc d = magcal::test::spawn(
+        MAGCALD_PATH,
+        {"--config", cfg.string(), "--sim", "boom-cold", "--speed", "20000", "--orbits", "15",
+         "--state-dir", (dir / "s").string()},
+        dir, "run");
+    const magcal::test::Reaper reaper{d};
 
     std::uint64_t received = 0, beforeFirst = 0, unflaggedBefore = 0, flaggedAfter = 0;
     std::uint64_t firstLearnedVersion = 0;
@@ -130,19 +96,14 @@ TEST(MagcaldColdStart, BoomColdBootstrapsWithinTwoOrbitsAndNeverPublishesUncalib
                 }
             },
             256);
-        int s = 0;
-        if (::waitpid(pid, &s, WNOHANG) == pid) {
-            st = WIFEXITED(s) ? WEXITSTATUS(s) : 128 + WTERMSIG(s);
+        if (!magcal::test::running(d)) {
+            st = d.status;
             break;
         }
         std::this_thread::sleep_for(2ms);
     }
-    if (st == -2) {
-        ::kill(pid, SIGKILL);
-        ::waitpid(pid, nullptr, 0);
-    }
-    const std::string out = slurp(outFile);
-    const std::string err = slurp(errFile);
+    const std::string out = slurp(d.out);
+    const std::string err = slurp(d.err);
     ASSERT_EQ(st, 0) << err;
 
     // The bootstrap is a policy event and its set is activated before the orbit-2 progress line.

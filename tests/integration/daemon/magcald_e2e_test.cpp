@@ -22,6 +22,7 @@
 
 #include <gtest/gtest.h>
 
+#include "child_process.hpp"
 #include "dds/participant.hpp"
 #include "dds/reader.hpp"
 #include "dds/topics.hpp"
@@ -46,79 +47,23 @@ std::uint32_t domainFor(int k) {
     return 20U + static_cast<std::uint32_t>((::getpid() * 7 + k) % 100);
 }
 
-struct Daemon {
-    pid_t pid{-1};
-    fs::path out;
-    fs::path err;
-};
-
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+using Daemon = magcal::test::Proc;
+using magcal::test::rmsOf;
+using magcal::test::slurp;
 
 Daemon start(const fs::path& dir, const std::string& tag, const std::vector<std::string>& args) {
-    Daemon d;
-    d.out = dir / (tag + ".out");
-    d.err = dir / (tag + ".err");
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, d.out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_addopen(&fa, 2, d.err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    std::vector<std::string> all = {MAGCALD_PATH};
-    all.insert(all.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (auto& a : all) {
-        argv.push_back(a.data());
-    }
-    argv.push_back(nullptr);
-    EXPECT_EQ(posix_spawn(&d.pid, argv[0], &fa, nullptr, argv.data(), environ), 0);
-    posix_spawn_file_actions_destroy(&fa);
-    return d;
+    return magcal::test::spawn(MAGCALD_PATH, args, dir, tag);
 }
 
 /// Wait (bounded) for the daemon to exit; kills it when the bound passes. Returns the status.
 int wait(Daemon& d, std::chrono::seconds bound) {
-    const auto end = std::chrono::steady_clock::now() + bound;
-    int st = 0;
-    while (std::chrono::steady_clock::now() < end) {
-        if (::waitpid(d.pid, &st, WNOHANG) == d.pid) {
-            return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-        }
-        std::this_thread::sleep_for(20ms);
-    }
-    ::kill(d.pid, SIGKILL);
-    ::waitpid(d.pid, &st, 0);
-    return -1;
+    return magcal::test::waitFor(d, bound);
 }
 
 fs::path writeConfig(const fs::path& dir, std::uint32_t domain, const std::string& extra = "") {
     const fs::path p = dir / "magcald.toml";
     std::ofstream(p) << "[dds]\ndomain = " << domain << "\n[state]\ncheckpoint_s = 1.0\n" << extra;
     return p;
-}
-
-/// The rms column of a summary row ("| name | | mean | rms | max |").
-double rmsOf(const std::string& out, const std::string& row) {
-    const auto pos = out.find("| " + row);
-    if (pos == std::string::npos) {
-        return std::nan("");
-    }
-    const std::string line = out.substr(pos, out.find('\n', pos) - pos);
-    std::vector<double> nums;
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, '|')) {
-        try {
-            std::size_t used = 0;
-            const double v = std::stod(cell, &used);
-            nums.push_back(v);
-        } catch (...) {
-        }
-    }
-    return nums.size() >= 2 ? nums[1] : std::nan("");
 }
 
 TEST(MagcaldE2E, ConvergesToTheFloorPublishesAndPersists) {

@@ -37,6 +37,7 @@
 #include <gtest/gtest.h>
 
 #include "app/state_store.hpp"
+#include "child_process.hpp"
 #include "dds/participant.hpp"
 #include "dds/reader.hpp"
 #include "dds/writer.hpp"
@@ -70,12 +71,7 @@ std::string loopbackXml() {
            "</Domain></CycloneDDS>";
 }
 
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+using magcal::test::slurp;
 
 pid_t spawnDaemon(const std::vector<std::string>& args, const fs::path& err) {
     posix_spawn_file_actions_t fa;

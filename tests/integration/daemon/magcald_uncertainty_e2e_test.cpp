@@ -30,6 +30,7 @@
 #include <Eigen/Eigenvalues>
 #include <nlohmann/json.hpp>
 
+#include "child_process.hpp"
 #include "dds/participant.hpp"
 #include "dds/reader.hpp"
 #include "dds/topics.hpp"
@@ -54,88 +55,13 @@ std::uint32_t domainFor(int k) {
     return 20U + static_cast<std::uint32_t>((::getpid() * 7 + k) % 100);
 }
 
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
-
-std::string loopbackXml() {
-    return "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface "
-           "name=\"lo\"/></Interfaces><AllowMulticast>false</AllowMulticast></General>"
-           "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
-           "<MaxAutoParticipantIndex>30</MaxAutoParticipantIndex><Peers><Peer "
-           "address=\"127.0.0.1\"/></Peers></Discovery>"
-           "<Tracing><Verbosity>severe</Verbosity><OutputFile>stderr</OutputFile></Tracing>"
-           "</Domain></CycloneDDS>";
-}
-
-struct Proc {
-    pid_t pid{-1};
-    fs::path out, err;
-    bool done{false};
-    int status{-1};
-};
-
-Proc spawn(const std::string& exe, const std::vector<std::string>& args, const fs::path& dir,
-           const std::string& tag) {
-    Proc p;
-    p.out = dir / (tag + ".out");
-    p.err = dir / (tag + ".err");
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, p.out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_addopen(&fa, 2, p.err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    std::vector<std::string> all = {exe};
-    all.insert(all.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (auto& a : all) {
-        argv.push_back(a.data());
-    }
-    argv.push_back(nullptr);
-    EXPECT_EQ(posix_spawn(&p.pid, argv[0], &fa, nullptr, argv.data(), environ), 0) << exe;
-    posix_spawn_file_actions_destroy(&fa);
-    return p;
-}
-
-bool running(Proc& p) {
-    if (p.done) {
-        return false;
-    }
-    int st = 0;
-    if (::waitpid(p.pid, &st, WNOHANG) == p.pid) {
-        p.done = true;
-        p.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-        return false;
-    }
-    return true;
-}
-
-int waitFor(Proc& p, std::chrono::milliseconds bound) {
-    const auto end = Clock::now() + bound;
-    while (Clock::now() < end) {
-        if (!running(p)) {
-            return p.status;
-        }
-        std::this_thread::sleep_for(10ms);
-    }
-    ::kill(p.pid, SIGKILL);
-    ::waitpid(p.pid, nullptr, 0);
-    p.done = true;
-    p.status = -1;
-    return -1;
-}
-
-struct Reaper {
-    Proc& p;
-    ~Reaper() {
-        if (running(p)) {
-            ::kill(p.pid, SIGKILL);
-            (void)waitFor(p, 5s);
-        }
-    }
-};
+using magcal::test::loopbackXml;
+using magcal::test::Proc;
+using magcal::test::Reaper;
+using magcal::test::running;
+using magcal::test::slurp;
+using magcal::test::spawn;
+using magcal::test::waitFor;
 
 /// Positive definite: the symmetric part's smallest eigenvalue > 0 (and finite entries).
 bool positiveDefinite(const double (&c)[9]) {

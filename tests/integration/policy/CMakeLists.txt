@@ -4,8 +4,8 @@
 # another test starts or stops RouDi (as the daemon e2e tests).
 if(TARGET magcald AND TARGET magcal AND TARGET magcal_dds)
   magcal_add_gtest(NAME policy_e2e_test SOURCES ${CMAKE_CURRENT_LIST_DIR}/policy_e2e_test.cpp
-                   LIBS magcal_dds nlohmann_json::nlohmann_json LABELS integration TIMEOUT 120
-                   RESOURCE_LOCK roudi)
+                   LIBS magcal_dds nlohmann_json::nlohmann_json magcal_test_support
+                   LABELS integration TIMEOUT 120 RESOURCE_LOCK roudi)
   target_compile_definitions(policy_e2e_test PRIVATE MAGCALD_PATH="$<TARGET_FILE:magcald>"
                              MAGCAL_CLI_PATH="$<TARGET_FILE:magcal>")
   add_dependencies(policy_e2e_test magcald magcal)

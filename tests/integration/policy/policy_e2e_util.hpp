@@ -25,6 +25,7 @@
 
 #include <gtest/gtest.h>
 
+#include "child_process.hpp"
 #include "dds/participant.hpp"
 #include "dds/reader.hpp"
 #include "dds/topics.hpp"
@@ -51,97 +52,13 @@ inline std::uint32_t domainFor(int k) {
     return 212U + static_cast<std::uint32_t>((::getpid() * 7 + k) % 18);
 }
 
-inline std::string slurp(const fs::path& p) {
-    std::ifstream in(p);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
-
-/// A child process with stdout/stderr in files.
-struct Proc {
-    pid_t pid{-1};
-    fs::path out;
-    fs::path err;
-    bool done{false};
-    int status{-1};
-};
-
-inline Proc spawn(const std::string& exe, const std::vector<std::string>& args, const fs::path& dir,
-                  const std::string& tag) {
-    Proc p;
-    p.out = dir / (tag + ".out");
-    p.err = dir / (tag + ".err");
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, p.out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_addopen(&fa, 2, p.err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    std::vector<std::string> all = {exe};
-    all.insert(all.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (auto& a : all) {
-        argv.push_back(a.data());
-    }
-    argv.push_back(nullptr);
-    EXPECT_EQ(posix_spawn(&p.pid, argv[0], &fa, nullptr, argv.data(), environ), 0) << exe;
-    posix_spawn_file_actions_destroy(&fa);
-    return p;
-}
-
-/// Wait (bounded) for the child; SIGKILL when the bound passes. Returns the exit code,
-/// 128+signal, or -1 after a kill.
-inline int waitFor(Proc& p, std::chrono::milliseconds bound) {
-    if (p.done) {
-        return p.status;
-    }
-    const auto end = Clock::now() + bound;
-    int st = 0;
-    while (Clock::now() < end) {
-        if (::waitpid(p.pid, &st, WNOHANG) == p.pid) {
-            p.done = true;
-            p.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-            return p.status;
-        }
-        std::this_thread::sleep_for(10ms);
-    }
-    ::kill(p.pid, SIGKILL);
-    ::waitpid(p.pid, &st, 0);
-    p.done = true;
-    p.status = -1;
-    return -1;
-}
-
-inline bool running(Proc& p) {
-    if (p.done) {
-        return false;
-    }
-    int st = 0;
-    if (::waitpid(p.pid, &st, WNOHANG) == p.pid) {
-        p.done = true;
-        p.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-        return false;
-    }
-    return true;
-}
-
-/// SIGTERM, then a bounded wait.
-inline int stop(Proc& p, std::chrono::milliseconds bound = 15s) {
-    if (running(p)) {
-        ::kill(p.pid, SIGTERM);
-    }
-    return waitFor(p, bound);
-}
-
-/// Kills the child at scope exit (a failed ASSERT must not leave a daemon behind).
-struct Reaper {
-    Proc& p;
-    ~Reaper() {
-        if (running(p)) {
-            ::kill(p.pid, SIGKILL);
-            (void)waitFor(p, 5s);
-        }
-    }
-};
+using test::Proc;
+using test::Reaper;
+using test::running;
+using test::slurp;
+using test::spawn;
+using test::stop;
+using test::waitFor;
 
 struct CliResult {
     int code{-1};
@@ -168,16 +85,7 @@ inline CliResult runCli(const fs::path& dir, const std::vector<std::string>& arg
     return r;
 }
 
-/// Cyclone XML for an isolated loopback domain (only `lo`, unicast to 127.0.0.1).
-inline std::string loopbackXml() {
-    return "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface "
-           "name=\"lo\"/></Interfaces><AllowMulticast>false</AllowMulticast></General>"
-           "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
-           "<MaxAutoParticipantIndex>30</MaxAutoParticipantIndex><Peers><Peer "
-           "address=\"127.0.0.1\"/></Peers></Discovery>"
-           "<Tracing><Verbosity>severe</Verbosity><OutputFile>stderr</OutputFile></Tracing>"
-           "</Domain></CycloneDDS>";
-}
+using test::loopbackXml;
 
 /// A file with loopbackXml(), as a Cyclone config URI (for `magcal --dds-config`).
 inline std::string loopbackUri() {

@@ -19,7 +19,8 @@ magcal_add_gtest(NAME calib_coldstart_test SOURCES bootstrap_test.cpp uncertaint
 if(TARGET magcal_sim AND TARGET magcal_field)
   magcal_add_gtest(NAME calib_sim_acceptance_test
                    SOURCES boom_cold_test.cpp correlated_mc_test.cpp
-                   LIBS magcal_calib magcal_sim magcal_field magcal_geo LABELS unit TIMEOUT 300)
+                   LIBS magcal_calib magcal_sim magcal_field magcal_geo magcal_test_support
+                   LABELS unit TIMEOUT 300)
 endif()
 # ekf (efficiency, NEES, hk, checkpoint, process noise) and the change detector's maths.
 magcal_add_gtest(NAME calib_ekf_test SOURCES ekf_test.cpp change_detector_test.cpp

@@ -27,6 +27,7 @@
 #include <Eigen/Cholesky>
 
 #include "calib/calib.hpp"
+#include "correlated_mc_scenario.hpp"
 #include "sim/scenario.hpp"
 #include "sim/simulator.hpp"
 #include "sim/truth_field.hpp"
@@ -40,31 +41,7 @@ constexpr int RUNS = 200;
 constexpr int SGD_RUNS = 60;  ///< runs that also fit sgd-pre (≥ 50 seeds)
 
 sim::Scenario mcScenario(std::mt19937_64& rng) {
-    std::uniform_real_distribution<double> deg(0.0, 360.0);
-    std::normal_distribution<double> n01(0.0, 1.0);
-    sim::Scenario sc;
-    sc.name = "correlated-mc";
-    sc.epoch_unix_s = 1772323200.0;  // 2026-03-01T00:00:00Z
-    sc.orbits = 1.0;
-    sc.sampleInterval_s = 10.0;
-    sc.orbit.altitude_km = 500.0;
-    sc.orbit.inclination_deg = 97.4;
-    sc.orbit.raan_deg = deg(rng);
-    sc.orbit.meanAnomaly_deg = deg(rng);
-    sc.attitude.mode = sim::AttitudeMode::TUMBLING;
-    sc.attitude.rate_deg_s = {1.5 * n01(rng), 1.5 * n01(rng), 1.5 * n01(rng)};
-    sc.attitude.initialEuler_deg = {deg(rng), deg(rng), deg(rng)};
-    sc.field.truthModel = "dipole";
-    sc.field.crustal = true;
-    sc.field.ringCurrent = false;
-    sc.field.auroral = true;
-    sc.field.auroralSigma_nT = 60.0;
-    sc.field.auroralCorrelation_s = 120.0;
-    sc.spacecraft.matrix = {1.05, 0, 0, 0, 0.97, 0, 0, 0, 1.02};
-    sc.spacecraft.offset_nT = {2400.0, -1800.0, 900.0};
-    sc.housekeeping.arrayCurrent_A = 0.0;
-    sc.seed = rng();
-    return sc;
+    return test::correlatedMcScenario(rng, "correlated-mc", 1.0, 10.0);
 }
 
 TEST(CorrelatedErrorMonteCarlo, ReportedCovarianceIsHonest) {
