@@ -1,7 +1,9 @@
 // calib_rls_nees: how honest is the σ magcald publishes for an RLS set? The daemon judges the
 // RLS's set at its final point on the newest 8192 trained samples (TrainingWindow::report:
-// inverse Fisher × reduced χ² × τ), while the RLS integrates every sample since its start. So
-// after more than 8192 samples its σ is expected to be conservative. This program measures it
+// inverse Fisher × reduced χ² × τ), while the RLS integrates every sample since its start, so
+// the window's σ is conservative after more than 8192 samples. Two alternatives are printed
+// beside it: the window's covariance scaled by 8192/N, and the RLS's own covariance over all
+// its samples (RlsEstimator::covariance()) × τ of the window. This program measures them
 // on the correlated-error Monte-Carlo of tests/unit/calib/correlated_mc_test.cpp (crustal field
 // + auroral external field as the reference error, tumbling, 500 km sun-synchronous), with the
 // daemon's 1 s sampling and several orbits per run, so the window holds a fraction of the
@@ -75,6 +77,7 @@ int main(int argc, char** argv) {
     std::mt19937_64 rng(20261221);
     Tally daemonWin{"rls, sigma on the newest 8192 samples (magcald)", 0.0, {}, 0};
     Tally scaledWin{"rls, the same x 8192/N (the window taken as all N samples)", 0.0, {}, 0};
+    Tally ownCov{"rls, its own covariance (every sample) x tau of the window", 0.0, {}, 0};
     Tally allWin{"rls, sigma on every sample of the run", 0.0, {}, 0};
     Tally nlls{"nlls on every sample, sqrt(tau) inflated (the replay)", 0.0, {}, 0};
     std::size_t rowsSum = 0;
@@ -133,6 +136,14 @@ int main(int argc, char** argv) {
         const Eigen::VectorXd e = Eigen::VectorXd(pack(set, spec)) - t;
         add(daemonWin, e, d);
         add(scaledWin, e, scaled);
+        FitReport own = d;
+        own.covariance = rls.covariance() * (d.sigmaInflation * d.sigmaInflation);
+        if (own.covariance.rows() != p) {
+            std::fprintf(stderr, "calib_rls_nees: run %d: no RLS covariance\n", run);
+            return 1;
+        }
+        own.sigma = own.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
+        add(ownCov, e, own);
         add(allWin, e, a);
         add(nlls, Eigen::VectorXd(n->values) - t, *n);
         tauDaemon += d.sigmaInflation * d.sigmaInflation;
@@ -147,7 +158,7 @@ int main(int argc, char** argv) {
         p);
     std::printf("| sigma | mean NEES | NEES / p | most runs of one parameter beyond 3 sigma |\n");
     std::printf("|---|---|---|---|\n");
-    for (const Tally* tl : {&daemonWin, &scaledWin, &allWin, &nlls}) {
+    for (const Tally* tl : {&daemonWin, &scaledWin, &ownCov, &allWin, &nlls}) {
         const double nees = tl->neesSum / tl->runs;
         const int worst = *std::max_element(tl->beyond3.begin(), tl->beyond3.end());
         std::printf("| %s | %.2f | %.2f | %d of %d |\n", tl->name, nees, nees / p, worst, tl->runs);
