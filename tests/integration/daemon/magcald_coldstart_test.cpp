@@ -65,11 +65,11 @@ TEST(MagcaldColdStart, BoomColdBootstrapsWithinTwoOrbitsAndNeverPublishesUncalib
     const fs::path cfg = dir / "magcald.toml";
     std::ofstream(cfg) << "[dds]\ndomain = " << domain << "\n[state]\ncheckpoint_s = 1.0\n";
     // 15 orbits of 2 s samples at 20000x: ~5 s of wall time, so this subscriber sees the run.
-    magcal::test::Proc d = magcal::test::spawn(
-        MAGCALD_PATH,
-        {"--config", cfg.string(), "--sim", "boom-cold", "--speed", "20000", "--orbits", "15",
-         "--state-dir", (dir / "s").string()},
-        dir, "run");
+    magcal::test::Proc d =
+        magcal::test::spawn(MAGCALD_PATH,
+                            {"--config", cfg.string(), "--sim", "boom-cold", "--speed", "20000",
+                             "--orbits", "15", "--state-dir", (dir / "s").string()},
+                            dir, "run");
     const magcal::test::Reaper reaper{d};
 
     std::uint64_t received = 0, beforeFirst = 0, unflaggedBefore = 0, flaggedAfter = 0;
