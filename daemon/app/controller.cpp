@@ -236,6 +236,17 @@ void Controller::publishStatus(double now) {
     r.shm = m_p.dds.shmEnabled();
     r.policy = m_p.runner.status();
     r.summary = summary;
+    // A background write's failure is seen here first; a persist() in backoff logs it too, but
+    // a retry that succeeds before the next persist() would leave it unlogged: the operator
+    // gets one line when the storage starts failing (with the error) and one when it recovers.
+    if (r.storeFault != m_storeFaultLogged) {
+        if (r.storeFault) {
+            m_p.log.warning("storage failing: " + store.summary());
+        } else {
+            m_p.log.notice("storage ok again: " + store.summary());
+        }
+        m_storeFaultLogged = r.storeFault;
+    }
     m_p.dds.publishStatus(r);
     (void)m_p.notifier.status(summary);  // best effort, as every sd_notify
     if (m_busyRefused > m_busyLogged) {

@@ -97,6 +97,7 @@ private:
     std::vector<policy::Command> m_busy;  ///< taken beyond the slot's share: refused BUSY
     std::uint64_t m_busyRefused{0};       ///< since start-up (logged once per status period)
     std::uint64_t m_busyLogged{0};
+    bool m_storeFaultLogged{false};  ///< the storage state last logged (publishStatus)
 
     /// An ack or a magcal/params sample held until the state it reports is durable.
     struct Held {

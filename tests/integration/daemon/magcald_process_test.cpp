@@ -499,6 +499,11 @@ TEST(Magcald, DiskFullIsReportedRetriedAndPersistedWhenSpaceReturns) {
     const Finished f = collect(c);
     EXPECT_TRUE(failing) << "STATUS= reports the storage fault\n" << f.err;
     EXPECT_NE(f.err.find("No space left on device"), std::string::npos) << f.err;
+    // Logged when the status first shows it, whatever the timing of the next persist().
+    const auto failingLine = f.err.find("<4>storage failing: state: ");
+    EXPECT_NE(failingLine, std::string::npos) << f.err;
+    EXPECT_NE(f.err.find("No space left on device", failingLine), std::string::npos) << f.err;
+    EXPECT_NE(f.err.find("<5>storage ok again: "), std::string::npos) << f.err;
     EXPECT_TRUE(recovered) << "a retry persisted once space returned\n" << f.err;
     EXPECT_TRUE(fs::exists(state / "params.bin")) << f.err;
     EXPECT_TRUE(fs::exists(state / "estimators.bin")) << f.err;
