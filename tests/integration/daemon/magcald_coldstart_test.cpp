@@ -5,9 +5,7 @@
 // first set is active within 2 orbits; the last orbit's learned RMS is within 10 % of the floor;
 // no sample before the first activation is published without QUALITY_UNCALIBRATED (and none
 // after it with it). Own DDS domain id (pid-derived, 20..119 as the other e2e tests).
-#include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -27,8 +25,6 @@
 #include "dds/participant.hpp"
 #include "dds/reader.hpp"
 #include "dds/topics.hpp"
-
-extern char** environ;
 
 namespace {
 

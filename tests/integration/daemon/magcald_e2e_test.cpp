@@ -3,9 +3,7 @@
 // over DDS) beside this test process as a separate DDS subscriber. Convergence to the floor on
 // tumbling-leo, parameters published and persisted, kill -9 then resume; fault runs (orbit
 // input stops, unusable state directory). Each run has its own DDS domain id.
-#include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -26,8 +24,6 @@
 #include "dds/participant.hpp"
 #include "dds/reader.hpp"
 #include "dds/topics.hpp"
-
-extern char** environ;
 
 namespace {
 

@@ -7,9 +7,7 @@
 // and the estimator that produced it; --summary-json writes a JSON summary that parses and
 // holds the scenario, samples, rejects, the last orbit's figures, the parameters and the
 // policy events.
-#include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -34,8 +32,6 @@
 #include "dds/participant.hpp"
 #include "dds/reader.hpp"
 #include "dds/topics.hpp"
-
-extern char** environ;
 
 namespace {
 
