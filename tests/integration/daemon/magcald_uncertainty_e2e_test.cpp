@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: Apache-2.0
 // End-to-end, honest uncertainty on every output: magcald --sim beside this test process as a
-// separate DDS subscriber (loopback, a pid-derived domain) and `magcal params --json` as a
-// separate process. After the first activation of a learned set, magcal/calibrated carries a
+// separate DDS subscriber (loopback, a pid-derived domain), with `magcal params --json` and
+// `magcal echo magcal/calibrated --json` as separate processes. After the first activation of
+// a learned set, magcal/calibrated (seen by this process and by `magcal echo`) carries a
 // finite, positive definite covariance; the learned set on magcal/params (seen by this
 // process and by `magcal params --json`) has finite σ, condition number, training statistics
 // and the estimator that produced it; --summary-json writes a JSON summary that parses and
@@ -133,8 +134,8 @@ TEST(MagcaldUncertaintyE2E, CovarianceSigmaEstimatorAndSummaryJson) {
             256);
     };
     bool cliRan = false;
-    std::string cliOut, cliErr;
-    int cliCode = -2;
+    std::string cliOut, cliErr, echoOut, echoErr;
+    int cliCode = -2, echoCode = -2;
     const auto end = Clock::now() + 90s;
     while (Clock::now() < end && running(d)) {
         (void)params->take(
@@ -162,6 +163,19 @@ TEST(MagcaldUncertaintyE2E, CovarianceSigmaEstimatorAndSummaryJson) {
             cliCode = waitFor(c, 5s);
             cliOut = slurp(c.out);
             cliErr = slurp(c.err);
+            // `magcal echo magcal/calibrated --json`, as an operator would look at it.
+            Proc e = spawn(MAGCAL_CLI_PATH,
+                           {"echo", "magcal/calibrated", "--json", "--count", "20", "--domain",
+                            std::to_string(domain), "--dds-config", "file://" + xml.string(),
+                            "--timeout", "20"},
+                           dir, "cli-echo");
+            while (running(e) && Clock::now() < end) {
+                takeCalibrated();
+                std::this_thread::sleep_for(5ms);
+            }
+            echoCode = waitFor(e, 5s);
+            echoOut = slurp(e.out);
+            echoErr = slurp(e.err);
         }
         std::this_thread::sleep_for(2ms);
     }
@@ -219,6 +233,33 @@ TEST(MagcaldUncertaintyE2E, CovarianceSigmaEstimatorAndSummaryJson) {
     } else {
         ADD_FAILURE() << "magcal params showed no learned set after one was published: " << cliOut;
     }
+
+    // `magcal echo magcal/calibrated --json`, started after the first learned set was
+    // published: every sample it prints from a learned set on carries a finite, positive
+    // definite covariance_S_nT2 (nine numbers, row-major).
+    ASSERT_EQ(echoCode, 0) << echoErr;
+    std::istringstream echoLines(echoOut);
+    std::string line;
+    int echoed = 0, echoedPd = 0;
+    while (std::getline(echoLines, line)) {
+        const auto m = nlohmann::json::parse(line, nullptr, false);
+        ASSERT_FALSE(m.is_discarded()) << line;
+        ASSERT_TRUE(m.contains("param_version")) << line;
+        if (m["param_version"].get<std::uint64_t>() < firstLearnedVersion) {
+            continue;  // a sample already in flight before the activation
+        }
+        const auto& cov = m["covariance_S_nT2"];
+        ASSERT_TRUE(cov.is_array() && cov.size() == 9) << line;
+        double c[9];
+        for (std::size_t k = 0; k < 9; ++k) {
+            ASSERT_TRUE(cov[k].is_number()) << line;
+            c[k] = cov[k].get<double>();
+        }
+        ++echoed;
+        echoedPd += positiveDefinite(c) ? 1 : 0;
+    }
+    EXPECT_GT(echoed, 10) << echoOut;
+    EXPECT_EQ(echoedPd, echoed) << echoOut;
 
     // --summary-json: parses, holds the fields.
     ASSERT_TRUE(fs::exists(summary)) << slurp(d.err);
