@@ -11,12 +11,11 @@ Result<void> ReaderBase::init(const Participant& participant, const TopicSpec& s
                               const char* name) {
     m_spec = &spec;
     const char* topicName = name != nullptr ? name : spec.name;
-    m_topic = Entity(
-        dds_create_topic(participant.handle(), spec.descriptor, topicName, nullptr, nullptr));
-    if (!m_topic) {
-        return tl::unexpected(
-            toError(m_topic.get(), std::string("dds_create_topic(") + topicName + ")"));
+    auto topic = createTopic(participant.handle(), spec, name);
+    if (!topic) {
+        return tl::unexpected(topic.error());
     }
+    m_topic = std::move(*topic);
     const Qos qos = readerQos(spec.kind);
     m_reader = Entity(dds_create_reader(participant.handle(), m_topic.get(), qos.get(), nullptr));
     if (!m_reader) {

@@ -4,6 +4,7 @@
 #include "dds/topics.hpp"
 
 #include <array>
+#include <string>
 
 namespace magcal::dds {
 
@@ -119,6 +120,16 @@ Qos writerQos(TopicKind kind) {
 }
 Qos readerQos(TopicKind kind) {
     return makeQos(kind, true);
+}
+
+Result<Entity> createTopic(dds_entity_t participant, const TopicSpec& spec, const char* name) {
+    const char* topicName = name != nullptr ? name : spec.name;
+    Entity topic(dds_create_topic(participant, spec.descriptor, topicName, nullptr, nullptr));
+    if (!topic) {
+        return tl::unexpected(
+            toError(topic.get(), std::string("dds_create_topic(") + topicName + ")"));
+    }
+    return topic;
 }
 
 }  // namespace magcal::dds

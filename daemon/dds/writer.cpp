@@ -41,12 +41,11 @@ Result<void> WriterBase::init(const Participant& participant, const TopicSpec& s
                               const char* name) {
     m_spec = &spec;
     const char* topicName = name != nullptr ? name : spec.name;
-    m_topic = Entity(
-        dds_create_topic(participant.handle(), spec.descriptor, topicName, nullptr, nullptr));
-    if (!m_topic) {
-        return tl::unexpected(
-            toError(m_topic.get(), std::string("dds_create_topic(") + topicName + ")"));
+    auto topic = createTopic(participant.handle(), spec, name);
+    if (!topic) {
+        return tl::unexpected(topic.error());
     }
+    m_topic = std::move(*topic);
     const Qos qos = writerQos(spec.kind);
     m_writer = Entity(dds_create_writer(participant.handle(), m_topic.get(), qos.get(), nullptr));
     if (!m_writer) {

@@ -67,6 +67,13 @@ Qos writerQos(TopicKind kind);
 /// QoS of a reader of this topic (compatible with writerQos, same SHM eligibility).
 Qos readerQos(TopicKind kind);
 
+/// Create (or find, when this participant already has it) the topic of a reader or writer.
+/// @param[in] participant the participant's handle
+/// @param[in] spec the topic's spec (type descriptor)
+/// @param[in] name the DDS topic name; nullptr for spec.name (a ROS 2 name differs from it)
+/// @return the topic, or an error naming dds_create_topic and the topic name
+Result<Entity> createTopic(dds_entity_t participant, const TopicSpec& spec, const char* name);
+
 /// Maps a generated C type to its topic. Specialised for every topic type below.
 template <typename T>
 struct TopicOf;
