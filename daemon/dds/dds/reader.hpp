@@ -6,6 +6,7 @@
 #include <dds/dds.h>
 
 #include <chrono>
+#include <utility>
 
 #include "core/result.hpp"
 #include "dds/entity.hpp"
@@ -58,39 +59,30 @@ public:
     /// @return the number of valid samples handed over, or a negative Cyclone code
     template <typename OnSample>
     int take(OnSample&& onSample, int max = 16) noexcept {
-        constexpr int CAPACITY = 64;
-        if (max > CAPACITY) {
-            max = CAPACITY;
-        }
-        void* buffers[CAPACITY] = {};
-        dds_sample_info_t infos[CAPACITY];
-        const int n = dds_take(m_reader.get(), buffers, infos, static_cast<size_t>(max),
-                               static_cast<uint32_t>(max));
-        if (n <= 0) {
-            return n;
-        }
-        int valid = 0;
-        for (int i = 0; i < n; ++i) {
-            if (infos[i].valid_data) {
-                onSample(*static_cast<const T*>(buffers[i]), infos[i]);
-                ++valid;
-            }
-        }
-        (void)dds_return_loan(m_reader.get(), buffers, n);
-        return valid;
+        return visit(&dds_take, std::forward<OnSample>(onSample), max);
     }
 
     /// Like take() but leaves the samples in the reader (marks them read).
     template <typename OnSample>
     int read(OnSample&& onSample, int max = 16) noexcept {
+        return visit(&dds_read, std::forward<OnSample>(onSample), max);
+    }
+
+private:
+    Reader() = default;
+
+    /// take() and read(): `op` is dds_take or dds_read (the same signature); the samples are
+    /// Cyclone's loans, returned before this returns.
+    template <typename OnSample>
+    int visit(decltype(&dds_take) op, OnSample&& onSample, int max) noexcept {
         constexpr int CAPACITY = 64;
         if (max > CAPACITY) {
             max = CAPACITY;
         }
         void* buffers[CAPACITY] = {};
         dds_sample_info_t infos[CAPACITY];
-        const int n = dds_read(m_reader.get(), buffers, infos, static_cast<size_t>(max),
-                               static_cast<uint32_t>(max));
+        const int n = op(m_reader.get(), buffers, infos, static_cast<size_t>(max),
+                         static_cast<uint32_t>(max));
         if (n <= 0) {
             return n;
         }
@@ -104,9 +96,6 @@ public:
         (void)dds_return_loan(m_reader.get(), buffers, n);
         return valid;
     }
-
-private:
-    Reader() = default;
 };
 
 }  // namespace magcal::dds
