@@ -666,7 +666,11 @@ tl::expected<JulianDate, TimeFault> utcToJulianDate(double t_unix_s) noexcept {
     return JulianDate{UNIX_EPOCH_JD + static_cast<double>(s->day), s->sec / SECONDS_PER_DAY};
 }
 
-tl::expected<JulianDate, TimeFault> utcToTai(double t_unix_s, const TimeConfig& cfg) noexcept {
+namespace {
+// UTC to TAI + `offset_s` (0 for TAI, TT − TAI for TT), as a two-part Julian date whose first
+// part is the UTC day's midnight (so the fraction keeps the precision of the seconds).
+tl::expected<JulianDate, TimeFault> utcToTaiPlus(double t_unix_s, const TimeConfig& cfg,
+                                                 double offset_s) noexcept {
     auto s = splitDay(t_unix_s);
     if (!s) {
         return tl::unexpected(s.error());
@@ -676,20 +680,16 @@ tl::expected<JulianDate, TimeFault> utcToTai(double t_unix_s, const TimeConfig& 
         return tl::unexpected(dat.error());
     }
     return JulianDate{UNIX_EPOCH_JD + static_cast<double>(s->day),
-                      (s->sec + *dat) / SECONDS_PER_DAY};
+                      (s->sec + *dat + offset_s) / SECONDS_PER_DAY};
+}
+}  // namespace
+
+tl::expected<JulianDate, TimeFault> utcToTai(double t_unix_s, const TimeConfig& cfg) noexcept {
+    return utcToTaiPlus(t_unix_s, cfg, 0.0);
 }
 
 tl::expected<JulianDate, TimeFault> utcToTt(double t_unix_s, const TimeConfig& cfg) noexcept {
-    auto s = splitDay(t_unix_s);
-    if (!s) {
-        return tl::unexpected(s.error());
-    }
-    auto dat = datForDay(*s, cfg.allowLeapTableExtrapolation);
-    if (!dat) {
-        return tl::unexpected(dat.error());
-    }
-    return JulianDate{UNIX_EPOCH_JD + static_cast<double>(s->day),
-                      (s->sec + *dat + TT_MINUS_TAI_S) / SECONDS_PER_DAY};
+    return utcToTaiPlus(t_unix_s, cfg, TT_MINUS_TAI_S);
 }
 
 tl::expected<JulianDate, TimeFault> utcToUt1(double t_unix_s, const TimeConfig& cfg) noexcept {
