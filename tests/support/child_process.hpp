@@ -41,17 +41,15 @@ struct Proc {
     int status{-1};
 };
 
-/// Starts `exe args...` with stdout in dir/TAG.out and stderr in dir/TAG.err (the test fails
-/// when it cannot be started).
-inline Proc spawn(const std::string& exe, const std::vector<std::string>& args,
-                  const std::filesystem::path& dir, const std::string& tag) {
-    Proc p;
-    p.out = dir / (tag + ".out");
-    p.err = dir / (tag + ".err");
+/// Starts `exe args...` with stdout and stderr written to the given files (created or
+/// truncated; "/dev/null" to drop one). Returns the pid; the test fails when it cannot be
+/// started (and −1 is returned).
+inline pid_t spawnTo(const std::string& exe, const std::vector<std::string>& args,
+                     const std::filesystem::path& out, const std::filesystem::path& err) {
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, p.out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_addopen(&fa, 2, p.err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     std::vector<std::string> all = {exe};
     all.insert(all.end(), args.begin(), args.end());
     std::vector<char*> argv;
@@ -59,8 +57,20 @@ inline Proc spawn(const std::string& exe, const std::vector<std::string>& args,
         argv.push_back(a.data());
     }
     argv.push_back(nullptr);
-    EXPECT_EQ(posix_spawn(&p.pid, argv[0], &fa, nullptr, argv.data(), environ), 0) << exe;
+    pid_t pid = -1;
+    EXPECT_EQ(posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ), 0) << exe;
     posix_spawn_file_actions_destroy(&fa);
+    return pid;
+}
+
+/// Starts `exe args...` with stdout in dir/TAG.out and stderr in dir/TAG.err (the test fails
+/// when it cannot be started).
+inline Proc spawn(const std::string& exe, const std::vector<std::string>& args,
+                  const std::filesystem::path& dir, const std::string& tag) {
+    Proc p;
+    p.out = dir / (tag + ".out");
+    p.err = dir / (tag + ".err");
+    p.pid = spawnTo(exe, args, p.out, p.err);
     return p;
 }
 
@@ -117,14 +127,15 @@ struct Reaper {
 };
 
 /// Cyclone XML for an isolated loopback domain (only `lo`, unicast to 127.0.0.1).
-inline std::string loopbackXml() {
+/// @param[in] extra more elements of the Domain, e.g. an `<Internal>` block
+inline std::string loopbackXml(const std::string& extra = "") {
     return "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface "
            "name=\"lo\"/></Interfaces><AllowMulticast>false</AllowMulticast></General>"
            "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
            "<MaxAutoParticipantIndex>30</MaxAutoParticipantIndex><Peers><Peer "
            "address=\"127.0.0.1\"/></Peers></Discovery>"
-           "<Tracing><Verbosity>severe</Verbosity><OutputFile>stderr</OutputFile></Tracing>"
-           "</Domain></CycloneDDS>";
+           "<Tracing><Verbosity>severe</Verbosity><OutputFile>stderr</OutputFile></Tracing>" +
+           extra + "</Domain></CycloneDDS>";
 }
 
 /// The rms column (the second number) of a row of magcald's summary table

@@ -12,7 +12,6 @@
 #include <fcntl.h>
 #include <sched.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/mount.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -43,8 +42,6 @@
 #include "dds/writer.hpp"
 #include "idl/magcal.h"
 
-extern char** environ;
-
 namespace magcal::daemon {
 namespace {
 
@@ -59,36 +56,17 @@ std::uint32_t domain() {
 }
 
 std::string loopbackXml() {
-    return "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface "
-           "name=\"lo\"/></Interfaces><AllowMulticast>false</AllowMulticast></General>"
-           "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
-           "<MaxAutoParticipantIndex>30</MaxAutoParticipantIndex><Peers><Peer "
-           "address=\"127.0.0.1\"/></Peers></Discovery>"
-           "<Tracing><Verbosity>severe</Verbosity><OutputFile>stderr</OutputFile></Tracing>"
-           // The operator's writer is deleted right after its daemon was killed: do not wait
-           // (default 1 s) for acks that reader will never send.
-           "<Internal><WriterLingerDuration>0s</WriterLingerDuration></Internal>"
-           "</Domain></CycloneDDS>";
+    // The operator's writer is deleted right after its daemon was killed: do not wait
+    // (default 1 s) for acks that reader will never send.
+    return test::loopbackXml(
+        "<Internal><WriterLingerDuration>0s</WriterLingerDuration></Internal>");
 }
 
 using magcal::test::slurp;
 
+/// magcald with stdout dropped and stderr in `err`.
 pid_t spawnDaemon(const std::vector<std::string>& args, const fs::path& err) {
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-    posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    std::vector<std::string> all = {MAGCALD_PATH};
-    all.insert(all.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (auto& a : all) {
-        argv.push_back(a.data());
-    }
-    argv.push_back(nullptr);
-    pid_t pid = -1;
-    EXPECT_EQ(posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ), 0);
-    posix_spawn_file_actions_destroy(&fa);
-    return pid;
+    return test::spawnTo(MAGCALD_PATH, args, "/dev/null", err);
 }
 
 void killNow(pid_t pid) {
