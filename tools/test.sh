@@ -24,7 +24,12 @@
 #   tests (processes and DDS; the dev suite runs them).
 # - tsan: the daemon's threaded tests: the state store and its writer thread (state_store,
 #   state_durability), the SPSC queue, the real-time helpers, the signal handling, the sample
-#   loop, and the RM3100 source's spinning sample thread.
+#   loop, and the RM3100 source's spinning sample thread. magcald installs no DDS listener: it
+#   polls its readers on the main thread (daemon/app/README.md, "One thread does sample and
+#   control work"), so no code of ours runs on Cyclone's threads. Not under TSan yet: the DDS
+#   participant's creation helper thread (dds_integration_test, whose security and namespace
+#   tests fork a threaded process: TSan does not support new threads after such a fork) and a
+#   whole magcald process.
 # The sanitizer presets compile with -O1 -g1 (line tables are all a report's stack needs; less
 # compile time than the dev tree's -O2 -g), warnings not as errors: at -O1 with the sanitizers'
 # instrumentation GCC 12 reports -Wformat-truncation where -O2's range analysis proves none
