@@ -39,8 +39,11 @@ function(magcal_add_gtest)
   if(T_RESOURCE_LOCK)
     list(APPEND _props RESOURCE_LOCK ${T_RESOURCE_LOCK})
   endif()
+  # NO_PRETTY_VALUES: a parameterised test is named by its index or its name generator's name,
+  # not by the printed parameter (a struct prints as its bytes, pointers included, so the name
+  # would change from build to build; a string may hold ';', which CMake splits lists on).
   gtest_discover_tests(${T_NAME} TEST_PREFIX "${T_NAME}." DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
-                       PROPERTIES ${_props})
+                       NO_PRETTY_VALUES PROPERTIES ${_props})
 endfunction()
 
 # magcal_add_benchmark(NAME n SOURCES ... LIBS ...): a Google Benchmark program, run by
