@@ -433,9 +433,7 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
                 // A learned set's σ and statistics at its final point, before it is published
                 // (a rolled-back set carries the quality it had when it was active).
                 if (e.set.origin == policy::Origin::LEARNED && !e.set.quality.known) {
-                    const std::uint32_t heldOut = e.set.quality.heldOutSamples;
-                    e.set.quality = qualityOf(e.set.params, m_opt.learnedEstimator, m_learnedSteps);
-                    e.set.quality.heldOutSamples = heldOut;
+                    e.set.quality = learnedQuality(e.set);
                     (void)m_policy.attachQuality(e.set.version, e.set.quality);
                 }
                 if (sinks.publishActive) {
@@ -457,10 +455,7 @@ void PolicyRunner::drainEvents(const Sinks& sinks, std::int64_t wall_unix_ns, do
                 break;
             case policy::EventKind::CANDIDATE:
                 if (e.set.origin == policy::Origin::LEARNED && !e.set.quality.known) {
-                    policy::SetQuality q =
-                        qualityOf(e.set.params, m_opt.learnedEstimator, m_learnedSteps);
-                    q.heldOutSamples = e.set.quality.heldOutSamples;
-                    (void)m_policy.attachQuality(e.set.version, q);
+                    (void)m_policy.attachQuality(e.set.version, learnedQuality(e.set));
                 }
                 persist = true;
                 m_log.notice(msg);
@@ -573,6 +568,8 @@ void PolicyRunner::runColdStart() {
     if (m_policy.offerFirstSet(res->fit.params, obs, res->fit.train.rms_nT, t, why)) {
         m_coldStart = ColdStart::DONE;
         m_firstSet = res->fit.params;
+        m_firstSetQuality = setQuality(res->fit, policy::Estimator::NLLS, m_windowStart_s,
+                                       m_windowStart_s + span_s);
         m_resetOnFirstActivation = true;
         m_window.reset();
     } else {
@@ -652,6 +649,16 @@ void PolicyRunner::recordEvent(std::string kind, double t_unix_s, std::uint64_t 
         ++m_eventLogDropped;
     }
     m_eventLog.push_back({std::move(kind), t_unix_s, version, std::move(message)});
+}
+
+policy::SetQuality PolicyRunner::learnedQuality(const policy::VersionedSet& set) const {
+    const bool firstSet = m_firstSetQuality.has_value() && set.params.matrix == m_firstSet.matrix &&
+                          set.params.offset_nT == m_firstSet.offset_nT &&
+                          set.params.hk_nT_per_unit == m_firstSet.hk_nT_per_unit;
+    policy::SetQuality q = firstSet ? *m_firstSetQuality
+                                    : qualityOf(set.params, m_opt.learnedEstimator, m_learnedSteps);
+    q.heldOutSamples = set.quality.heldOutSamples;
+    return q;
 }
 
 policy::SetQuality PolicyRunner::qualityOf(const calib::CalibrationParams& set,

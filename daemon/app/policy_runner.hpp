@@ -146,6 +146,10 @@ public:
     /// set goes to Policy::offerFirstSet with its fit's observability. A failure (degenerate
     /// window, a set refused by the bounds or the gate) is logged and a new window collected.
     void runColdStart();
+    /// The quality a learned set gets when it becomes the candidate or active: the first set's
+    /// own (m_firstSetQuality) for the cold start's first set, otherwise qualityOf() on the
+    /// trained window at the set, with the held-out count it already carries.
+    policy::SetQuality learnedQuality(const policy::VersionedSet& set) const;
     ColdStart coldStart() const noexcept { return m_coldStart; }
     /// Samples in the cold-start window now; its capacity (0 without a window).
     std::size_t coldStartSamples() const noexcept { return m_window ? m_window->size() : 0; }
@@ -246,6 +250,10 @@ private:
     /// happened to accept.
     bool m_resetOnFirstActivation{false};
     calib::CalibrationParams m_firstSet{};
+    /// The first set's quality: its bootstrap fit on the whole window (nlls, σ with the √τ
+    /// factor), not the trained window, which then holds only the samples the factory set
+    /// accepted. Attached when the first set becomes the candidate or active.
+    std::optional<policy::SetQuality> m_firstSetQuality;
     // Change detection. The detector is designed once the sample interval (from the first
     // accepted samples) and the orbit period (from the first position) are known.
     calib::ChangeDetector m_detector;

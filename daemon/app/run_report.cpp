@@ -303,9 +303,13 @@ void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
     const calib::ParamVec vl = calib::pack(m_loop.learned(), spec);
     const calib::ParamVec vr = calib::pack(f.rlsSet, spec);
     const calib::ParamVec vt = calib::pack(f.truthEnd, spec);
-    std::printf("\n| parameter | learned (%s) | 1σ |%s truth |\n|---|---|---|%s---|\n",
-                policy::toString(f.learnedQuality.estimator), f.haveRls ? " rls | 1σ |" : "",
-                f.haveRls ? "---|---|" : "");
+    const policy::VersionedSet& active = m_pipeline.policy().policy().active();
+    const calib::ParamVec va = calib::pack(active.params, spec);
+    std::printf(
+        "\n| parameter | learned (%s) | 1σ |%s active (v%llu) | 1σ | truth |\n"
+        "|---|---|---|%s---|---|---|\n",
+        policy::toString(f.learnedQuality.estimator), f.haveRls ? " rls | 1σ |" : "",
+        static_cast<unsigned long long>(active.version), f.haveRls ? "---|---|" : "");
     for (std::size_t i = 0; i < names.size(); ++i) {
         const auto ii = static_cast<Eigen::Index>(i);
         const std::string unit = isMatrixEntry(names[i]) ? "" : " [nT]";
@@ -316,7 +320,9 @@ void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
             std::printf(" %s | %s |", formatValue(names[i], vr(ii)).c_str(),
                         formatSigma(names[i], f.rlsQuality, i).c_str());
         }
-        std::printf(" %s |\n", formatValue(names[i], vt(ii)).c_str());
+        std::printf(" %s | %s | %s |\n", formatValue(names[i], va(ii)).c_str(),
+                    formatSigma(names[i], active.quality, i).c_str(),
+                    formatValue(names[i], vt(ii)).c_str());
     }
     const calib::TrainingWindow& w = m_pipeline.policyRunner().trainedWindow();
     std::printf(
@@ -343,12 +349,14 @@ void SimReport::print(double wall_s, std::uint64_t sensorFaults) const {
         std::printf("ekf 1-sigma: %s (%llu samples)\n", sig.c_str(),
                     static_cast<unsigned long long>(m_loop.shadowEkf().samples()));
     }
-    std::printf("active:  v%llu %s\n",
-                static_cast<unsigned long long>(m_pipeline.policy().policy().active().version),
-                summarySet(m_pipeline.policy().policy().active().params, m_hkIds).c_str());
-    std::printf("truth:   %s\n", summarySet(m_truth, m_hkIds).c_str());
+    // The same sets exactly (17 digits): their M=..;o=.. part is the SET text that
+    // `magcal replay --compare NAME=SET` and `--uncalibrate` take, for a replay of the run.
+    std::printf("exact sets (M=..;o=.. is SET text for magcal replay --compare NAME=SET):\n");
+    std::printf("  active v%llu: %s\n", static_cast<unsigned long long>(active.version),
+                summarySet(active.params, m_hkIds).c_str());
+    std::printf("  truth: %s\n", summarySet(m_truth, m_hkIds).c_str());
     if (m_event_unix_s > 0.0) {
-        std::printf("truth at the end: %s\n", summarySet(f.truthEnd, m_hkIds).c_str());
+        std::printf("  truth at the end: %s\n", summarySet(f.truthEnd, m_hkIds).c_str());
     }
     // Change detection: the detection delay and the re-convergence time after the scenario's
     // first event, and the detections without a change (before it, or in a run without one).
@@ -411,8 +419,11 @@ std::string SimReport::json(double wall_s, std::uint64_t sensorFaults) const {
          f.haveRls ? setJson(f.rlsSet, spec, &f.rlsQuality, m_hkIds) : nlohmann::json(nullptr)},
         {"ekf", f.haveEkf ? setJson(m_loop.shadowEkf().params(), spec, nullptr, m_hkIds)
                           : nlohmann::json(nullptr)},
+        {"active_at_end", setJson(m_pipeline.policy().policy().active().params, spec,
+                                  &m_pipeline.policy().policy().active().quality, m_hkIds)},
         {"truth", setJson(m_truth, spec, nullptr, m_hkIds)},
         {"truth_at_end", setJson(f.truthEnd, spec, nullptr, m_hkIds)}};
+    j["parameters"]["active_at_end"]["version"] = m_pipeline.policy().policy().active().version;
     // Change detection (the scenario's first event is the change): null where it does not apply.
     const auto orNull = [](bool have, double v) {
         return have ? nlohmann::json(v) : nlohmann::json(nullptr);

@@ -307,9 +307,10 @@ TEST(MagcaldUncertaintyE2E, CovarianceSigmaEstimatorAndSummaryJson) {
     }
     EXPECT_TRUE(activation) << s["events"].dump();
     // The text summary: a parameter table with 1σ.
-    EXPECT_NE(out.find("| parameter | learned (sgd-pre) | 1σ | rls | 1σ | truth |"),
+    EXPECT_NE(out.find("| parameter | learned (sgd-pre) | 1σ | rls | 1σ | active (v"),
               std::string::npos)
         << out;
+    EXPECT_NE(out.find(") | 1σ | truth |"), std::string::npos) << out;
     EXPECT_NE(out.find("| o_x [nT] |"), std::string::npos) << out;
 
     // A restart on the same state directory: the restored active set is published with the

@@ -305,6 +305,22 @@ TEST(ColdStartRunner, BootstrapsAFirstSetWithinTheWindowAndFlagsEverySampleBefor
         EXPECT_NEAR(v.params.matrix(1, 1), 0.79, 0.01);
         ASSERT_NE(h.runner.coldStartFit(), nullptr);
         EXPECT_GT(h.runner.coldStartFit()->sigma.size(), 0);
+        // Its quality is its own bootstrap fit's, on the whole window (the trained window holds
+        // only the few samples the factory set accepted): nlls, the same σ, and the truth
+        // within 4σ of it.
+        const pol::SetQuality& q = h.runner.policy().active().quality;
+        ASSERT_TRUE(q.known);
+        EXPECT_EQ(q.estimator, pol::Estimator::NLLS);
+        EXPECT_EQ(q.sigma, h.runner.coldStartFit()->sigma);
+        EXPECT_EQ(q.train.n, h.runner.coldStartFit()->train.n);
+        EXPECT_GT(q.train.n, 150U);
+        const calib::ModelSpec spec{calib::ModelKind::DIAG, 0};
+        const calib::ParamVec err = calib::pack(v.params, spec) - calib::pack(truthSet(), spec);
+        ASSERT_EQ(err.size(), q.sigma.size());
+        for (Eigen::Index i = 0; i < err.size(); ++i) {
+            EXPECT_LT(std::abs(err(i)), 4.0 * q.sigma(i))
+                << calib::paramNames(spec)[static_cast<std::size_t>(i)] << " σ " << q.sigma(i);
+        }
         // The estimators restart from the first set.
         ASSERT_EQ(h.resets.size(), 1U);
         EXPECT_TRUE(h.resets[0].offset_nT.isApprox(v.params.offset_nT, 0.0));
