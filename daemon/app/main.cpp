@@ -9,6 +9,7 @@
 #include "app/app.hpp"
 #include "app/exit_codes.hpp"
 #include "magcal_version.hpp"
+#include "sim/scenario.hpp"
 
 using namespace magcal::daemon;
 
@@ -17,20 +18,37 @@ int main(int argc, char** argv) {
     CLI::App app{"magcald: on-orbit magnetometer calibration daemon", "magcald"};
     app.set_version_flag("--version", "magcald " MAGCAL_VERSION_STRING);
     app.add_option("--config", opt.configFile, "TOML configuration file (default: built-in)");
-    app.add_option("--sim", opt.sim, "run the emulator fed by the simulator with SCENARIO");
-    app.add_option("--speed", opt.speed, "simulated time acceleration")->check(CLI::PositiveNumber);
-    auto* orbits =
-        app.add_option("--orbits", opt.orbits, "stop after K orbits")->check(CLI::PositiveNumber);
-    auto* duration = app.add_option("--duration", opt.duration_s, "stop after S seconds")
-                         ->check(CLI::NonNegativeNumber);
+    app.add_option("--sim", opt.sim,
+                   "run on the register-level emulator fed by the simulator with SCENARIO: a "
+                   "shipped name (" +
+                       std::string(magcal::sim::SHIPPED_SCENARIOS) +
+                       ") or a scenario TOML file (sim.scenario; sets sensor.driver = "
+                       "\"emulator\"); every sample is flagged QUALITY_SIMULATED");
+    app.add_option("--speed", opt.speed,
+                   "simulated time acceleration (sim.speed; 1 = real time, the default; at "
+                   "most 1e5)")
+        ->check(CLI::PositiveNumber);
+    auto* orbits = app.add_option("--orbits", opt.orbits,
+                                  "stop after K orbits and print the summary "
+                                  "(default: the scenario's own length, e.g. 15 orbits)")
+                       ->check(CLI::PositiveNumber);
+    auto* duration =
+        app.add_option("--duration", opt.duration_s,
+                       "stop after S seconds of simulated time [s] and print the summary")
+            ->check(CLI::NonNegativeNumber);
     orbits->excludes(duration);
-    app.add_option("--state-dir", opt.stateDir, "state directory (default: $STATE_DIRECTORY)");
-    app.add_option("--dds-config", opt.ddsConfig, "Cyclone DDS XML (default: $CYCLONEDDS_URI)");
+    app.add_option("--state-dir", opt.stateDir,
+                   "state directory (state.dir; default: $STATE_DIRECTORY as systemd sets it, "
+                   "else /var/lib/magcald)");
+    app.add_option("--dds-config", opt.ddsConfig,
+                   "Cyclone DDS XML or file:// URI (dds.config_file; default: $CYCLONEDDS_URI)");
     app.add_flag("--dump-config", opt.dumpConfig,
                  "print every configuration key with its unit, range and default (or the value "
                  "from --config) as TOML, then exit");
-    app.add_option("--log-level", opt.logLevel, "debug|info|notice|warning|error");
-    app.add_option("--domain", opt.domain, "DDS domain id (overrides dds.domain)");
+    app.add_option("--log-level", opt.logLevel,
+                   "debug|info|notice|warning|error (log.level; default info)");
+    app.add_option("--domain", opt.domain,
+                   "DDS domain id, 0-230 (overrides dds.domain; default 0)");
     app.footer(
         "Exit status: 0 stopped cleanly; 1 runtime failure (systemd retries it); 2 usage error;\n"
         "3 the simulator ended the run on a fault; 69 the sensor is absent or does not answer\n"

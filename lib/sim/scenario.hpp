@@ -159,6 +159,12 @@ struct Scenario {
     std::vector<ScenarioEvent> events;  ///< in file order
 };
 
+/// The scenarios shipped in data/scenarios (installed in share/magcal/scenarios), for help
+/// texts: "boom-cold, brmm-like, ..." (sim_test checks it against the directory).
+inline constexpr std::string_view SHIPPED_SCENARIOS =
+    "boom-cold, brmm-like, drift, gain-step, nadir-leo, payload-heavy, step-change, storm, "
+    "tumbling-leo";
+
 /// Parse and validate a scenario. `source` names the text in messages (a file name).
 /// @return the scenario, or INVALID_ARGUMENT "SOURCE:LINE: KEY: reason" for an unknown key, a
 ///         wrong type or a value out of range; CORRUPT for TOML syntax errors.

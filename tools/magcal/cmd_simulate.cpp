@@ -373,12 +373,9 @@ void setupSimulate(CLI::App& sub, ExitCode& exitCode) {
         "scenario's output.mag_unit (default nT); payload_current_a [A], eclipse (0/1),\n"
         "temp_c [degC], hk_array_current_a [A]). Deterministic: the same scenario and seed give\n"
         "identical bytes. Scenario keys, units and defaults: the shipped scenario files.");
-    sub.add_option(
-           "scenario", opts->scenario,
-           "scenario name (brmm-like, tumbling-leo, nadir-leo, storm, payload-heavy, "
-           "boom-cold, step-change, gain-step, drift: share/magcal/scenarios/NAME.toml) or a "
-           "path "
-           "to a .toml file")
+    sub.add_option("scenario", opts->scenario,
+                   "scenario name (" + std::string(magcal::sim::SHIPPED_SCENARIOS) +
+                       ": share/magcal/scenarios/NAME.toml) or a path to a .toml file")
         ->required();
     sub.add_option("--out", opts->out, "telemetry CSV to write (written to FILE.tmp, then renamed)")
         ->required();

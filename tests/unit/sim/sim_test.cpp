@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -497,6 +498,23 @@ TEST(Scenario, ParsesEveryShippedScenario) {
         ++n;
     }
     EXPECT_GE(n, 5);
+}
+
+TEST(Scenario, ShippedScenariosNamesEveryFileInDataScenarios) {
+    const std::filesystem::path dir = std::filesystem::path(MAGCAL_SOURCE_DIR) / "data/scenarios";
+    std::vector<std::string> files;
+    for (const auto& e : std::filesystem::directory_iterator(dir)) {
+        if (e.path().extension() == ".toml") {
+            files.push_back(e.path().stem().string());
+        }
+    }
+    std::sort(files.begin(), files.end());
+    std::string joined;
+    for (const std::string& f : files) {
+        joined += (joined.empty() ? "" : ", ") + f;
+    }
+    EXPECT_EQ(std::string(SHIPPED_SCENARIOS), joined)
+        << "the help texts of magcald --sim and magcal simulate list SHIPPED_SCENARIOS";
 }
 
 TEST(Scenario, BrmmLikeCarriesTable3Truth) {
