@@ -24,12 +24,15 @@
 #   tests (processes and DDS; the dev suite runs them).
 # - tsan: the daemon's threaded tests: the state store and its writer thread (state_store,
 #   state_durability), the SPSC queue, the real-time helpers, the signal handling, the sample
-#   loop, and the RM3100 source's spinning sample thread. magcald installs no DDS listener: it
-#   polls its readers on the main thread (daemon/app/README.md, "One thread does sample and
-#   control work"), so no code of ours runs on Cyclone's threads. Not under TSan yet: the DDS
-#   participant's creation helper thread (dds_integration_test, whose security and namespace
-#   tests fork a threaded process: TSan does not support new threads after such a fork) and a
-#   whole magcald process.
+#   loop, the RM3100 source's spinning sample thread, and whole TSan-built magcald processes
+#   (magcald_e2e, magcald_coldstart: the state writer thread, kill -9 and resume, DDS in and
+#   out, the participant's creation helper thread, beside a TSan-built test process).
+#   magcald installs no DDS listener: it polls its readers on the main thread
+#   (daemon/app/README.md, "One thread does sample and control work"), so no code of ours runs
+#   on Cyclone's threads. Cyclone itself (Debian's libddsc) is not built with TSan: reports
+#   inside it are suppressed (tests/tsan.supp says why). Not under TSan: dds_integration_test
+#   (its security and namespace tests fork a threaded process, and TSan does not support new
+#   threads after such a fork).
 # The sanitizer presets compile with -O1 -g1 (line tables are all a report's stack needs; less
 # compile time than the dev tree's -O2 -g), warnings not as errors: at -O1 with the sanitizers'
 # instrumentation GCC 12 reports -Wformat-truncation where -O2's range analysis proves none
@@ -130,7 +133,8 @@ ASAN_TARGETS=(core_result_test core_time_test core_text_test telemetry_csv_test
   fuzz_coefficient_import_replay fuzz_wmm_reader_replay fuzz_param_set_file_replay
   fuzz_state_store_replay fuzz_estimator_blob_replay fuzz_policy_command_replay)
 TSAN_TARGETS=(daemon_state_store_test daemon_state_durability_test daemon_spsc_queue_test
-  daemon_realtime_test daemon_signals_test daemon_sample_loop_test daemon_rm3100_source_test)
+  daemon_realtime_test daemon_signals_test daemon_sample_loop_test daemon_rm3100_source_test
+  daemon_magcald_e2e_test daemon_magcald_coldstart_test)
 if [ "${MAGCAL_SANITIZERS:-1}" = "0" ]; then
   echo "test.sh: sanitizer stages (asan-ubsan, tsan) SKIPPED: MAGCAL_SANITIZERS=0 was set"
 else
@@ -147,7 +151,7 @@ else
   if wanted tsan; then
     reports=$PWD/build/tsan/sanitizer-reports
     sanitize tsan "$reports" \
-      "TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:log_path=$reports/tsan" \
+      "TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tests/tsan.supp:log_path=$reports/tsan" \
       -- "${TSAN_TARGETS[@]}"
   else
     skipped tsan

@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
@@ -117,12 +118,64 @@ std::mutex& registryMutex() {
     static std::mutex m;
     return m;
 }
-/// Serialises domain creation (one creator per domain id); held across dds_create_domain,
-/// which can block on RouDi, so it is only ever taken with a deadline.
-std::timed_mutex& creationMutex() {
-    static std::timed_mutex m;
-    return m;
+/// Serialises domain creation (one creator at a time); held across dds_create_domain, which
+/// can block on RouDi, so it is only ever taken with a deadline. A flag under a mutex with a
+/// condition variable, not std::timed_mutex: libstdc++'s try_lock_for locks with
+/// pthread_mutex_clocklock, which GCC 12's ThreadSanitizer does not intercept, so it saw no
+/// lock, reported the unlock as "unlock of an unlocked mutex", and saw no ordering through it
+/// (google/sanitizers#1620, llvm/llvm-project#62623).
+class CreationGate {
+public:
+    /// Hold the gate: wait at most `timeout` for another creation to release it.
+    bool acquire(std::chrono::milliseconds timeout) {
+        std::unique_lock<std::mutex> lock(m_mutex);
+        if (!m_released.wait_for(lock, timeout, [this] { return !m_held; })) {
+            return false;
+        }
+        m_held = true;
+        return true;
+    }
+    void release() {
+        {
+            std::lock_guard<std::mutex> lock(m_mutex);
+            m_held = false;
+        }
+        m_released.notify_one();
+    }
+
+private:
+    std::mutex m_mutex;
+    std::condition_variable m_released;
+    bool m_held{false};
+};
+
+CreationGate& creationGate() {
+    static CreationGate g;
+    return g;
 }
+
+/// The gate held by this scope until release() or its end (every error return included).
+class CreationHold {
+public:
+    explicit CreationHold(CreationGate& gate) : m_gate(gate) {}
+    ~CreationHold() { release(); }
+    CreationHold(const CreationHold&) = delete;
+    CreationHold& operator=(const CreationHold&) = delete;
+    bool acquire(std::chrono::milliseconds timeout) {
+        m_held = m_gate.acquire(timeout);
+        return m_held;
+    }
+    void release() {
+        if (m_held) {
+            m_held = false;
+            m_gate.release();
+        }
+    }
+
+private:
+    CreationGate& m_gate;
+    bool m_held{false};
+};
 
 /// Hand-over between Participant::create (waits with a deadline) and its helper thread.
 struct PendingCreate {
@@ -224,8 +277,8 @@ Result<Participant> Participant::createNow(const ParticipantOptions& options, bo
     Participant p;
     p.m_domainId = options.domainId;
     // The creator's deadline also bounds the wait for another, possibly stuck, creator.
-    std::unique_lock<std::timed_mutex> creating(creationMutex(), std::defer_lock);
-    if (!creating.try_lock_for(options.createTimeout)) {
+    CreationHold creating(creationGate());
+    if (!creating.acquire(options.createTimeout)) {
         return fail(ErrorCode::TIMEOUT, "another DDS participant creation is still blocked");
     }
     {
@@ -256,7 +309,7 @@ Result<Participant> Participant::createNow(const ParticipantOptions& options, bo
         std::lock_guard<std::mutex> lock(registryMutex());
         registry[options.domainId] = ref;
     }
-    creating.unlock();
+    creating.release();
     const dds_entity_t pp = dds_create_participant(options.domainId, nullptr, nullptr);
     if (pp < 0) {
         return tl::unexpected(toError(pp, "dds_create_participant(domain " +
