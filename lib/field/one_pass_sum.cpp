@@ -94,6 +94,7 @@ Result<void> checkModelFiles(const fs::path& metaPath, const fs::path& cofPath) 
                         std::to_string(MAX_WMM_COF_BYTES) + "-byte limit of a coefficient file");
     }
     // NumModels and NumConstants as GeographicLib will read them (defaults 1 and 0).
+    constexpr long long MAX_META_COUNT = 1000;
     long long numModels = 1, numConstants = 0;
     {
         std::ifstream meta(metaPath);
@@ -112,10 +113,13 @@ Result<void> checkModelFiles(const fs::path& metaPath, const fs::path& cofPath) 
             if (target != nullptr) {
                 const auto [p, err] =
                     std::from_chars(value.data(), value.data() + value.size(), *target);
-                if (err != std::errc{} || *target < 0) {
+                // Bounded before any arithmetic: NumModels + NumConstants + 1 of 2^63 − 1
+                // overflowed (found by fuzzing); the model load accepts at most 1000 models.
+                if (err != std::errc{} || *target < 0 || *target > MAX_META_COUNT) {
                     return fail(ErrorCode::CORRUPT, metaPath.string() + ": " + std::string(key) +
                                                         " '" + std::string(value) +
-                                                        "' is not a count");
+                                                        "' is not a count from 0 to " +
+                                                        std::to_string(MAX_META_COUNT));
                 }
             }
         }

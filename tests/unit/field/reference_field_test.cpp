@@ -366,6 +366,29 @@ TEST(ReferenceFieldLoad, CorruptOrIncompleteMetadataIsCorrupt) {
     }
 }
 
+// Found by fuzzing (tests/fuzz/regressions/wmm_reader/nummodels-int64-max-overflow): NumModels
+// 2^63 − 1 overflowed NumModels + NumConstants + 1 before the set count was checked.
+TEST(ReferenceFieldLoad, AHugeNumModelsIsCorruptNamingTheValueAndTheBound) {
+    const std::string meta = test::readFile(dataDir() / "wmm2025.wmm");
+    for (const char* count : {"9223372036854775807", "1001"}) {
+        SCOPED_TRACE(count);
+        std::string m = meta;
+        const auto p = m.find("NumModels");
+        ASSERT_NE(p, std::string::npos);
+        m.replace(p, m.find('\n', p) - p, std::string("NumModels ") + count);
+        const auto dir = test::freshDir(std::string("nummodels") + count);
+        copyModel("wmm2025", dir);
+        test::writeFile(dir / "wmm2025.wmm", m);
+        auto r = ReferenceField::load(dir, "wmm2025");
+        ASSERT_FALSE(r);
+        EXPECT_EQ(r.error().code, ErrorCode::CORRUPT);
+        EXPECT_NE(r.error().message.find(std::string("NumModels '") + count +
+                                         "' is not a count from 0 to 1000"),
+                  std::string::npos)
+            << r.error().message;
+    }
+}
+
 TEST(ReferenceFieldLoad, BadNamesAreRejectedBeforeAnyFileAccess) {
     for (const char* bad : {"", "../wmm2025", "wmm 2025", ".hidden", "a/b"}) {
         auto r = ReferenceField::load(dataDir(), bad);
