@@ -412,6 +412,7 @@ std::string SimReport::json(double wall_s, std::uint64_t sensorFaults) const {
         {"truth", tallyJson(f.truth)},
         {"floor", tallyJson(f.floor)}};
     const calib::ModelSpec spec = m_loop.config().model;
+    const policy::VersionedSet& active = m_pipeline.policy().policy().active();
     j["model"] = {{"kind", calib::toString(spec.kind)}, {"hk_terms", spec.hkCount}};
     j["parameters"] = {
         {"learned", setJson(m_loop.learned(), spec, &f.learnedQuality, m_hkIds)},
@@ -419,11 +420,10 @@ std::string SimReport::json(double wall_s, std::uint64_t sensorFaults) const {
          f.haveRls ? setJson(f.rlsSet, spec, &f.rlsQuality, m_hkIds) : nlohmann::json(nullptr)},
         {"ekf", f.haveEkf ? setJson(m_loop.shadowEkf().params(), spec, nullptr, m_hkIds)
                           : nlohmann::json(nullptr)},
-        {"active_at_end", setJson(m_pipeline.policy().policy().active().params, spec,
-                                  &m_pipeline.policy().policy().active().quality, m_hkIds)},
+        {"active_at_end", setJson(active.params, spec, &active.quality, m_hkIds)},
         {"truth", setJson(m_truth, spec, nullptr, m_hkIds)},
         {"truth_at_end", setJson(f.truthEnd, spec, nullptr, m_hkIds)}};
-    j["parameters"]["active_at_end"]["version"] = m_pipeline.policy().policy().active().version;
+    j["parameters"]["active_at_end"]["version"] = active.version;
     // Change detection (the scenario's first event is the change): null where it does not apply.
     const auto orNull = [](bool have, double v) {
         return have ? nlohmann::json(v) : nlohmann::json(nullptr);
