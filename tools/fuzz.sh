@@ -66,6 +66,8 @@ for tool in "$CC" "$CXX"; do
 done
 if command -v ccache >/dev/null; then
   export CMAKE_C_COMPILER_LAUNCHER=ccache CMAKE_CXX_COMPILER_LAUNCHER=ccache
+  # The coverage ignore list changes the objects but not the command line: hash its contents.
+  export CCACHE_EXTRAFILES=$PWD/tests/fuzz/coverage_ignorelist.txt
 fi
 if [ "${FUZZ_NO_BUILD:-0}" != "1" ]; then
   cmake --preset fuzz >/dev/null
